@@ -1,0 +1,456 @@
+//! The lockstep loop: the plant side that publishes `x_k` at `t_k = k tau`
+//! and integrates `tau/h` steps with `u_k` held, watching every step, and the
+//! in-process engine that closes that loop with a control law directly.
+//! The multi-process lockstep plant runs the same [`LockstepPlant`], so both
+//! produce the same bits.
+
+use serde::Serialize;
+
+use crate::control::{ControlLaw, Law};
+use crate::invariance::{InvarianceWatch, Level};
+use crate::plant::SimPlant;
+use crate::scenario::Scenario;
+use crate::theory::Division;
+
+/// One sample of the loop, as recorded in `samples.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SampleRecord {
+    /// Sample index.
+    pub k: u64,
+    /// Sample time `t_k`, seconds (`k tau`).
+    pub t: f64,
+    /// Sampled state `x_k`.
+    pub x: f64,
+    /// Command `u_k` held on `[t_k, t_{k+1})`.
+    pub u: f64,
+    /// Plant steps the command was held for.
+    pub steps: u64,
+}
+
+/// One point of the decimated trajectory: the state at the end of a stride
+/// of plant steps, with the stride's extremes so no peak is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrajectoryPoint {
+    /// Time at the end of the stride.
+    pub t: f64,
+    /// State at the end of the stride.
+    pub x: f64,
+    /// Smallest state in the stride.
+    pub x_min: f64,
+    /// Largest state in the stride.
+    pub x_max: f64,
+    /// Command held at the end of the stride.
+    pub u: f64,
+}
+
+/// Min/max envelope decimation of the per-step trajectory.
+#[derive(Debug, Clone)]
+struct Decimator {
+    stride: u64,
+    count: u64,
+    lo: f64,
+    hi: f64,
+    points: Vec<TrajectoryPoint>,
+}
+
+impl Decimator {
+    fn new(total_steps: u64, points: u64) -> Self {
+        let stride = total_steps.div_ceil(points.max(1)).max(1);
+        Decimator {
+            stride,
+            count: 0,
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            points: Vec::with_capacity(points.min(1 << 20) as usize + 2),
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, t_of: impl FnOnce() -> f64, x: f64, u: f64) {
+        self.lo = self.lo.min(x);
+        self.hi = self.hi.max(x);
+        self.count += 1;
+        if self.count == self.stride {
+            self.emit(t_of(), x, u);
+        }
+    }
+
+    fn emit(&mut self, t: f64, x: f64, u: f64) {
+        self.points.push(TrajectoryPoint {
+            t,
+            x,
+            x_min: self.lo,
+            x_max: self.hi,
+            u,
+        });
+        self.count = 0;
+        self.lo = f64::INFINITY;
+        self.hi = f64::NEG_INFINITY;
+    }
+}
+
+/// A sample the plant side publishes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantSample {
+    /// Sample index `k`.
+    pub k: u64,
+    /// Plant step at which it was taken (`k tau/h`).
+    pub step: u64,
+    /// `t_k`, seconds.
+    pub t: f64,
+    /// `x_k`.
+    pub x: f64,
+}
+
+/// The plant side of a lockstep run: time master, watcher of every step.
+#[derive(Debug, Clone)]
+pub struct LockstepPlant {
+    plant: SimPlant,
+    watch: InvarianceWatch,
+    traj: Decimator,
+    steps_per_sample: u64,
+    total_steps: u64,
+    h: f64,
+    next_k: u64,
+    pending: Option<PlantSample>,
+}
+
+impl LockstepPlant {
+    /// A plant side at `k = 0` for `scn`.
+    pub fn new(scn: &Scenario) -> Self {
+        let mut traj = Decimator::new(scn.total_steps, scn.trajectory_points);
+        traj.emit(0.0, scn.plant.x0, 0.0);
+        traj.points[0].x_min = scn.plant.x0;
+        traj.points[0].x_max = scn.plant.x0;
+        LockstepPlant {
+            plant: SimPlant::new(scn.plant),
+            watch: InvarianceWatch::new(scn.eps, scn.divisions()),
+            traj,
+            steps_per_sample: scn.steps_per_sample,
+            total_steps: scn.total_steps,
+            h: scn.plant.h,
+            next_k: 0,
+            pending: None,
+        }
+    }
+
+    /// Take sample `x_k` at `t_k`, or `None` when the run is over.
+    pub fn sample(&mut self) -> Option<PlantSample> {
+        if self.plant.steps() >= self.total_steps {
+            return None;
+        }
+        let k = self.next_k;
+        let s = PlantSample {
+            k,
+            step: self.plant.steps(),
+            t: self.plant.time(),
+            x: self.plant.x(),
+        };
+        self.watch.on_sample(k, s.x);
+        self.pending = Some(s);
+        Some(s)
+    }
+
+    /// Hold `u` for the current sample's interval (at most `tau/h` steps,
+    /// fewer at the end of the run), checking every step. Returns the
+    /// record of the sample.
+    ///
+    /// # Panics
+    /// If called without a preceding [`LockstepPlant::sample`].
+    pub fn apply(&mut self, u: f64) -> SampleRecord {
+        let s = self.pending.take().expect("apply() without sample()");
+        let steps = self.steps_per_sample.min(self.total_steps - s.step);
+        self.plant.begin_hold(s.x);
+        let h = self.h;
+        for _ in 0..steps {
+            let x = self.plant.step(u);
+            let n = self.plant.steps();
+            self.watch.observe(n, x);
+            self.traj.push(|| n as f64 * h, x, u);
+        }
+        self.next_k += 1;
+        SampleRecord {
+            k: s.k,
+            t: s.t,
+            x: s.x,
+            u,
+            steps,
+        }
+    }
+
+    /// The final state after the last step.
+    pub fn final_state(&self) -> f64 {
+        self.plant.x()
+    }
+
+    /// Plant steps taken.
+    pub fn steps(&self) -> u64 {
+        self.plant.steps()
+    }
+
+    /// Finish: the per-step watch and the decimated trajectory.
+    pub fn finish(mut self) -> (InvarianceWatch, Vec<TrajectoryPoint>) {
+        if self.traj.count > 0 {
+            let t = self.plant.time();
+            let x = self.plant.x();
+            let u = self.traj.points.last().map_or(0.0, |p| p.u);
+            self.traj.emit(t, x, u);
+        }
+        (self.watch, self.traj.points)
+    }
+}
+
+/// `{k, t}` of an event at a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SampleEvent {
+    /// Sample index.
+    pub k: u64,
+    /// Time, seconds.
+    pub t: f64,
+}
+
+/// `{t}` of an event at a plant step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepEvent {
+    /// Plant step.
+    pub step: u64,
+    /// Time, seconds.
+    pub t: f64,
+}
+
+/// Everything a run's `summary.json` holds about the control loop.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// How the loop was run: `in-process`, `lockstep`, `realtime`.
+    pub mode: String,
+    /// Control law.
+    pub law: String,
+    /// Barrier half-width.
+    pub eps: f64,
+    /// Sampling period.
+    pub tau: f64,
+    /// `tau*`, when `c1` is known.
+    pub tau_star: Option<f64>,
+    /// `tau / tau*`.
+    pub tau_over_tau_star: Option<f64>,
+    /// `c1/(c1+1) eps`.
+    pub div34_bound: Option<f64>,
+    /// `dbar/(1+dbar) eps`.
+    pub final_set_bound: Option<f64>,
+    /// Largest `|x|` over every plant step.
+    pub max_abs_x: f64,
+    /// Largest `|u_k|`.
+    pub max_abs_u: f64,
+    /// Time average of `|u(t)|` (the held signal).
+    pub mean_abs_u: f64,
+    /// Root mean square of `u(t)` (the held signal).
+    pub rms_u: f64,
+    /// Largest law gain `k(x_k)` (BFA: `1/(eps - |x_k|)`) over samples.
+    pub max_gain: Option<f64>,
+    /// First sample inside Div 3 u Div 4.
+    pub first_entry_div34: Option<SampleEvent>,
+    /// A plant step after that entry left Div 3 u Div 4.
+    pub left_div34_after_entry: bool,
+    /// First sample inside Div 4.
+    pub first_entry_final_set: Option<SampleEvent>,
+    /// A plant step after that entry left Div 4.
+    pub left_final_set_after_entry: bool,
+    /// First plant step with `|x| >= eps` after the state was inside.
+    pub left_barrier: Option<StepEvent>,
+    /// Excursions (entries into the outside) per level after entry.
+    pub excursions: Excursions,
+    /// Samples per division (Div 1..4), when the divisions are known.
+    pub samples_per_division: Option<[u64; 4]>,
+    /// Plant steps with a NaN or infinite state.
+    pub non_finite_steps: u64,
+    /// Final state.
+    pub final_x: f64,
+    /// Samples taken.
+    pub samples: u64,
+    /// Plant steps integrated.
+    pub plant_steps: u64,
+    /// Wall-clock time of the loop, seconds.
+    pub wall_seconds: f64,
+    /// Plant steps per wall second.
+    pub steps_per_second: f64,
+    /// The scenario's warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Excursion counts per level.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Excursions {
+    /// Out of the barrier.
+    pub barrier: u64,
+    /// Out of Div 3 u Div 4.
+    pub div34: Option<u64>,
+    /// Out of Div 4.
+    pub final_set: Option<u64>,
+}
+
+/// Sample statistics, fed in sample order.
+#[derive(Debug, Clone)]
+pub struct SampleStats {
+    law: Law,
+    divisions: Option<crate::theory::Divisions>,
+    tau: f64,
+    max_abs_u: f64,
+    sum_abs_u: f64,
+    sum_u2: f64,
+    steps: u64,
+    max_gain: Option<f64>,
+    per_div: [u64; 4],
+    samples: u64,
+}
+
+impl SampleStats {
+    /// Statistics for `scn`.
+    pub fn new(scn: &Scenario) -> Self {
+        SampleStats {
+            law: Law(scn.law),
+            divisions: scn.divisions(),
+            tau: scn.tau,
+            max_abs_u: 0.0,
+            sum_abs_u: 0.0,
+            sum_u2: 0.0,
+            steps: 0,
+            max_gain: None,
+            per_div: [0; 4],
+            samples: 0,
+        }
+    }
+
+    /// Add one sample.
+    pub fn add(&mut self, r: &SampleRecord) {
+        let w = r.steps as f64;
+        self.max_abs_u = self.max_abs_u.max(r.u.abs());
+        self.sum_abs_u += r.u.abs() * w;
+        self.sum_u2 += r.u * r.u * w;
+        self.steps += r.steps;
+        if let Some(g) = self.law.gain(r.x) {
+            self.max_gain = Some(self.max_gain.map_or(g, |m: f64| m.max(g)));
+        }
+        if let Some(d) = self.divisions {
+            self.per_div[d.classify(r.x).number() as usize - 1] += 1;
+        }
+        self.samples += 1;
+    }
+
+    /// Build the summary from these statistics and the per-step watch.
+    pub fn summarize(
+        &self,
+        scn: &Scenario,
+        mode: &str,
+        watch: &InvarianceWatch,
+        final_x: f64,
+        plant_steps: u64,
+        wall_seconds: f64,
+    ) -> Summary {
+        let steps = self.steps.max(1) as f64;
+        let at = |k: u64| SampleEvent {
+            k,
+            t: k as f64 * self.tau,
+        };
+        let level = |l| watch.level(l);
+        let tau_star = scn.tau_star();
+        Summary {
+            scenario: scn.name.clone(),
+            mode: mode.to_string(),
+            law: law_name(&self.law),
+            eps: scn.eps,
+            tau: scn.tau,
+            tau_star,
+            tau_over_tau_star: tau_star.map(|ts| scn.tau / ts),
+            div34_bound: self.divisions.map(|d| d.div34_bound),
+            final_set_bound: self.divisions.map(|d| d.final_set_bound),
+            max_abs_x: watch.max_abs_x,
+            max_abs_u: self.max_abs_u,
+            mean_abs_u: self.sum_abs_u / steps,
+            rms_u: (self.sum_u2 / steps).sqrt(),
+            max_gain: self.max_gain,
+            first_entry_div34: level(Level::Div34).and_then(|l| l.entered_at_sample.map(at)),
+            left_div34_after_entry: level(Level::Div34).is_some_and(|l| l.excursions > 0),
+            first_entry_final_set: level(Level::FinalSet)
+                .and_then(|l| l.entered_at_sample.map(at)),
+            left_final_set_after_entry: level(Level::FinalSet).is_some_and(|l| l.excursions > 0),
+            left_barrier: level(Level::Barrier)
+                .and_then(|l| l.first_exit_step)
+                .map(|n| StepEvent {
+                    step: n,
+                    t: n as f64 * scn.plant.h,
+                }),
+            excursions: Excursions {
+                barrier: level(Level::Barrier).map_or(0, |l| l.excursions),
+                div34: level(Level::Div34).map(|l| l.excursions),
+                final_set: level(Level::FinalSet).map(|l| l.excursions),
+            },
+            samples_per_division: self.divisions.map(|_| self.per_div),
+            non_finite_steps: watch.non_finite_steps,
+            final_x,
+            samples: self.samples,
+            plant_steps,
+            wall_seconds,
+            steps_per_second: plant_steps as f64 / wall_seconds.max(1e-9),
+            warnings: scn.warnings.clone(),
+        }
+    }
+}
+
+/// The law's name as scenarios write it.
+pub fn law_name(law: &Law) -> String {
+    match law.0 {
+        crate::control::LawConfig::Bfa { .. } => "bfa",
+        crate::control::LawConfig::Bfsat { .. } => "bfsat",
+        crate::control::LawConfig::Linear { .. } => "linear",
+    }
+    .to_string()
+}
+
+/// A finished run: summary, samples and decimated trajectory.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The summary.
+    pub summary: Summary,
+    /// Every sample.
+    pub samples: Vec<SampleRecord>,
+    /// The decimated trajectory.
+    pub trajectory: Vec<TrajectoryPoint>,
+}
+
+/// Classify a sample for `samples.csv`.
+pub fn division_of(scn: &Scenario, x: f64) -> Option<Division> {
+    scn.divisions().map(|d| d.classify(x))
+}
+
+/// Run `scn` in-process in lockstep. `progress(fraction)` is called about
+/// a hundred times.
+pub fn run_in_process(scn: &Scenario, mut progress: impl FnMut(f64)) -> RunResult {
+    let start = std::time::Instant::now();
+    let mut plant = LockstepPlant::new(scn);
+    let mut law = Law(scn.law);
+    let mut stats = SampleStats::new(scn);
+    let mut samples = Vec::with_capacity(scn.samples as usize);
+    let every = (scn.samples / 100).max(1);
+    while let Some(s) = plant.sample() {
+        let u = law.step(s.x);
+        let r = plant.apply(u);
+        stats.add(&r);
+        samples.push(r);
+        if s.k % every == 0 {
+            progress(s.k as f64 / scn.samples as f64);
+        }
+    }
+    progress(1.0);
+    let wall = start.elapsed().as_secs_f64();
+    let final_x = plant.final_state();
+    let steps = plant.steps();
+    let (watch, trajectory) = plant.finish();
+    let summary = stats.summarize(scn, "in-process", &watch, final_x, steps, wall);
+    RunResult {
+        summary,
+        samples,
+        trajectory,
+    }
+}

@@ -1,0 +1,184 @@
+//! The simulated plant: state, step counter and a fixed-step integrator
+//! (explicit Euler as the paper uses, or RK4) over a [`Forcing`].
+
+use serde::{Deserialize, Serialize};
+
+use super::model::{DisturbanceModel, Forcing, GainModel};
+
+/// Fixed-step integration scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Explicit Euler, the paper's scheme: `x += h g(t)(delta(t) + u)`.
+    #[default]
+    Euler,
+    /// Classic fourth-order Runge-Kutta.
+    Rk4,
+}
+
+/// Everything that defines a simulated plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlantModel {
+    /// Input gain `g(t)`.
+    pub gain: GainModel,
+    /// Disturbance `delta(t)`.
+    pub disturbance: DisturbanceModel,
+    /// Integration scheme.
+    pub integrator: Integrator,
+    /// Plant step `h`, seconds.
+    pub h: f64,
+    /// Initial state `x(0)`.
+    pub x0: f64,
+}
+
+/// A simulated plant advancing in steps of `h`.
+///
+/// Time is `n * h` for step counter `n` (never accumulated, so it does not
+/// drift and both processes of a lockstep run compute the same bits).
+#[derive(Debug, Clone)]
+pub struct SimPlant {
+    model: PlantModel,
+    forcing: Forcing,
+    x: f64,
+    n: u64,
+}
+
+impl SimPlant {
+    /// A plant at `x0`, step 0.
+    pub fn new(model: PlantModel) -> Self {
+        let spacing = match model.integrator {
+            Integrator::Euler => model.h,
+            Integrator::Rk4 => model.h * 0.5,
+        };
+        SimPlant {
+            forcing: Forcing::new(model.gain, model.disturbance, spacing),
+            x: model.x0,
+            n: 0,
+            model,
+        }
+    }
+
+    /// Current state.
+    #[inline]
+    pub fn x(&self) -> f64 {
+        self.x
+    }
+
+    /// Steps taken so far.
+    #[inline]
+    pub fn steps(&self) -> u64 {
+        self.n
+    }
+
+    /// Current simulated time `n h`.
+    #[inline]
+    pub fn time(&self) -> f64 {
+        self.n as f64 * self.model.h
+    }
+
+    /// The model this plant integrates.
+    pub fn model(&self) -> &PlantModel {
+        &self.model
+    }
+
+    /// Start a hold interval: re-anchor the forcing at the current time and
+    /// latch `sign(x_k)` for the worst-case disturbance.
+    pub fn begin_hold(&mut self, x_k: f64) {
+        self.forcing.anchor(self.time());
+        self.forcing.hold_sample(x_k);
+    }
+
+    /// One plant step of `h` with command `u` held. Returns the new state.
+    #[inline(always)]
+    pub fn step(&mut self, u: f64) -> f64 {
+        let h = self.model.h;
+        match self.model.integrator {
+            Integrator::Euler => {
+                let (g, d) = self.forcing.current();
+                self.x += h * (g * (d + u));
+                self.forcing.advance();
+            }
+            Integrator::Rk4 => {
+                // The right-hand side does not depend on x, so k2 = k3 and
+                // RK4 reduces to Simpson's rule on [t, t+h].
+                let (g0, d0) = self.forcing.current();
+                self.forcing.advance();
+                let (gm, dm) = self.forcing.current();
+                self.forcing.advance();
+                let (g1, d1) = self.forcing.current();
+                let k1 = g0 * (d0 + u);
+                let k2 = gm * (dm + u);
+                let k4 = g1 * (d1 + u);
+                self.x += h / 6.0 * (k1 + 4.0 * k2 + k4);
+            }
+        }
+        self.n += 1;
+        self.x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `xdot = g (A sin(w t + p) + u)` with constant g and u has the closed
+    /// form `x0 + g (u t + A/w (cos p - cos(w t + p)))`.
+    fn error_at_one_second(integrator: Integrator, h: f64) -> f64 {
+        let (g, a, w, p, u, x0) = (1.5, 2.0, 5.0, 0.4, -0.7, 0.1);
+        let model = PlantModel {
+            gain: GainModel::Constant { g },
+            disturbance: DisturbanceModel::Sine {
+                amplitude: a,
+                omega: w,
+                phase: p,
+            },
+            integrator,
+            h,
+            x0,
+        };
+        let mut plant = SimPlant::new(model);
+        let n = (1.0 / h).round() as u64;
+        plant.begin_hold(x0);
+        for _ in 0..n {
+            plant.step(u);
+        }
+        let t = plant.time();
+        let exact = x0 + g * (u * t + a / w * (p.cos() - (w * t + p).cos()));
+        (plant.x() - exact).abs()
+    }
+
+    #[test]
+    fn euler_is_first_order() {
+        let e1 = error_at_one_second(Integrator::Euler, 1e-3);
+        let e2 = error_at_one_second(Integrator::Euler, 5e-4);
+        let ratio = e1 / e2;
+        assert!((1.8..2.2).contains(&ratio), "Euler ratio {ratio} ({e1}, {e2})");
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_and_beats_euler() {
+        let e1 = error_at_one_second(Integrator::Rk4, 4e-2);
+        let e2 = error_at_one_second(Integrator::Rk4, 2e-2);
+        let ratio = e1 / e2;
+        assert!((14.0..18.0).contains(&ratio), "RK4 ratio {ratio} ({e1}, {e2})");
+        assert!(e2 < 1e-3 * error_at_one_second(Integrator::Euler, 2e-2));
+    }
+
+    #[test]
+    fn time_is_step_count_times_h() {
+        let model = PlantModel {
+            gain: GainModel::Constant { g: 1.0 },
+            disturbance: DisturbanceModel::Zero,
+            integrator: Integrator::Euler,
+            h: 1e-6,
+            x0: 0.0,
+        };
+        let mut p = SimPlant::new(model);
+        for _ in 0..1000 {
+            p.step(1.0);
+        }
+        assert_eq!(p.steps(), 1000);
+        assert_eq!(p.time(), 1000.0 * 1e-6);
+        assert!((p.x() - 1e-3).abs() < 1e-15);
+    }
+}

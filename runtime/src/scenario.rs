@@ -1,0 +1,621 @@
+//! Scenario files: the TOML format (serde), and its validation into a
+//! [`Scenario`] whose every value obeys its rule. Each rejected value gets a
+//! [`FieldError`] naming the field, the value, the rule and, where the paper
+//! is the source, the assumption it breaks.
+
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::LawConfig;
+use crate::plant::{DisturbanceModel, GainModel, Integrator, PlantModel};
+use crate::theory::{self, Divisions};
+
+/// Default plant step: the paper's 1 us.
+pub const DEFAULT_H: f64 = 1e-6;
+/// Default number of points kept in `trajectory.csv`.
+pub const DEFAULT_TRAJECTORY_POINTS: u64 = 20_000;
+
+/// The scenario file as written (TOML).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Short name, used in run folder names.
+    pub name: String,
+    /// One line on what the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated duration, seconds.
+    pub duration: f64,
+    /// The controller side.
+    pub controller: ControllerSection,
+    /// The plant side.
+    pub plant: PlantSection,
+    /// Declared bounds for the theory; default: the plant model's own.
+    #[serde(default)]
+    pub bounds: BoundsSection,
+    /// What the run writes.
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+/// Which control law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LawKind {
+    /// `u = -x/(eps - |x|)`.
+    Bfa,
+    /// Saturated outside Div 3 u Div 4, BFA inside.
+    Bfsat,
+    /// `sat_c1(-k x)`.
+    Linear,
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    /// Control law.
+    pub law: LawKind,
+    /// Barrier half-width `eps`.
+    pub eps: f64,
+    /// Sampling period `tau`, seconds.
+    pub tau: f64,
+    /// Actuator capacity `c1` (Assumption 3); needed by bfsat and linear,
+    /// and for `tau*` and the divisions.
+    #[serde(default)]
+    pub c1: Option<f64>,
+    /// Linear gain; default `(c1+1)/eps`, the paper's choice.
+    #[serde(default)]
+    pub k: Option<f64>,
+    /// CPU core to pin the controller to.
+    #[serde(default)]
+    pub core: Option<usize>,
+}
+
+/// `[plant]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// Initial state.
+    pub x0: f64,
+    /// Plant step, seconds (default 1e-6).
+    #[serde(default)]
+    pub h: Option<f64>,
+    /// Integration scheme (default euler).
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// Input gain model.
+    pub gain: GainModel,
+    /// Disturbance model.
+    pub disturbance: DisturbanceModel,
+    /// CPU core to pin the plant to.
+    #[serde(default)]
+    pub core: Option<usize>,
+}
+
+/// `[bounds]`: what the designer declares; the theory uses these.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundsSection {
+    /// Lower input-gain bound.
+    pub g1: Option<f64>,
+    /// Upper input-gain bound.
+    pub g2: Option<f64>,
+    /// Disturbance bound.
+    pub dbar: Option<f64>,
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    /// Points kept in `trajectory.csv` (min/max envelope per point).
+    pub trajectory_points: Option<u64>,
+}
+
+/// One rejected value.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// Dotted path of the field, e.g. `controller.tau`.
+    pub field: String,
+    /// The value as given.
+    pub value: String,
+    /// The rule it breaks.
+    pub rule: String,
+    /// The paper's assumption behind the rule, if any.
+    pub assumption: Option<String>,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.rule)?;
+        if let Some(a) = &self.assumption {
+            write!(f, " (breaks {a})")?;
+        }
+        Ok(())
+    }
+}
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {source}")]
+    Read {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a field is missing, unknown or has the wrong type.
+    #[error("scenario {path} is not valid TOML for a scenario: {message}")]
+    Parse {
+        /// The path (or `<string>`).
+        path: String,
+        /// toml's message, which names the field and line.
+        message: String,
+    },
+    /// Values break their rules.
+    #[error("scenario {path} has {} invalid value(s):\n{}", .errors.len(), list(.errors))]
+    Invalid {
+        /// The path (or `<string>`).
+        path: String,
+        /// Every broken rule.
+        errors: Vec<FieldError>,
+    },
+}
+
+fn list(errors: &[FieldError]) -> String {
+    errors
+        .iter()
+        .map(|e| format!("  - {e}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The theory's constants of a scenario (declared or derived from the model).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bounds {
+    /// Lower input-gain bound.
+    pub g1: f64,
+    /// Upper input-gain bound.
+    pub g2: f64,
+    /// Disturbance bound.
+    pub dbar: f64,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Simulated duration, seconds.
+    pub duration: f64,
+    /// Law and its parameters.
+    pub law: LawConfig,
+    /// Barrier half-width.
+    pub eps: f64,
+    /// Actuator capacity, if given.
+    pub c1: Option<f64>,
+    /// Sampling period, seconds.
+    pub tau: f64,
+    /// The plant model.
+    pub plant: PlantModel,
+    /// The theory's bounds.
+    pub bounds: Bounds,
+    /// `tau / h`, exact.
+    pub steps_per_sample: u64,
+    /// `round(duration / h)`.
+    pub total_steps: u64,
+    /// Number of samples: `ceil(total_steps / steps_per_sample)`.
+    pub samples: u64,
+    /// Points kept in `trajectory.csv`.
+    pub trajectory_points: u64,
+    /// Core for the controller process.
+    pub controller_core: Option<usize>,
+    /// Core for the plant process.
+    pub plant_core: Option<usize>,
+    /// Warnings: the run is allowed but a guarantee is void.
+    pub warnings: Vec<String>,
+    /// The file as given, for the run folder's copy.
+    #[serde(skip)]
+    pub file: ScenarioFile,
+}
+
+impl Scenario {
+    /// Read and validate a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parse and validate scenario TOML; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        file.validate().map_err(|errors| ScenarioError::Invalid {
+            path: origin.to_string(),
+            errors,
+        })
+    }
+
+    /// The divisions, when `c1` is known.
+    pub fn divisions(&self) -> Option<Divisions> {
+        self.c1
+            .map(|c1| Divisions::new(self.eps, c1, self.bounds.dbar))
+    }
+
+    /// `tau* = eps/(g2 c1 + 1)^2`, when `c1` is known.
+    pub fn tau_star(&self) -> Option<f64> {
+        self.c1
+            .map(|c1| theory::tau_star(self.eps, c1, self.bounds.g2))
+    }
+
+    /// The scenario as TOML, for the run folder.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(&self.file).unwrap_or_default()
+    }
+
+    /// Plant steps held by sample `k` (the last one may be short).
+    pub fn steps_in_sample(&self, k: u64) -> u64 {
+        let start = k * self.steps_per_sample;
+        self.steps_per_sample.min(self.total_steps.saturating_sub(start))
+    }
+}
+
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: &str, value: impl fmt::Display, rule: &str, assumption: Option<&str>) {
+        self.errors.push(FieldError {
+            field: field.to_string(),
+            value: value.to_string(),
+            rule: rule.to_string(),
+            assumption: assumption.map(str::to_string),
+        });
+    }
+
+    fn positive(&mut self, field: &str, v: f64, assumption: Option<&str>) -> bool {
+        if v.is_finite() && v > 0.0 {
+            true
+        } else {
+            self.fail(field, v, "must be a finite number > 0", assumption);
+            false
+        }
+    }
+
+    fn finite(&mut self, field: &str, v: f64) -> bool {
+        if v.is_finite() {
+            true
+        } else {
+            self.fail(field, v, "must be a finite number", None);
+            false
+        }
+    }
+}
+
+const ASSUMPTION3: &str = "the paper's Assumption 3";
+const ASSUMPTION4: &str = "the paper's Assumption 4 (x0 in Div 3 u Div 4)";
+
+impl ScenarioFile {
+    /// Check every rule; return the validated scenario or every broken rule.
+    pub fn validate(&self) -> Result<Scenario, Vec<FieldError>> {
+        let mut c = Checker { errors: Vec::new() };
+        let mut warnings = Vec::new();
+        let ctl = &self.controller;
+        let pl = &self.plant;
+
+        if self.name.trim().is_empty() {
+            c.fail("name", "\"\"", "must not be empty", None);
+        } else if !self
+            .name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+        {
+            c.fail(
+                "name",
+                format!("{:?}", self.name),
+                "may hold only ASCII letters, digits, '-', '_' and '.' (it names folders and services)",
+                None,
+            );
+        }
+        let duration_ok = c.positive("duration", self.duration, None);
+        let eps_ok = c.positive("controller.eps", ctl.eps, Some(ASSUMPTION3));
+        let tau_ok = c.positive("controller.tau", ctl.tau, None);
+        let h = pl.h.unwrap_or(DEFAULT_H);
+        let h_ok = c.positive("plant.h", h, None);
+        let c1_ok = match ctl.c1 {
+            Some(c1) => c.positive("controller.c1", c1, Some(ASSUMPTION3)),
+            None => {
+                if ctl.law != LawKind::Bfa {
+                    c.fail(
+                        "controller.c1",
+                        "(missing)",
+                        "is required by the bfsat and linear laws",
+                        None,
+                    );
+                }
+                false
+            }
+        };
+        if let Some(k) = ctl.k {
+            if ctl.law != LawKind::Linear {
+                c.fail("controller.k", k, "is used only by law = \"linear\"", None);
+            } else {
+                c.positive("controller.k", k, None);
+            }
+        }
+        c.finite("plant.x0", pl.x0);
+
+        let mut steps_per_sample = 0;
+        let mut total_steps = 0;
+        if tau_ok && h_ok {
+            let ratio = ctl.tau / h;
+            let n = ratio.round();
+            if n < 1.0 {
+                c.fail("controller.tau", ctl.tau, &format!("must be at least one plant step h = {h}"), None);
+            } else if (ratio - n).abs() > 1e-9 * n {
+                c.fail(
+                    "controller.tau",
+                    ctl.tau,
+                    &format!(
+                        "must be a whole number of plant steps h = {h} (tau/h = {ratio}; nearest: tau = {})",
+                        n * h
+                    ),
+                    None,
+                );
+            } else {
+                steps_per_sample = n as u64;
+            }
+        }
+        if duration_ok && h_ok {
+            let n = (self.duration / h).round();
+            if n < 1.0 {
+                c.fail("duration", self.duration, &format!("must be at least one plant step h = {h}"), None);
+            } else if n > 1e13 {
+                c.fail("duration", self.duration, "must be at most 1e13 plant steps", None);
+            } else {
+                total_steps = n as u64;
+            }
+        }
+
+        // Plant models.
+        let (mg1, mg2) = match pl.gain {
+            GainModel::Constant { g } => {
+                c.positive("plant.gain.g", g, Some(ASSUMPTION3));
+                (g, g)
+            }
+            GainModel::Switching { g1, g2 } => {
+                let a = c.positive("plant.gain.g1", g1, Some(ASSUMPTION3));
+                let b = c.positive("plant.gain.g2", g2, Some(ASSUMPTION3));
+                if a && b && g1 > g2 {
+                    c.fail("plant.gain.g1", g1, &format!("must be <= plant.gain.g2 = {g2}"), Some(ASSUMPTION3));
+                }
+                (g1, g2)
+            }
+        };
+        match pl.disturbance {
+            DisturbanceModel::Zero => {}
+            DisturbanceModel::Constant { value } => {
+                c.finite("plant.disturbance.value", value);
+            }
+            DisturbanceModel::Sine {
+                amplitude,
+                omega,
+                phase,
+            } => {
+                c.finite("plant.disturbance.amplitude", amplitude);
+                c.finite("plant.disturbance.omega", omega);
+                c.finite("plant.disturbance.phase", phase);
+            }
+            DisturbanceModel::Paper { dbar } => {
+                if !(dbar.is_finite() && dbar >= 0.0) {
+                    c.fail("plant.disturbance.dbar", dbar, "must be a finite number >= 0", Some(ASSUMPTION3));
+                }
+            }
+            DisturbanceModel::Worst { varpi } => {
+                if !(varpi.is_finite() && varpi >= 0.0) {
+                    c.fail("plant.disturbance.varpi", varpi, "must be a finite number >= 0", None);
+                }
+            }
+        }
+        let msup = pl.disturbance.sup();
+
+        // Declared bounds must contain the model's.
+        let g1 = self.bounds.g1.unwrap_or(mg1);
+        let g2 = self.bounds.g2.unwrap_or(mg2);
+        let dbar = self.bounds.dbar.unwrap_or(msup);
+        if let Some(v) = self.bounds.g1 {
+            if !(v <= mg1) {
+                c.fail("bounds.g1", v, &format!("must be <= the plant gain's minimum {mg1}"), Some(ASSUMPTION3));
+            }
+        }
+        if let Some(v) = self.bounds.g2 {
+            if !(v >= mg2) {
+                c.fail("bounds.g2", v, &format!("must be >= the plant gain's maximum {mg2}"), Some(ASSUMPTION3));
+            }
+        }
+        if let Some(v) = self.bounds.dbar {
+            if !(v >= msup) {
+                c.fail("bounds.dbar", v, &format!("must be >= the disturbance's supremum {msup}"), Some(ASSUMPTION3));
+            }
+        }
+
+        // Assumption 3 as a whole, once the single values are sane.
+        if let (Some(c1), true, true) = (ctl.c1, c1_ok, eps_ok) {
+            if c.errors.is_empty() {
+                if let Err(e) = theory::check_assumption3(ctl.eps, c1, g1, g2, dbar) {
+                    let (field, value) = match e {
+                        theory::AssumptionError::DbarNotBelowC1 { dbar, .. } => ("bounds.dbar (or the disturbance's supremum)", dbar),
+                        theory::AssumptionError::G1AboveG2 { g1, .. } => ("bounds.g1", g1),
+                        theory::AssumptionError::G1NotPositive(v) => ("bounds.g1", v),
+                        theory::AssumptionError::DbarNegative(v) => ("bounds.dbar", v),
+                        theory::AssumptionError::C1NotPositive(v) => ("controller.c1", v),
+                        theory::AssumptionError::EpsNotPositive(v) => ("controller.eps", v),
+                    };
+                    c.fail(field, value, &e.to_string(), Some(ASSUMPTION3));
+                }
+            }
+        }
+
+        // Initial state against the law.
+        if eps_ok && pl.x0.is_finite() {
+            let a = pl.x0.abs();
+            if ctl.law == LawKind::Bfa && a >= ctl.eps {
+                c.fail(
+                    "plant.x0",
+                    pl.x0,
+                    &format!("must satisfy |x0| < eps = {} for law = \"bfa\" (outside the barrier BFA pushes outward); use law = \"bfsat\" to start outside", ctl.eps),
+                    Some(ASSUMPTION4),
+                );
+            } else if let (Some(c1), true) = (ctl.c1, c1_ok) {
+                let edge = c1 / (c1 + 1.0) * ctl.eps;
+                if ctl.law == LawKind::Bfa && a >= edge {
+                    warnings.push(format!(
+                        "plant.x0 = {} is in Div 2 (|x0| >= c1/(c1+1) eps = {edge}): BFA starts saturated and Assumption 4 of the paper does not hold",
+                        pl.x0
+                    ));
+                }
+            }
+        }
+
+        let law = match (ctl.law, ctl.c1) {
+            (LawKind::Bfa, _) => LawConfig::Bfa { eps: ctl.eps },
+            (LawKind::Bfsat, Some(c1)) => LawConfig::Bfsat { eps: ctl.eps, c1 },
+            (LawKind::Linear, Some(c1)) => LawConfig::Linear {
+                k: ctl.k.unwrap_or((c1 + 1.0) / ctl.eps),
+                c1,
+            },
+            _ => LawConfig::Bfa { eps: ctl.eps },
+        };
+
+        let trajectory_points = self.output.trajectory_points.unwrap_or(DEFAULT_TRAJECTORY_POINTS);
+        if trajectory_points == 0 {
+            c.fail("output.trajectory_points", 0, "must be >= 1", None);
+        }
+
+        if !c.errors.is_empty() {
+            return Err(c.errors);
+        }
+
+        if let Some(c1) = ctl.c1 {
+            let ts = theory::tau_star(ctl.eps, c1, g2);
+            if ctl.tau >= ts {
+                warnings.push(format!(
+                    "controller.tau = {} >= tau* = eps/(g2 c1 + 1)^2 = {ts:.6e} ({:.2}x): THE INVARIANCE GUARANTEE IS VOID for this run",
+                    ctl.tau,
+                    ctl.tau / ts
+                ));
+            }
+        } else {
+            warnings.push(
+                "controller.c1 is not given: no actuator bound, so no tau*, no divisions and no guarantee (the paper's PPP setting)".to_string(),
+            );
+        }
+
+        let samples = total_steps.div_ceil(steps_per_sample);
+        Ok(Scenario {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            duration: self.duration,
+            law,
+            eps: ctl.eps,
+            c1: ctl.c1,
+            tau: ctl.tau,
+            plant: PlantModel {
+                gain: pl.gain,
+                disturbance: pl.disturbance,
+                integrator: pl.integrator,
+                h,
+                x0: pl.x0,
+            },
+            bounds: Bounds { g1, g2, dbar },
+            steps_per_sample,
+            total_steps,
+            samples,
+            trajectory_points,
+            controller_core: ctl.core,
+            plant_core: pl.core,
+            warnings,
+            file: self.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SAMG1: &str = r#"
+name = "samg1"
+duration = 5.0
+[controller]
+law = "bfa"
+eps = 0.01
+c1 = 5.0
+tau = 1.38e-4
+[plant]
+x0 = 0.005
+gain = { kind = "switching", g1 = 1.0, g2 = 1.5 }
+disturbance = { kind = "paper", dbar = 4.4 }
+"#;
+
+    fn invalid(text: &str) -> Vec<FieldError> {
+        match Scenario::parse(text, "t") {
+            Err(ScenarioError::Invalid { errors, .. }) => errors,
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn samg1_parses() {
+        let s = Scenario::parse(SAMG1, "t").unwrap();
+        assert_eq!(s.steps_per_sample, 138);
+        assert_eq!(s.total_steps, 5_000_000);
+        assert_eq!(s.samples, 5_000_000u64.div_ceil(138));
+        assert_eq!(s.bounds, Bounds { g1: 1.0, g2: 1.5, dbar: 4.4 });
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        assert!((s.tau_star().unwrap() - 1.3841e-4).abs() < 1e-8);
+        assert_eq!(s.steps_in_sample(s.samples - 1), 5_000_000 % 138);
+    }
+
+    #[test]
+    fn tau_not_multiple_of_h() {
+        let e = invalid(&SAMG1.replace("1.38e-4", "1.385e-4"));
+        assert_eq!(e[0].field, "controller.tau");
+        assert!(e[0].rule.contains("whole number of plant steps"), "{}", e[0].rule);
+    }
+
+    #[test]
+    fn dbar_above_c1_names_assumption() {
+        let e = invalid(&SAMG1.replace("dbar = 4.4", "dbar = 5.5"));
+        assert!(e[0].to_string().contains("Assumption 3"), "{}", e[0]);
+        assert!(e[0].to_string().contains("5.5"));
+    }
+
+    #[test]
+    fn tau_above_tau_star_is_a_loud_warning() {
+        let s = Scenario::parse(&SAMG1.replace("1.38e-4", "1e-3"), "t").unwrap();
+        assert!(s.warnings.iter().any(|w| w.contains("GUARANTEE IS VOID")));
+    }
+
+    #[test]
+    fn unknown_field_is_a_parse_error() {
+        let r = Scenario::parse(&SAMG1.replace("x0 = 0.005", "x0 = 0.005\nxo = 1"), "t");
+        match r {
+            Err(ScenarioError::Parse { message, .. }) => assert!(message.contains("xo"), "{message}"),
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -11,6 +11,7 @@ pub mod control;
 pub mod engine;
 pub mod invariance;
 pub mod plant;
+pub mod record;
 pub mod scenario;
 pub mod theory;
 

@@ -275,8 +275,62 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// Plant steps per wall second.
     pub steps_per_second: f64,
+    /// Simulated time covered, seconds.
+    pub simulated_seconds: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
     /// The scenario's warnings.
     pub warnings: Vec<String>,
+}
+
+impl Summary {
+    /// One line a user can act on: where the state went against the
+    /// guarantee's sets.
+    pub fn verdict(&self) -> String {
+        let timing = match self.tau_over_tau_star {
+            Some(r) if r < 1.0 => format!("tau = {:.4e} < tau* ({:.3} tau*)", self.tau, r),
+            Some(r) => format!(
+                "tau = {:.4e} >= tau* ({:.3} tau*): guarantee void",
+                self.tau, r
+            ),
+            None => "no c1, no tau*".to_string(),
+        };
+        let state = if let Some(b) = self.left_barrier {
+            format!(
+                "LEFT THE BARRIER |x| < eps at t = {:.6} s (step {})",
+                b.t, b.step
+            )
+        } else if self.left_div34_after_entry {
+            "left Div 3 u Div 4 after entering it".to_string()
+        } else if let (Some(e), false) =
+            (self.first_entry_final_set, self.left_final_set_after_entry)
+        {
+            if e.k == 0 {
+                "stayed in the final set (Div 4) at every plant step".to_string()
+            } else {
+                format!(
+                    "entered Div 4 at t = {:.6} s and stayed at every plant step",
+                    e.t
+                )
+            }
+        } else if let Some(e) = self.first_entry_div34 {
+            format!(
+                "entered Div 3 u Div 4 at t = {:.6} s and stayed at every plant step",
+                e.t
+            )
+        } else if self.div34_bound.is_some() {
+            "never reached Div 3 u Div 4".to_string()
+        } else {
+            "stayed inside the barrier at every plant step".to_string()
+        };
+        format!("{state}; {timing}")
+    }
+
+    /// Whether the run kept the guarantee's promise: never left a set it had
+    /// entered.
+    pub fn held(&self) -> bool {
+        self.left_barrier.is_none() && !self.left_div34_after_entry
+    }
 }
 
 /// Excursion counts per level.
@@ -372,8 +426,7 @@ impl SampleStats {
             max_gain: self.max_gain,
             first_entry_div34: level(Level::Div34).and_then(|l| l.entered_at_sample.map(at)),
             left_div34_after_entry: level(Level::Div34).is_some_and(|l| l.excursions > 0),
-            first_entry_final_set: level(Level::FinalSet)
-                .and_then(|l| l.entered_at_sample.map(at)),
+            first_entry_final_set: level(Level::FinalSet).and_then(|l| l.entered_at_sample.map(at)),
             left_final_set_after_entry: level(Level::FinalSet).is_some_and(|l| l.excursions > 0),
             left_barrier: level(Level::Barrier)
                 .and_then(|l| l.first_exit_step)
@@ -393,6 +446,8 @@ impl SampleStats {
             plant_steps,
             wall_seconds,
             steps_per_second: plant_steps as f64 / wall_seconds.max(1e-9),
+            simulated_seconds: plant_steps as f64 * scn.plant.h,
+            realtime_factor: plant_steps as f64 * scn.plant.h / wall_seconds.max(1e-9),
             warnings: scn.warnings.clone(),
         }
     }

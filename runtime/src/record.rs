@@ -86,8 +86,14 @@ pub fn default_run_dir(name: &str) -> PathBuf {
 pub fn write_run(dir: &Path, scn: &Scenario, run: &RunResult) -> io::Result<()> {
     fs::create_dir_all(dir)?;
     write_atomic(&dir.join("scenario.toml"), scn.to_toml().as_bytes())?;
-    write_atomic(&dir.join("samples.csv"), samples_csv(scn, &run.samples).as_bytes())?;
-    write_atomic(&dir.join("trajectory.csv"), trajectory_csv(&run.trajectory).as_bytes())?;
+    write_atomic(
+        &dir.join("samples.csv"),
+        samples_csv(scn, &run.samples).as_bytes(),
+    )?;
+    write_atomic(
+        &dir.join("trajectory.csv"),
+        trajectory_csv(&run.trajectory).as_bytes(),
+    )?;
     write_json(&dir.join("summary.json"), &run.summary)
 }
 

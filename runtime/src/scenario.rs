@@ -268,7 +268,8 @@ impl Scenario {
     /// Plant steps held by sample `k` (the last one may be short).
     pub fn steps_in_sample(&self, k: u64) -> u64 {
         let start = k * self.steps_per_sample;
-        self.steps_per_sample.min(self.total_steps.saturating_sub(start))
+        self.steps_per_sample
+            .min(self.total_steps.saturating_sub(start))
     }
 }
 
@@ -277,7 +278,13 @@ struct Checker {
 }
 
 impl Checker {
-    fn fail(&mut self, field: &str, value: impl fmt::Display, rule: &str, assumption: Option<&str>) {
+    fn fail(
+        &mut self,
+        field: &str,
+        value: impl fmt::Display,
+        rule: &str,
+        assumption: Option<&str>,
+    ) {
         self.errors.push(FieldError {
             field: field.to_string(),
             value: value.to_string(),
@@ -364,7 +371,12 @@ impl ScenarioFile {
             let ratio = ctl.tau / h;
             let n = ratio.round();
             if n < 1.0 {
-                c.fail("controller.tau", ctl.tau, &format!("must be at least one plant step h = {h}"), None);
+                c.fail(
+                    "controller.tau",
+                    ctl.tau,
+                    &format!("must be at least one plant step h = {h}"),
+                    None,
+                );
             } else if (ratio - n).abs() > 1e-9 * n {
                 c.fail(
                     "controller.tau",
@@ -382,9 +394,19 @@ impl ScenarioFile {
         if duration_ok && h_ok {
             let n = (self.duration / h).round();
             if n < 1.0 {
-                c.fail("duration", self.duration, &format!("must be at least one plant step h = {h}"), None);
+                c.fail(
+                    "duration",
+                    self.duration,
+                    &format!("must be at least one plant step h = {h}"),
+                    None,
+                );
             } else if n > 1e13 {
-                c.fail("duration", self.duration, "must be at most 1e13 plant steps", None);
+                c.fail(
+                    "duration",
+                    self.duration,
+                    "must be at most 1e13 plant steps",
+                    None,
+                );
             } else {
                 total_steps = n as u64;
             }
@@ -400,7 +422,12 @@ impl ScenarioFile {
                 let a = c.positive("plant.gain.g1", g1, Some(ASSUMPTION3));
                 let b = c.positive("plant.gain.g2", g2, Some(ASSUMPTION3));
                 if a && b && g1 > g2 {
-                    c.fail("plant.gain.g1", g1, &format!("must be <= plant.gain.g2 = {g2}"), Some(ASSUMPTION3));
+                    c.fail(
+                        "plant.gain.g1",
+                        g1,
+                        &format!("must be <= plant.gain.g2 = {g2}"),
+                        Some(ASSUMPTION3),
+                    );
                 }
                 (g1, g2)
             }
@@ -421,12 +448,22 @@ impl ScenarioFile {
             }
             DisturbanceModel::Paper { dbar } => {
                 if !(dbar.is_finite() && dbar >= 0.0) {
-                    c.fail("plant.disturbance.dbar", dbar, "must be a finite number >= 0", Some(ASSUMPTION3));
+                    c.fail(
+                        "plant.disturbance.dbar",
+                        dbar,
+                        "must be a finite number >= 0",
+                        Some(ASSUMPTION3),
+                    );
                 }
             }
             DisturbanceModel::Worst { varpi } => {
                 if !(varpi.is_finite() && varpi >= 0.0) {
-                    c.fail("plant.disturbance.varpi", varpi, "must be a finite number >= 0", None);
+                    c.fail(
+                        "plant.disturbance.varpi",
+                        varpi,
+                        "must be a finite number >= 0",
+                        None,
+                    );
                 }
             }
         }
@@ -438,17 +475,32 @@ impl ScenarioFile {
         let dbar = self.bounds.dbar.unwrap_or(msup);
         if let Some(v) = self.bounds.g1 {
             if !(v <= mg1) {
-                c.fail("bounds.g1", v, &format!("must be <= the plant gain's minimum {mg1}"), Some(ASSUMPTION3));
+                c.fail(
+                    "bounds.g1",
+                    v,
+                    &format!("must be <= the plant gain's minimum {mg1}"),
+                    Some(ASSUMPTION3),
+                );
             }
         }
         if let Some(v) = self.bounds.g2 {
             if !(v >= mg2) {
-                c.fail("bounds.g2", v, &format!("must be >= the plant gain's maximum {mg2}"), Some(ASSUMPTION3));
+                c.fail(
+                    "bounds.g2",
+                    v,
+                    &format!("must be >= the plant gain's maximum {mg2}"),
+                    Some(ASSUMPTION3),
+                );
             }
         }
         if let Some(v) = self.bounds.dbar {
             if !(v >= msup) {
-                c.fail("bounds.dbar", v, &format!("must be >= the disturbance's supremum {msup}"), Some(ASSUMPTION3));
+                c.fail(
+                    "bounds.dbar",
+                    v,
+                    &format!("must be >= the disturbance's supremum {msup}"),
+                    Some(ASSUMPTION3),
+                );
             }
         }
 
@@ -457,7 +509,9 @@ impl ScenarioFile {
             if c.errors.is_empty() {
                 if let Err(e) = theory::check_assumption3(ctl.eps, c1, g1, g2, dbar) {
                     let (field, value) = match e {
-                        theory::AssumptionError::DbarNotBelowC1 { dbar, .. } => ("bounds.dbar (or the disturbance's supremum)", dbar),
+                        theory::AssumptionError::DbarNotBelowC1 { dbar, .. } => {
+                            ("bounds.dbar (or the disturbance's supremum)", dbar)
+                        }
                         theory::AssumptionError::G1AboveG2 { g1, .. } => ("bounds.g1", g1),
                         theory::AssumptionError::G1NotPositive(v) => ("bounds.g1", v),
                         theory::AssumptionError::DbarNegative(v) => ("bounds.dbar", v),
@@ -500,7 +554,10 @@ impl ScenarioFile {
             _ => LawConfig::Bfa { eps: ctl.eps },
         };
 
-        let trajectory_points = self.output.trajectory_points.unwrap_or(DEFAULT_TRAJECTORY_POINTS);
+        let trajectory_points = self
+            .output
+            .trajectory_points
+            .unwrap_or(DEFAULT_TRAJECTORY_POINTS);
         if trajectory_points == 0 {
             c.fail("output.trajectory_points", 0, "must be >= 1", None);
         }
@@ -584,7 +641,14 @@ disturbance = { kind = "paper", dbar = 4.4 }
         assert_eq!(s.steps_per_sample, 138);
         assert_eq!(s.total_steps, 5_000_000);
         assert_eq!(s.samples, 5_000_000u64.div_ceil(138));
-        assert_eq!(s.bounds, Bounds { g1: 1.0, g2: 1.5, dbar: 4.4 });
+        assert_eq!(
+            s.bounds,
+            Bounds {
+                g1: 1.0,
+                g2: 1.5,
+                dbar: 4.4
+            }
+        );
         assert!(s.warnings.is_empty(), "{:?}", s.warnings);
         assert!((s.tau_star().unwrap() - 1.3841e-4).abs() < 1e-8);
         assert_eq!(s.steps_in_sample(s.samples - 1), 5_000_000 % 138);
@@ -594,7 +658,11 @@ disturbance = { kind = "paper", dbar = 4.4 }
     fn tau_not_multiple_of_h() {
         let e = invalid(&SAMG1.replace("1.38e-4", "1.385e-4"));
         assert_eq!(e[0].field, "controller.tau");
-        assert!(e[0].rule.contains("whole number of plant steps"), "{}", e[0].rule);
+        assert!(
+            e[0].rule.contains("whole number of plant steps"),
+            "{}",
+            e[0].rule
+        );
     }
 
     #[test]
@@ -614,7 +682,9 @@ disturbance = { kind = "paper", dbar = 4.4 }
     fn unknown_field_is_a_parse_error() {
         let r = Scenario::parse(&SAMG1.replace("x0 = 0.005", "x0 = 0.005\nxo = 1"), "t");
         match r {
-            Err(ScenarioError::Parse { message, .. }) => assert!(message.contains("xo"), "{message}"),
+            Err(ScenarioError::Parse { message, .. }) => {
+                assert!(message.contains("xo"), "{message}")
+            }
             other => panic!("{other:?}"),
         }
     }

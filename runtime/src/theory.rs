@@ -288,7 +288,11 @@ mod tests {
         let f = bound_forms(0.01, 5.0, 1.5, Some(4.4));
         assert!(close(f.proof_case1_imposed, 0.01 / (1.5 * 36.0), 1e-15));
         assert!(close(f.proof_closing, 0.01 / 36.0, 1e-15));
-        assert!(close(f.proof_case2.unwrap(), 0.01 / (1.5 * 5.4 * 5.4), 1e-15));
+        assert!(close(
+            f.proof_case2.unwrap(),
+            0.01 / (1.5 * 5.4 * 5.4),
+            1e-15
+        ));
         // (4.4/5.4 + 5/6) * 0.01 / (1.5 * 9.4)
         let exact = (4.4 / 5.4 + 5.0 / 6.0) * 0.01 / (1.5 * 9.4);
         assert!(close(f.proof_case1_exact.unwrap(), exact, 1e-15));
@@ -314,7 +318,11 @@ mod tests {
         assert!(close(task_design(1.38e-4, 5.0, 1.5), 9.9705e-3, 1e-9));
         // feasibility for samg1's tau: (sqrt(0.01/1.38e-4) - 1)/1.5 = 5.00833...
         let f = task_feasibility(0.01, 1.38e-4, 1.5, Some(4.4));
-        assert!(close(f.c1_max, ((0.01f64 / 1.38e-4).sqrt() - 1.0) / 1.5, 1e-15));
+        assert!(close(
+            f.c1_max,
+            ((0.01f64 / 1.38e-4).sqrt() - 1.0) / 1.5,
+            1e-15
+        ));
         assert!(close(f.c1_max, 5.008377, 1e-6), "{}", f.c1_max);
     }
 
@@ -390,7 +398,12 @@ mod tests {
             Err(AssumptionError::C1NotPositive(-1.0))
         );
         assert!(check_assumption3(f64::NAN, 5.0, 1.0, 1.5, 4.4).is_err());
-        let msg = check_assumption3(0.01, 5.0, 1.0, 1.5, 5.0).unwrap_err().to_string();
-        assert!(msg.contains("Assumption 3") && msg.contains("dbar < c1"), "{msg}");
+        let msg = check_assumption3(0.01, 5.0, 1.0, 1.5, 5.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("Assumption 3") && msg.contains("dbar < c1"),
+            "{msg}"
+        );
     }
 }

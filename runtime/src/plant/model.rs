@@ -297,7 +297,10 @@ mod tests {
             f.advance();
         }
         assert!(worst < 1e-11, "drift {worst}");
-        assert!(sign_mismatch <= 2, "{sign_mismatch} sign flips differ from libm");
+        assert!(
+            sign_mismatch <= 2,
+            "{sign_mismatch} sign flips differ from libm"
+        );
     }
 
     #[test]

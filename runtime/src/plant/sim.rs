@@ -152,7 +152,10 @@ mod tests {
         let e1 = error_at_one_second(Integrator::Euler, 1e-3);
         let e2 = error_at_one_second(Integrator::Euler, 5e-4);
         let ratio = e1 / e2;
-        assert!((1.8..2.2).contains(&ratio), "Euler ratio {ratio} ({e1}, {e2})");
+        assert!(
+            (1.8..2.2).contains(&ratio),
+            "Euler ratio {ratio} ({e1}, {e2})"
+        );
     }
 
     #[test]
@@ -160,7 +163,10 @@ mod tests {
         let e1 = error_at_one_second(Integrator::Rk4, 4e-2);
         let e2 = error_at_one_second(Integrator::Rk4, 2e-2);
         let ratio = e1 / e2;
-        assert!((14.0..18.0).contains(&ratio), "RK4 ratio {ratio} ({e1}, {e2})");
+        assert!(
+            (14.0..18.0).contains(&ratio),
+            "RK4 ratio {ratio} ({e1}, {e2})"
+        );
         assert!(e2 < 1e-3 * error_at_one_second(Integrator::Euler, 2e-2));
     }
 

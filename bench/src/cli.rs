@@ -1,0 +1,67 @@
+//! The clap definitions of `tauguard`: their doc comments are the help text.
+//! Nothing here does work; `command/` does.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+/// tauguard: a hardware-in-the-loop runtime for sampled-data controllers,
+/// holding the real sampling against the bound tau* = eps/(g2 c1 + 1)^2.
+#[derive(Debug, Parser)]
+#[command(name = "tauguard", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a scenario in-process (lockstep, deterministic) and write a run folder.
+    Sim(SimArgs),
+    /// Validate a scenario file and print what the theory says of it.
+    Check(CheckArgs),
+    /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
+    Tune(TuneArgs),
+}
+
+/// `tauguard sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Run folder (default: a fresh folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not draw the plots.
+    #[arg(long)]
+    pub no_plot: bool,
+}
+
+/// `tauguard check`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+}
+
+/// `tauguard tune`.
+#[derive(Debug, clap::Args)]
+pub struct TuneArgs {
+    /// Barrier half-width eps.
+    #[arg(long)]
+    pub eps: Option<f64>,
+    /// Sampling period tau, seconds.
+    #[arg(long)]
+    pub tau: Option<f64>,
+    /// Actuator capacity c1.
+    #[arg(long)]
+    pub c1: Option<f64>,
+    /// Upper bound g2 of the input gain.
+    #[arg(long)]
+    pub g2: f64,
+    /// Disturbance bound dbar (optional: gives the admissible c1 interval).
+    #[arg(long)]
+    pub dbar: Option<f64>,
+}

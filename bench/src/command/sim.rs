@@ -1,0 +1,65 @@
+//! `tauguard sim SCENARIO [--out DIR]`: the in-process lockstep engine.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use tauguard::{engine, record, Scenario};
+
+use crate::cli::SimArgs;
+use crate::print;
+
+/// A progress bar that stays hidden for the first second, so short runs
+/// print nothing but their result.
+pub struct LateBar {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
+}
+
+impl LateBar {
+    /// A hidden bar over `0..=1000`.
+    pub fn new(label: &str) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed}, eta {eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_message(label.to_string());
+        LateBar {
+            bar,
+            start: Instant::now(),
+            shown: false,
+        }
+    }
+
+    /// Report progress as a fraction in `[0, 1]`.
+    pub fn set(&mut self, fraction: f64) {
+        if !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.set_position((fraction * 1000.0) as u64);
+    }
+
+    /// Remove the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Simulate, write the run folder, print the summary.
+pub fn run(a: SimArgs) -> Result<ExitCode> {
+    let scn = Scenario::load(&a.scenario)?;
+    print::warnings(&scn);
+    let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
+    let mut bar = LateBar::new(&scn.name);
+    let result = engine::run_in_process(&scn, |f| bar.set(f));
+    bar.finish();
+    record::write_run(&dir, &scn, &result)
+        .with_context(|| format!("writing run folder {}", dir.display()))?;
+    print::summary(&result.summary);
+    println!("run folder    {}", dir.display());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,110 @@
+//! `tauguard tune`: the paper's three tasks (Remark "tasks") from one
+//! relation `tau < eps/(g2 c1 + 1)^2`, plus the proof's other bound forms.
+
+use std::process::ExitCode;
+
+use anyhow::{bail, Result};
+use tauguard::theory;
+
+use crate::cli::TuneArgs;
+
+fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => {
+            bail!("--{name} = {x}: must be a finite number > 0")
+        }
+        other => Ok(other),
+    }
+}
+
+/// Solve for the missing one of eps/tau/c1 and print all three tasks.
+pub fn run(a: TuneArgs) -> Result<ExitCode> {
+    let eps = positive("eps", a.eps)?;
+    let tau = positive("tau", a.tau)?;
+    let c1 = positive("c1", a.c1)?;
+    let g2 = positive("g2", Some(a.g2))?.unwrap_or(a.g2);
+    if let Some(d) = a.dbar {
+        if !(d.is_finite() && d >= 0.0) {
+            bail!("--dbar = {d}: must be a finite number >= 0 (Assumption 3)");
+        }
+    }
+    let (eps, tau, c1, solved) = match (eps, tau, c1) {
+        (Some(e), Some(t), Some(c)) => (e, t, c, None),
+        (Some(e), None, Some(c)) => (e, theory::task_discretization(e, c, g2), c, Some("tau")),
+        (None, Some(t), Some(c)) => (theory::task_design(t, c, g2), t, c, Some("eps")),
+        (Some(e), Some(t), None) => {
+            let f = theory::task_feasibility(e, t, g2, a.dbar);
+            if f.c1_max <= 0.0 {
+                bail!("--eps = {e}, --tau = {t}: tau >= eps, so no c1 > 0 satisfies tau < eps/(g2 c1 + 1)^2");
+            }
+            (e, t, f.c1_max, Some("c1"))
+        }
+        _ => bail!("give at least two of --eps, --tau, --c1 (plus --g2)"),
+    };
+    println!("relation   tau < eps / (g2 c1 + 1)^2   (Theorem/Proposition \"sppp\"), g2 = {g2}");
+    if let Some(which) = solved {
+        println!("solved for {which} (a supremum/infimum: the inequality is strict)");
+    }
+    println!();
+    println!(
+        "task 1, discretization  (eps = {eps}, c1 = {c1})  ->  tau < {:.6e} s",
+        theory::task_discretization(eps, c1, g2)
+    );
+    println!(
+        "task 2, design          (tau = {tau:.6e}, c1 = {c1})  ->  eps > {:.6e}",
+        theory::task_design(tau, c1, g2)
+    );
+    let f = theory::task_feasibility(eps, tau, g2, a.dbar);
+    println!(
+        "task 3, feasibility     (eps = {eps}, tau = {tau:.6e})  ->  c1 < {:.6}",
+        f.c1_max
+    );
+    match (a.dbar, f.admissible) {
+        (Some(d), Some((lo, hi))) => println!("                        admissible c1 in ({lo}, {hi:.6}) (Assumption 3 needs c1 > dbar = {d})"),
+        (Some(d), None) => println!("                        NO admissible c1: dbar = {d} >= c1_max (Assumption 3 needs dbar < c1)"),
+        _ => {}
+    }
+    println!("  (the paper calls task 3 the \"minimal acceptable c1\"; the relation bounds c1 from above, see docs/THEORY.md)");
+    println!();
+    let forms = theory::bound_forms(eps, c1, g2, a.dbar);
+    println!("bound forms the paper writes, for eps = {eps}, c1 = {c1}, g2 = {g2}:");
+    println!(
+        "  theorem        eps/(g2 c1+1)^2          {:.6e}   (enforced)",
+        forms.theorem
+    );
+    println!(
+        "  proof case 1   eps/(g2 (c1+1)^2)        {:.6e}",
+        forms.proof_case1_imposed
+    );
+    if let Some(v) = forms.proof_case1_exact {
+        println!("  proof case 1   exact, before simplif.   {v:.6e}");
+    }
+    if let Some(v) = forms.proof_case2 {
+        println!("  proof case 2   eps/(g2 (dbar+1)^2)      {v:.6e}");
+    }
+    println!(
+        "  proof closing  eps/(c1+1)^2             {:.6e}",
+        forms.proof_closing
+    );
+    if solved.is_none() {
+        let ts = forms.theorem;
+        let ok = tau < ts;
+        println!();
+        println!(
+            "tau = {tau:.6e} {} tau* = {ts:.6e} ({:.4} tau*): {}",
+            if ok { "<" } else { ">=" },
+            tau / ts,
+            if ok {
+                "the guarantee holds"
+            } else {
+                "THE GUARANTEE IS VOID"
+            }
+        );
+        return Ok(if ok {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        });
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,27 @@
+//! `tauguard`, the user's CLI: parses arguments and dispatches to one file
+//! per subcommand in `command/`. Exit codes: 0 ok, 1 the run's verdict
+//! failed, 2 bad input or an error.
+
+mod cli;
+mod command;
+mod print;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = cli::Cli::parse();
+    let result = match cli.command {
+        cli::Command::Sim(a) => command::sim::run(a),
+        cli::Command::Check(a) => command::check::run(a),
+        cli::Command::Tune(a) => command::tune::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("tauguard: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

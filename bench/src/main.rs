@@ -4,6 +4,7 @@
 
 mod cli;
 mod command;
+mod plot;
 mod print;
 
 use std::process::ExitCode;

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tauguard::{engine, record, Scenario};
 
 use crate::cli::SimArgs;
-use crate::print;
+use crate::{plot, print};
 
 /// A progress bar that stays hidden for the first second, so short runs
 /// print nothing but their result.
@@ -59,6 +59,9 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
     bar.finish();
     record::write_run(&dir, &scn, &result)
         .with_context(|| format!("writing run folder {}", dir.display()))?;
+    if !a.no_plot {
+        plot::run_plots(&dir, &scn, &result.samples, &result.trajectory)?;
+    }
     print::summary(&result.summary);
     println!("run folder    {}", dir.display());
     Ok(ExitCode::SUCCESS)

@@ -1,0 +1,217 @@
+//! SVG plots of a run: x(t) over the division bands with the barrier, and
+//! u(t) with the actuator limits +-c1.
+
+use std::path::Path;
+
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use tauguard::engine::{SampleRecord, TrajectoryPoint};
+use tauguard::Scenario;
+
+fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("plot: {e:?}")
+}
+
+/// `x.svg`: the trajectory envelope with Div 4, Div 3, Div 2 shaded and the
+/// barrier `+-eps` dashed; `zoom` frames the barrier whatever the state did.
+pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool) -> Result<()> {
+    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let t_end = traj.last().map_or(scn.duration, |p| p.t).max(1e-12);
+    let frame = 1.15 * scn.eps;
+    let lo = traj
+        .iter()
+        .map(|p| p.x_min)
+        .filter(|v| v.is_finite())
+        .fold(-frame, f64::min);
+    let hi = traj
+        .iter()
+        .map(|p| p.x_max)
+        .filter(|v| v.is_finite())
+        .fold(frame, f64::max);
+    let (ylo, yhi) = if zoom {
+        (-frame, frame)
+    } else {
+        (lo * 1.02, hi * 1.02)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: x(t), every plant step (envelope){}",
+                scn.name,
+                if zoom { ", near the barrier" } else { "" }
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..t_end, ylo..yhi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("x")
+        .y_label_formatter(&|v| format!("{v:.3e}"))
+        .draw()
+        .map_err(err)?;
+    if let Some(d) = scn.divisions() {
+        let bands = [
+            (
+                d.div34_bound,
+                scn.eps,
+                RGBColor(250, 200, 120),
+                "Div 2 (saturation)",
+            ),
+            (
+                d.final_set_bound,
+                d.div34_bound,
+                RGBColor(250, 240, 150),
+                "Div 3",
+            ),
+            (
+                0.0,
+                d.final_set_bound,
+                RGBColor(170, 230, 170),
+                "Div 4 (final set)",
+            ),
+        ];
+        for (a, b, color, label) in bands {
+            let style = color.mix(0.5).filled();
+            chart
+                .draw_series([
+                    Rectangle::new([(0.0, a), (t_end, b)], style),
+                    Rectangle::new([(0.0, -b), (t_end, -a)], style),
+                ])
+                .map_err(err)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 18, y + 5)], color.mix(0.6).filled())
+                });
+        }
+    }
+    for y in [scn.eps, -scn.eps] {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.0, y), (t_end, y)],
+                8,
+                5,
+                RED.stroke_width(2),
+            ))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(vec![], RED)))
+        .map_err(err)?
+        .label("barrier +-eps")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+    let clip = |v: f64| v.clamp(ylo, yhi);
+    chart
+        .draw_series(LineSeries::new(
+            traj.iter().map(|p| (p.t, clip(p.x_max))),
+            BLUE.mix(0.5),
+        ))
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(
+            traj.iter().map(|p| (p.t, clip(p.x_min))),
+            BLUE.mix(0.5),
+        ))
+        .map_err(err)?
+        .label("x(t) min/max")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// `u.svg`: the held command with `+-c1`.
+pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord]) -> Result<()> {
+    let root = SVGBackend::new(path, (1000, 460)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let t_end = samples
+        .last()
+        .map_or(scn.duration, |s| s.t + s.steps as f64 * scn.plant.h)
+        .max(1e-12);
+    let umax = samples.iter().map(|s| s.u.abs()).fold(0.0, f64::max);
+    let c1 = scn.c1.unwrap_or(umax);
+    let lim = (1.15 * c1)
+        .max(1e-9)
+        .max(umax.min(10.0 * c1.max(1e-9)) * 1.05);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{}: u(t), zero-order hold", scn.name),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_end, -lim..lim)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("u")
+        .draw()
+        .map_err(err)?;
+    if let Some(c1) = scn.c1 {
+        for y in [c1, -c1] {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(0.0, y), (t_end, y)],
+                    8,
+                    5,
+                    RED.stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![], RED)))
+            .map_err(err)?
+            .label("+-c1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+    }
+    // Staircase of the held signal, thinned to ~4000 stairs so the SVG stays small.
+    let stride = (samples.len() / 4000).max(1);
+    let mut pts = Vec::with_capacity(2 * samples.len() / stride + 2);
+    for s in samples.iter().step_by(stride) {
+        let u = s.u.clamp(-lim, lim);
+        pts.push((s.t, u));
+        pts.push((s.t + (stride as f64) * s.steps as f64 * scn.plant.h, u));
+    }
+    chart
+        .draw_series(LineSeries::new(pts, BLUE.stroke_width(1)))
+        .map_err(err)?
+        .label("u_k held")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// Draw both run plots into `dir`.
+pub fn run_plots(
+    dir: &Path,
+    scn: &Scenario,
+    samples: &[SampleRecord],
+    traj: &[TrajectoryPoint],
+) -> Result<()> {
+    state(&dir.join("x.svg"), scn, traj, false)?;
+    let far = traj
+        .iter()
+        .any(|p| p.x_min.abs().max(p.x_max.abs()) > 20.0 * scn.eps);
+    if far {
+        state(&dir.join("x-zoom.svg"), scn, traj, true)?;
+    }
+    command(&dir.join("u.svg"), scn, samples)
+}

@@ -22,6 +22,14 @@ pub enum Command {
     Sim(SimArgs),
     /// Validate a scenario file and print what the theory says of it.
     Check(CheckArgs),
+    /// Launch the plant and controller processes over shared memory, wait, gather the run folder.
+    Run(RunArgs),
+    /// (internal) Run as the plant process; what `tauguard-plant` runs.
+    #[command(hide = true)]
+    Plant(plant_proc::Args),
+    /// (internal) Run as the controller process; what `tauguard-controller` runs.
+    #[command(hide = true)]
+    Controller(controller_proc::Args),
     /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
     Tune(TuneArgs),
 }
@@ -37,6 +45,25 @@ pub struct SimArgs {
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
+}
+
+/// `tauguard run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Time mode.
+    #[arg(long, default_value = "lockstep")]
+    pub mode: tauguard::Mode,
+    /// Run folder (default: a fresh folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not draw the plots.
+    #[arg(long)]
+    pub no_plot: bool,
+    /// Seconds a process may stay silent before its peer declares it hung.
+    #[arg(long, default_value_t = 2.0)]
+    pub peer_timeout: f64,
 }
 
 /// `tauguard check`.

@@ -17,6 +17,9 @@ fn main() -> ExitCode {
         cli::Command::Sim(a) => command::sim::run(a),
         cli::Command::Check(a) => command::check::run(a),
         cli::Command::Tune(a) => command::tune::run(a),
+        cli::Command::Run(a) => command::run::run(a),
+        cli::Command::Plant(a) => return plant_proc::main_with(a),
+        cli::Command::Controller(a) => return controller_proc::main_with(a),
     };
     match result {
         Ok(code) => code,

@@ -4,7 +4,7 @@
 //! The multi-process lockstep plant runs the same [`LockstepPlant`], so both
 //! produce the same bits.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlLaw, Law};
 use crate::invariance::{InvarianceWatch, Level};
@@ -201,7 +201,7 @@ impl LockstepPlant {
 }
 
 /// `{k, t}` of an event at a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SampleEvent {
     /// Sample index.
     pub k: u64,
@@ -210,7 +210,7 @@ pub struct SampleEvent {
 }
 
 /// `{t}` of an event at a plant step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepEvent {
     /// Plant step.
     pub step: u64,
@@ -219,7 +219,7 @@ pub struct StepEvent {
 }
 
 /// Everything a run's `summary.json` holds about the control loop.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -334,7 +334,7 @@ impl Summary {
 }
 
 /// Excursion counts per level.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Excursions {
     /// Out of the barrier.
     pub barrier: u64,

@@ -9,10 +9,47 @@
 
 pub mod control;
 pub mod engine;
+pub mod exit;
+pub mod histo;
 pub mod invariance;
+pub mod launch;
 pub mod plant;
 pub mod record;
 pub mod scenario;
 pub mod theory;
+pub mod timing;
+pub mod transport;
 
 pub use scenario::Scenario;
+
+/// Time mode of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Deterministic: the plant is the time master and waits for `u_k`
+    /// before integrating `[t_k, t_{k+1})`.
+    Lockstep,
+    /// Free-running: the plant integrates against CLOCK_MONOTONIC and the
+    /// controller wakes at absolute deadlines.
+    Realtime,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "lockstep" => Ok(Mode::Lockstep),
+            "realtime" => Ok(Mode::Realtime),
+            other => Err(format!("mode {other:?}: must be lockstep or realtime")),
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        })
+    }
+}

@@ -68,9 +68,79 @@ pub fn trajectory_csv(points: &[TrajectoryPoint]) -> String {
     s.push_str(TRAJECTORY_HEADER);
     s.push('\n');
     for p in points {
-        let _ = writeln!(s, "{},{},{},{},{}", p.t, p.x, p.x_min, p.x_max, p.u);
+        trajectory_row(&mut s, p);
     }
     s
+}
+
+/// A CSV file streamed while a run goes: rows are formatted into a buffer
+/// and written out in whole lines, so a crash leaves a file that ends at a
+/// row boundary (at worst missing the rows since the last write).
+#[derive(Debug)]
+pub struct CsvStream {
+    file: fs::File,
+    buf: String,
+    path: PathBuf,
+    rows: u64,
+}
+
+/// Bytes buffered before a write.
+const CSV_CHUNK: usize = 1 << 16;
+
+impl CsvStream {
+    /// Create `path` and write `header`.
+    pub fn create(path: &Path, header: &str) -> io::Result<CsvStream> {
+        let file = fs::File::create(path)?;
+        let mut s = CsvStream {
+            file,
+            buf: String::with_capacity(CSV_CHUNK * 2),
+            path: path.to_path_buf(),
+            rows: 0,
+        };
+        s.buf.push_str(header);
+        s.buf.push('\n');
+        s.write_out()?;
+        Ok(s)
+    }
+
+    /// The buffer to format one complete row (with its newline) into.
+    pub fn row(&mut self) -> &mut String {
+        self.rows += 1;
+        &mut self.buf
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Write the buffer out when it is large (call between rows).
+    pub fn maybe_flush(&mut self) -> io::Result<()> {
+        if self.buf.len() >= CSV_CHUNK {
+            self.write_out()?;
+        }
+        Ok(())
+    }
+
+    /// Write everything buffered now.
+    pub fn write_out(&mut self) -> io::Result<()> {
+        use io::Write;
+        self.file.write_all(self.buf.as_bytes())?;
+        self.buf.clear();
+        Ok(())
+    }
+
+    /// Write everything and sync to disk.
+    pub fn finish(mut self) -> io::Result<PathBuf> {
+        self.write_out()?;
+        self.file.sync_all()?;
+        Ok(self.path)
+    }
+}
+
+/// One `trajectory.csv` row.
+pub fn trajectory_row(out: &mut String, p: &TrajectoryPoint) {
+    let _ = writeln!(out, "{},{},{},{},{}", p.t, p.x, p.x_min, p.x_max, p.u);
 }
 
 /// A fresh run folder under `runs/`: `runs/<name>-<unix seconds>-<pid>`.
@@ -125,6 +195,29 @@ pub fn read_samples_csv(path: &Path) -> io::Result<Vec<SampleRecord>> {
             x: num(f[2])?,
             u: num(f[3])?,
             steps: f[5].parse().map_err(|_| bad(i + 1, "bad steps"))?,
+        });
+    }
+    Ok(out)
+}
+
+/// Parse `trajectory.csv` back (for plots and reports).
+pub fn read_trajectory_csv(path: &Path) -> io::Result<Vec<TrajectoryPoint>> {
+    let text = fs::read_to_string(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<f64> = line.split(',').filter_map(|v| v.parse().ok()).collect();
+        if f.len() != 5 {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{}:{}: expected 5 numbers", path.display(), i + 1),
+            ));
+        }
+        out.push(TrajectoryPoint {
+            t: f[0],
+            x: f[1],
+            x_min: f[2],
+            x_max: f[3],
+            u: f[4],
         });
     }
     Ok(out)

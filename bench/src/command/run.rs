@@ -1,0 +1,84 @@
+//! `tauguard run SCENARIO`: launch the plant and controller processes over
+//! iceoryx2 shared memory, wait for both, gather and print the run folder.
+
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use tauguard::engine::Summary;
+use tauguard::launch::{self, LaunchSpec, ProcessCommand};
+use tauguard::{record, Scenario};
+
+use crate::cli::RunArgs;
+use crate::{plot, print};
+
+/// This executable in a role: `tauguard plant ...` / `tauguard controller ...`
+/// (so a fresh `cargo run --bin tauguard` has everything it starts).
+pub fn self_role(role: &str) -> Result<ProcessCommand> {
+    Ok(ProcessCommand {
+        program: std::env::current_exe().context("locating the tauguard executable")?,
+        args: vec![role.into()],
+    })
+}
+
+/// Launch, gather, plot, print.
+pub fn run(a: RunArgs) -> Result<ExitCode> {
+    let scn = Scenario::load(&a.scenario)?;
+    print::warnings(&scn);
+    let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
+    let spec = LaunchSpec {
+        dir: dir.clone(),
+        mode: a.mode,
+        plant: self_role("plant")?,
+        controller: self_role("controller")?,
+        peer_timeout: a.peer_timeout,
+    };
+    let outcome = launch::launch(&scn, &spec).context("launching the processes")?;
+    let summary = launch::gather(&dir, &outcome).context("gathering the run folder")?;
+    if !outcome.ok() {
+        eprintln!("run FAILED:");
+        for p in [&outcome.plant, &outcome.controller] {
+            eprintln!("  {} (pid {}, after {:.3} s)", p.how, p.pid, p.wall_seconds);
+        }
+        if let Some(r) = outcome.first_failure {
+            eprintln!(
+                "  first to fail: {}; see {}",
+                r.name(),
+                dir.join(format!("{}.log", r.name())).display()
+            );
+        }
+        eprintln!(
+            "run folder    {} (records up to the failure)",
+            dir.display()
+        );
+        let code = [&outcome.plant, &outcome.controller]
+            .iter()
+            .filter_map(|p| p.code.filter(|c| *c != 0))
+            .next()
+            .unwrap_or(3);
+        return Ok(ExitCode::from(code.clamp(1, 255) as u8));
+    }
+    let s: Summary =
+        serde_json::from_value(summary.clone()).context("reading the plant's summary")?;
+    if !a.no_plot {
+        let samples = record::read_samples_csv(&dir.join("samples.csv"))?;
+        let traj = record::read_trajectory_csv(&dir.join("trajectory.csv"))?;
+        plot::run_plots(&dir, &scn, &samples, &traj)?;
+    }
+    print::summary(&s);
+    if let Some(rtt) = summary.pointer("/transport/handshake_rtt_ns") {
+        let g = |k: &str| rtt.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+        println!(
+            "handshake     round trip p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
+            g("p50"),
+            g("p99"),
+            g("p999"),
+            g("max")
+        );
+    }
+    println!("run folder    {}", dir.display());
+    Ok(if s.held() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

@@ -1,0 +1,58 @@
+//! The controller process: evaluates the scenario's control law on each
+//! sample it receives over shared memory and publishes `u_k`, pinned to the
+//! scenario's core. It records what it computed (`controller.csv`,
+//! `controller.json`).
+
+mod lockstep;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use tauguard::exit;
+pub use tauguard::Mode;
+
+/// Arguments of the controller process.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(
+    name = "tauguard-controller",
+    version,
+    about = "tauguard's controller process"
+)]
+pub struct Args {
+    /// Scenario file.
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Run id (names the shared-memory services).
+    #[arg(long)]
+    pub run_id: String,
+    /// Folder to record into.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Time mode.
+    #[arg(long, default_value = "lockstep")]
+    pub mode: Mode,
+    /// Give up when the plant has not connected within this many seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub connect_timeout: f64,
+    /// Declare the plant stale when no state arrives for this many seconds.
+    #[arg(long, default_value_t = 2.0)]
+    pub peer_timeout: f64,
+}
+
+/// Run the controller process; returns its exit code (documented in README.md).
+pub fn main_with(args: Args) -> ExitCode {
+    let r = match args.mode {
+        Mode::Lockstep => lockstep::run(&args),
+        Mode::Realtime => Err(exit::Failure::new(
+            exit::BAD_INPUT,
+            "--mode realtime is not built yet",
+        )),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("tauguard-controller: error: {f}");
+            ExitCode::from(f.code)
+        }
+    }
+}

@@ -1,0 +1,147 @@
+//! Lockstep plant: publish `x_k`, wait for `u_k` with the same k, integrate
+//! `tau/h` steps with it held, repeat. While waiting it writes the previous
+//! sample's record, so recording costs the loop nothing.
+
+use std::fs;
+use std::time::Duration;
+
+use anyhow::Context;
+use serde::Serialize;
+use tauguard::engine::{LockstepPlant, SampleRecord, SampleStats, Summary};
+use tauguard::exit::{self, secs, Failure};
+use tauguard::histo::{NsHistogram, Percentiles};
+use tauguard::record::{self, CsvStream};
+use tauguard::timing::{self, PinOutcome};
+use tauguard::transport::{self, msg, PlantLink, PlantState, RunId};
+use tauguard::Scenario;
+
+use crate::Args;
+
+/// What the plant process writes to `plant.json`.
+#[derive(Debug, Serialize)]
+pub struct PlantReport {
+    /// The loop's summary, as `tauguard sim` computes it.
+    pub summary: Summary,
+    /// Publish of `x_k` to receipt of `u_k`, per sample.
+    pub handshake_rtt_ns: Percentiles,
+    /// Commands that were not finite: never applied, the safe command 0 was held instead.
+    pub non_finite_commands: u64,
+    /// Commands with another sample index than the one awaited (dropped).
+    pub unexpected_commands: u64,
+    /// Stale iceoryx2 nodes removed at start.
+    pub stale_nodes_removed: usize,
+    /// Core pinning.
+    pub pin: Option<PinOutcome>,
+    /// Process id.
+    pub pid: u32,
+}
+
+fn io(e: anyhow::Error) -> Failure {
+    Failure::new(exit::IO, format!("{e:#}"))
+}
+
+/// Run the lockstep plant.
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
+    let run = RunId::new(&args.run_id)?;
+    fs::create_dir_all(&args.out).map_err(|e| io(e.into()))?;
+    transport::quiet_logs();
+    let stale = transport::cleanup_dead_nodes();
+    let pin = scn.plant_core.map(timing::pin_to_core);
+    let mut link = PlantLink::open_plant(&run)?;
+    link.wait_for_peer(secs(args.connect_timeout))?;
+    let timeout = secs(args.peer_timeout);
+
+    let div = scn.divisions();
+    let mut samples = CsvStream::create(&args.out.join("samples.csv"), record::SAMPLES_HEADER)
+        .context("creating samples.csv")
+        .map_err(io)?;
+    let mut lp = LockstepPlant::new(&scn);
+    let mut stats = SampleStats::new(&scn);
+    let mut rtt = NsHistogram::new();
+    let mut pending: Option<SampleRecord> = None;
+    let (mut last_u, mut last_k) = (0.0, msg::NO_COMMAND);
+    let (mut non_finite, mut unexpected) = (0u64, 0u64);
+    let start = std::time::Instant::now();
+
+    while let Some(s) = lp.sample() {
+        let sent = timing::mono_ns();
+        let mut m = PlantState::new();
+        m.seq = s.k;
+        m.step = s.step;
+        m.t = s.t;
+        m.x = s.x;
+        m.u_applied = last_u;
+        m.u_k = last_k;
+        m.mono_ns = sent;
+        link.send(m)?;
+        // The controller is computing u_k now: record the previous sample.
+        if let Some(r) = pending.take() {
+            record::sample_row(samples.row(), &r, div.map(|d| d.classify(r.x).number()));
+            samples.maybe_flush().map_err(|e| io(e.into()))?;
+        }
+        let k = s.k;
+        let cmd = link.recv_until(timeout, |c| {
+            let ok = c.k == k && c.flags & msg::CMD_FINAL == 0;
+            if !ok {
+                unexpected += 1;
+            }
+            ok
+        })?;
+        rtt.record(timing::mono_ns().saturating_sub(sent));
+        let u = if cmd.u.is_finite() {
+            cmd.u
+        } else {
+            non_finite += 1;
+            0.0
+        };
+        let r = lp.apply(u);
+        stats.add(&r);
+        last_u = u;
+        last_k = k;
+        pending = Some(r);
+    }
+    if let Some(r) = pending.take() {
+        record::sample_row(samples.row(), &r, div.map(|d| d.classify(r.x).number()));
+    }
+    let wall = start.elapsed().as_secs_f64();
+    samples
+        .finish()
+        .context("writing samples.csv")
+        .map_err(io)?;
+
+    // Tell the controller the run is over and give it a moment to read it
+    // (a sample sent just before its publisher goes away can be lost).
+    let mut fin = PlantState::new();
+    fin.flags = msg::STATE_FINAL;
+    fin.seq = lp.steps() / scn.steps_per_sample.max(1) + 1;
+    fin.step = lp.steps();
+    fin.t = lp.steps() as f64 * scn.plant.h;
+    fin.x = lp.final_state();
+    fin.mono_ns = timing::mono_ns();
+    link.send(fin)?;
+    let _ = link.recv_until(Duration::from_millis(500), |c| {
+        c.flags & msg::CMD_FINAL != 0
+    });
+
+    let final_x = lp.final_state();
+    let steps = lp.steps();
+    let (watch, trajectory) = lp.finish();
+    record::write_atomic(
+        &args.out.join("trajectory.csv"),
+        record::trajectory_csv(&trajectory).as_bytes(),
+    )
+    .map_err(|e| io(e.into()))?;
+    let summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
+    let report = PlantReport {
+        summary,
+        handshake_rtt_ns: rtt.percentiles(),
+        non_finite_commands: non_finite,
+        unexpected_commands: unexpected,
+        stale_nodes_removed: stale,
+        pin,
+        pid: std::process::id(),
+    };
+    record::write_json(&args.out.join("plant.json"), &report).map_err(|e| io(e.into()))?;
+    Ok(())
+}

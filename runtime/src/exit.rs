@@ -1,0 +1,101 @@
+//! The exit codes of tauguard's processes (documented in README.md), shared
+//! by the plant and controller processes and by the launcher that reads them.
+
+/// The run completed.
+pub const OK: u8 = 0;
+/// The run completed but its verdict failed (the launcher only).
+pub const VERDICT_FAILED: u8 = 1;
+/// Bad input: scenario, arguments, run id.
+pub const BAD_INPUT: u8 = 2;
+/// The peer process died or disconnected mid-run.
+pub const PEER_LOST: u8 = 3;
+/// The peer stayed silent past the timeout (hung).
+pub const PEER_TIMEOUT: u8 = 4;
+/// The transport failed (iceoryx2 error, incompatible layout).
+pub const TRANSPORT: u8 = 5;
+/// The peer broke the protocol (sequence gap, wrong sample index).
+pub const PROTOCOL: u8 = 6;
+/// Writing the run's records failed.
+pub const IO: u8 = 7;
+/// Interrupted by SIGINT or SIGTERM; records flushed.
+pub const INTERRUPTED: u8 = 130;
+
+/// A short name for an exit code.
+pub fn describe(code: i32) -> &'static str {
+    match code {
+        0 => "ok",
+        1 => "verdict failed",
+        2 => "bad input",
+        3 => "peer lost (died or disconnected)",
+        4 => "peer timeout (hung)",
+        5 => "transport error",
+        6 => "protocol error",
+        7 => "i/o error",
+        130 => "interrupted",
+        _ => "unexpected exit code",
+    }
+}
+
+/// A process failure with the exit code it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    /// Exit code (one of this module's constants).
+    pub code: u8,
+    /// What happened, with its causes.
+    pub message: String,
+}
+
+impl Failure {
+    /// A failure with `code` and the error's whole chain of causes.
+    pub fn new(code: u8, error: impl std::fmt::Display) -> Self {
+        Failure {
+            code,
+            message: error.to_string(),
+        }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (exit {}: {})",
+            self.message,
+            self.code,
+            describe(self.code as i32)
+        )
+    }
+}
+
+impl From<crate::transport::ChannelError> for Failure {
+    fn from(e: crate::transport::ChannelError) -> Self {
+        use crate::transport::ChannelError as C;
+        let code = match e {
+            C::BadRunId => BAD_INPUT,
+            C::LayoutVersion { .. } | C::IncompatibleLayout(_) => PROTOCOL,
+            _ => TRANSPORT,
+        };
+        Failure::new(code, e)
+    }
+}
+
+impl From<crate::transport::WaitError> for Failure {
+    fn from(e: crate::transport::WaitError) -> Self {
+        use crate::transport::WaitError as W;
+        let code = match e {
+            W::PeerDead | W::PeerGone => PEER_LOST,
+            W::Timeout(_) => PEER_TIMEOUT,
+            W::Channel(c) => return c.into(),
+        };
+        Failure::new(code, e)
+    }
+}
+
+/// Seconds from a command-line float, clamped to a sane range.
+pub fn secs(s: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64(if s.is_finite() {
+        s.clamp(0.001, 1e6)
+    } else {
+        1.0
+    })
+}

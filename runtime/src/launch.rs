@@ -1,0 +1,301 @@
+//! The launcher: start the plant and controller processes of one run, watch
+//! both, stop the survivor when one fails, and gather what they recorded
+//! into the run's `summary.json`.
+
+use std::ffi::OsString;
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use crate::transport::RunId;
+use crate::{exit, Mode, Scenario};
+
+/// Which process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The plant side (or the hardware driver that replaces it).
+    Plant,
+    /// The controller side.
+    Controller,
+}
+
+impl Role {
+    /// Its name in file names and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+        }
+    }
+}
+
+/// How to start one side: a program and the arguments before tauguard's own
+/// (`--scenario F --run-id ID --out DIR --mode M --peer-timeout S`).
+#[derive(Debug, Clone)]
+pub struct ProcessCommand {
+    /// The program.
+    pub program: PathBuf,
+    /// Leading arguments, e.g. `["plant"]` for `tauguard plant`.
+    pub args: Vec<OsString>,
+}
+
+/// What to launch.
+#[derive(Debug, Clone)]
+pub struct LaunchSpec {
+    /// The run folder (created; receives `scenario.toml` and each log).
+    pub dir: PathBuf,
+    /// Time mode.
+    pub mode: Mode,
+    /// Plant side.
+    pub plant: ProcessCommand,
+    /// Controller side.
+    pub controller: ProcessCommand,
+    /// Seconds of silence after which a side declares its peer hung.
+    pub peer_timeout: f64,
+}
+
+/// How a process ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessOutcome {
+    /// Its role.
+    pub role: Role,
+    /// Process id.
+    pub pid: u32,
+    /// Exit code, when it exited.
+    pub code: Option<i32>,
+    /// Signal that ended it, when one did.
+    pub signal: Option<i32>,
+    /// Whether the launcher had to kill it (it outlived its peer's failure
+    /// by more than the bound).
+    pub killed_by_launcher: bool,
+    /// Wall seconds from start to end.
+    pub wall_seconds: f64,
+    /// One line: how it ended.
+    pub how: String,
+}
+
+impl ProcessOutcome {
+    /// Exited with code 0.
+    pub fn ok(&self) -> bool {
+        self.code == Some(0)
+    }
+}
+
+/// The outcome of a launch.
+#[derive(Debug, Clone, Serialize)]
+pub struct LaunchOutcome {
+    /// Run id of the services.
+    pub run_id: String,
+    /// The plant side.
+    pub plant: ProcessOutcome,
+    /// The controller side.
+    pub controller: ProcessOutcome,
+    /// The process that failed first, if one did.
+    pub first_failure: Option<Role>,
+}
+
+impl LaunchOutcome {
+    /// Both processes exited 0.
+    pub fn ok(&self) -> bool {
+        self.plant.ok() && self.controller.ok()
+    }
+}
+
+fn describe(role: Role, status: &ExitStatus, killed: bool) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    let who = role.name();
+    if let Some(c) = status.code() {
+        format!("{who} exited with code {c} ({})", exit::describe(c))
+    } else if let Some(s) = status.signal() {
+        let name = nix::sys::signal::Signal::try_from(s)
+            .map(|s| s.as_str())
+            .unwrap_or("?");
+        if killed {
+            format!("{who} killed by the launcher ({name}) after its peer failed")
+        } else {
+            format!("{who} was killed by signal {s} ({name})")
+        }
+    } else {
+        format!("{who} ended in an unknown way")
+    }
+}
+
+fn spawn(
+    role: Role,
+    cmd: &ProcessCommand,
+    scenario: &Path,
+    run: &RunId,
+    spec: &LaunchSpec,
+) -> io::Result<Child> {
+    let log = fs::File::create(spec.dir.join(format!("{}.log", role.name())))?;
+    let err = log.try_clone()?;
+    Command::new(&cmd.program)
+        .args(&cmd.args)
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--run-id")
+        .arg(run.as_str())
+        .arg("--out")
+        .arg(&spec.dir)
+        .arg("--mode")
+        .arg(spec.mode.to_string())
+        .arg("--peer-timeout")
+        .arg(spec.peer_timeout.to_string())
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(err)
+        .spawn()
+}
+
+/// The bound within which a survivor must exit after its peer failed:
+/// its own detection (peer poll + timeout) plus a margin.
+pub fn survivor_bound(peer_timeout: f64) -> Duration {
+    Duration::from_secs_f64(peer_timeout.max(0.0) + 1.0) + crate::transport::PEER_POLL
+}
+
+/// Start both sides of `scn`, wait for both, and return how they ended.
+/// When one fails, the other gets [`survivor_bound`] to notice and exit on
+/// its own before the launcher kills it.
+pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
+    fs::create_dir_all(&spec.dir)?;
+    let scenario = spec.dir.join("scenario.toml");
+    crate::record::write_atomic(&scenario, scn.to_toml().as_bytes())?;
+    let run = RunId::fresh(&scn.name);
+    let start = Instant::now();
+    let mut plant = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
+    let mut controller = match spawn(Role::Controller, &spec.controller, &scenario, &run, spec) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = plant.kill();
+            let _ = plant.wait();
+            return Err(e);
+        }
+    };
+    crate::record::write_json(
+        &spec.dir.join("processes.json"),
+        &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
+    )?;
+
+    let bound = survivor_bound(spec.peer_timeout);
+    let mut done: [Option<(ExitStatus, f64, bool)>; 2] = [None, None];
+    let mut first_failure = None;
+    let mut failed_at: Option<Instant> = None;
+    loop {
+        for (i, child) in [&mut plant, &mut controller].into_iter().enumerate() {
+            if done[i].is_none() {
+                if let Some(st) = child.try_wait()? {
+                    done[i] = Some((st, start.elapsed().as_secs_f64(), false));
+                    if !st.success() && first_failure.is_none() {
+                        first_failure = Some(if i == 0 {
+                            Role::Plant
+                        } else {
+                            Role::Controller
+                        });
+                        failed_at = Some(Instant::now());
+                    }
+                    if failed_at.is_none() {
+                        // A clean exit: the other side must follow within the bound too.
+                        failed_at = Some(Instant::now());
+                    }
+                }
+            }
+        }
+        if done.iter().all(Option::is_some) {
+            break;
+        }
+        if let Some(t) = failed_at {
+            if t.elapsed() > bound {
+                for (i, child) in [&mut plant, &mut controller].into_iter().enumerate() {
+                    if done[i].is_none() {
+                        let _ = child.kill();
+                        let st = child.wait()?;
+                        done[i] = Some((st, start.elapsed().as_secs_f64(), true));
+                    }
+                }
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let outcome = |role: Role, child: &Child, d: (ExitStatus, f64, bool)| {
+        use std::os::unix::process::ExitStatusExt;
+        ProcessOutcome {
+            role,
+            pid: child.id(),
+            code: d.0.code(),
+            signal: d.0.signal(),
+            killed_by_launcher: d.2,
+            wall_seconds: d.1,
+            how: describe(role, &d.0, d.2),
+        }
+    };
+    let p = outcome(Role::Plant, &plant, done[0].expect("waited"));
+    let c = outcome(Role::Controller, &controller, done[1].expect("waited"));
+    Ok(LaunchOutcome {
+        run_id: run.as_str().to_string(),
+        plant: p,
+        controller: c,
+        first_failure,
+    })
+}
+
+fn read_json(path: &Path) -> Option<Value> {
+    fs::read_to_string(path)
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+}
+
+/// Gather the processes' reports into the run's `summary.json` and return
+/// it. The plant's loop summary comes first (the same fields as
+/// `tauguard sim`), then `processes`, `transport`, `controller`, and
+/// `complete` (false when a process failed; the CSV files then hold the
+/// samples up to the failure).
+pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
+    let plant = read_json(&dir.join("plant.json"));
+    let controller = read_json(&dir.join("controller.json"));
+    let mut summary = plant
+        .as_ref()
+        .and_then(|p| p.get("summary").cloned())
+        .unwrap_or_else(|| json!({}));
+    let obj = summary
+        .as_object_mut()
+        .ok_or_else(|| io::Error::other("plant summary is not an object"))?;
+    obj.insert("complete".into(), json!(outcome.ok() && plant.is_some()));
+    obj.insert("run_id".into(), json!(outcome.run_id));
+    obj.insert(
+        "processes".into(),
+        json!({
+            "plant": outcome.plant,
+            "controller": outcome.controller,
+            "first_failure": outcome.first_failure,
+        }),
+    );
+    if let Some(p) = &plant {
+        let mut t = serde_json::Map::new();
+        for k in [
+            "handshake_rtt_ns",
+            "non_finite_commands",
+            "unexpected_commands",
+            "stale_nodes_removed",
+        ] {
+            if let Some(v) = p.get(k) {
+                t.insert(k.into(), v.clone());
+            }
+        }
+        obj.insert("transport".into(), Value::Object(t));
+        if let Some(pin) = p.get("pin") {
+            obj.insert("plant_pin".into(), pin.clone());
+        }
+    }
+    if let Some(c) = controller {
+        obj.insert("controller".into(), c);
+    }
+    crate::record::write_json(&dir.join("summary.json"), &summary)?;
+    Ok(summary)
+}

@@ -1,0 +1,441 @@
+//! The only module that names iceoryx2: the two services of a run (plant
+//! state, control command), built by one function so both sides always open
+//! them with identical settings, their ports, and peer liveness.
+//!
+//! Service names carry the run id (`tauguard/<run id>/state`), so parallel
+//! runs and tests never collide. Stale resources of dead processes are
+//! removed when a side starts. Nothing here waits without a timeout.
+
+pub mod msg;
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::node::{Node, NodeBuilder, NodeState};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{
+    ipc, set_log_level, CallbackProgression, LogLevel, NodeName, PortFactory as _, ServiceName,
+    SignalHandlingMode, ZeroCopySend,
+};
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+pub use msg::{ControlCommand, PlantState, LAYOUT_VERSION};
+
+/// Samples a subscriber can hold unread. Lockstep has one message in
+/// flight; realtime consumers drain to the newest and count what they skip.
+const BUFFER: usize = 8;
+
+/// A run id: 1..=64 of `[A-Za-z0-9._-]`, part of every service name.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct RunId(String);
+
+impl RunId {
+    /// Validate a run id.
+    pub fn new(id: &str) -> Result<RunId, ChannelError> {
+        let ok = !id.is_empty()
+            && id.len() <= 64
+            && id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c));
+        if ok {
+            Ok(RunId(id.to_string()))
+        } else {
+            Err(ChannelError::BadRunId)
+        }
+    }
+
+    /// A fresh id from the pid, the time and a counter: unique per run on
+    /// this machine.
+    pub fn fresh(prefix: &str) -> RunId {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static N: AtomicU64 = AtomicU64::new(0);
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let mut p: String = prefix
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || "._-".contains(*c))
+            .take(24)
+            .collect();
+        if p.is_empty() {
+            p.push_str("run");
+        }
+        RunId(format!(
+            "{p}-{}-{:x}-{n}",
+            std::process::id(),
+            t & 0xffff_ffff_ffff
+        ))
+    }
+
+    /// The id.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The service name of `channel` (`state` or `command`) for this run.
+    pub fn service_name(&self, channel: &str) -> String {
+        format!("tauguard/{}/{channel}", self.0)
+    }
+}
+
+impl std::fmt::Display for RunId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Errors of the transport.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ChannelError {
+    /// The run id has characters a service name must not carry.
+    #[error("run id must be 1..=64 characters of [A-Za-z0-9._-]")]
+    BadRunId,
+    /// iceoryx2 could not create the node.
+    #[error("cannot create the iceoryx2 node (shared memory or /tmp/iceoryx2 not usable)")]
+    Node,
+    /// The service exists with another payload type or size: the peer was
+    /// built with a different message layout.
+    #[error("the {0} service exists with a different message type or size: the peer uses another message layout than v{LAYOUT_VERSION}")]
+    IncompatibleLayout(&'static str),
+    /// The service exists with incompatible settings.
+    #[error("the {0} service exists with incompatible settings (another tauguard version, or a peer that built it by hand)")]
+    IncompatibleSettings(&'static str),
+    /// Any other service open failure.
+    #[error("cannot open the {0} service")]
+    Open(&'static str),
+    /// Publisher or subscriber creation failed.
+    #[error("cannot create a port on the {0} service (is another process of this run id already running?)")]
+    Port(&'static str),
+    /// Sending failed.
+    #[error("sending on the {0} service failed")]
+    Send(&'static str),
+    /// Receiving failed.
+    #[error("receiving on the {0} service failed")]
+    Receive(&'static str),
+    /// A message carried another layout version.
+    #[error("peer sent layout version {got}, this side speaks {expected}: refusing")]
+    LayoutVersion {
+        /// The version received.
+        got: u32,
+        /// [`LAYOUT_VERSION`].
+        expected: u32,
+    },
+}
+
+/// Why a wait for the peer ended without a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum WaitError {
+    /// Nothing arrived within the timeout while the peer's process was alive.
+    #[error("no message from the peer within {0:?} (peer alive but silent: hung?)")]
+    Timeout(Duration),
+    /// The peer's process died without cleaning up (killed, crashed).
+    #[error("the peer process died (its iceoryx2 node is dead: killed or crashed)")]
+    PeerDead,
+    /// The peer closed its ports (exited).
+    #[error("the peer disconnected (exited)")]
+    PeerGone,
+    /// The transport failed.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+}
+
+/// Messages that carry a layout version.
+pub trait Versioned: Copy + std::fmt::Debug + ZeroCopySend + 'static {
+    /// The message's layout version field.
+    fn layout_version(&self) -> u32;
+}
+
+impl Versioned for PlantState {
+    fn layout_version(&self) -> u32 {
+        self.layout_version
+    }
+}
+
+impl Versioned for ControlCommand {
+    fn layout_version(&self) -> u32 {
+        self.layout_version
+    }
+}
+
+/// The iceoryx2 configuration every tauguard process uses: the defaults,
+/// explicitly (the global config would read `./config/iceoryx2.toml` from
+/// whatever the current directory is).
+fn config() -> Config {
+    Config::default()
+}
+
+/// Quiet iceoryx2's own logging to errors only (it writes to stderr).
+pub fn quiet_logs() {
+    set_log_level(LogLevel::Error);
+}
+
+/// Remove the resources of every dead iceoryx2 node on this machine (a
+/// killed run leaves them). Returns how many were removed.
+pub fn cleanup_dead_nodes() -> usize {
+    let mut removed = 0;
+    let _ = Node::<ipc::Service>::list(&config(), |st| {
+        if let NodeState::Dead(view) = st {
+            if view.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    removed
+}
+
+/// Open (or create) one of the run's services with the settings both sides
+/// share. The only place those settings are written.
+fn service<T: Versioned>(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+    channel: &'static str,
+) -> Result<PortFactory<ipc::Service, T, ()>, ChannelError> {
+    use iceoryx2::service::builder::publish_subscribe::{
+        PublishSubscribeOpenError as O, PublishSubscribeOpenOrCreateError as E,
+    };
+    let name = ServiceName::new(&run.service_name(channel)).map_err(|_| ChannelError::BadRunId)?;
+    node.service_builder(&name)
+        .publish_subscribe::<T>()
+        .history_size(1)
+        .subscriber_max_buffer_size(BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .max_publishers(1)
+        .max_subscribers(4)
+        .max_nodes(8)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| match e {
+            E::PublishSubscribeOpenError(O::IncompatibleTypes) => {
+                ChannelError::IncompatibleLayout(channel)
+            }
+            E::PublishSubscribeOpenError(
+                O::IncompatibleOverflowBehavior
+                | O::DoesNotSupportRequestedMinHistorySize
+                | O::DoesNotSupportRequestedMinBufferSize
+                | O::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+                | O::DoesNotSupportRequestedAmountOfPublishers
+                | O::DoesNotSupportRequestedAmountOfSubscribers
+                | O::DoesNotSupportRequestedAmountOfNodes,
+            ) => ChannelError::IncompatibleSettings(channel),
+            _ => ChannelError::Open(channel),
+        })
+}
+
+/// One side's ends of the two services: it publishes `Out` and receives `In`.
+pub struct Link<Out: Versioned, In: Versioned> {
+    out_svc: PortFactory<ipc::Service, Out, ()>,
+    in_svc: PortFactory<ipc::Service, In, ()>,
+    publisher: Publisher<ipc::Service, Out, ()>,
+    subscriber: Subscriber<ipc::Service, In, ()>,
+    out_name: &'static str,
+    in_name: &'static str,
+    was_connected: bool,
+    // Dropped last: ports must go before their node.
+    _node: Node<ipc::Service>,
+}
+
+/// The plant side: publishes [`PlantState`], receives [`ControlCommand`].
+pub type PlantLink = Link<PlantState, ControlCommand>;
+/// The controller side: publishes [`ControlCommand`], receives [`PlantState`].
+pub type ControllerLink = Link<ControlCommand, PlantState>;
+
+fn open_link<Out: Versioned, In: Versioned>(
+    run: &RunId,
+    role: &str,
+    out_name: &'static str,
+    in_name: &'static str,
+) -> Result<Link<Out, In>, ChannelError> {
+    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .config(&config())
+        // tauguard handles SIGINT/SIGTERM itself.
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|_| ChannelError::Node)?;
+    let out_svc = service::<Out>(&node, run, out_name)?;
+    let in_svc = service::<In>(&node, run, in_name)?;
+    let publisher = out_svc
+        .publisher_builder()
+        .create()
+        .map_err(|_| ChannelError::Port(out_name))?;
+    let subscriber = in_svc
+        .subscriber_builder()
+        .create()
+        .map_err(|_| ChannelError::Port(in_name))?;
+    Ok(Link {
+        out_svc,
+        in_svc,
+        publisher,
+        subscriber,
+        out_name,
+        in_name,
+        was_connected: false,
+        _node: node,
+    })
+}
+
+impl PlantLink {
+    /// Open the plant side of run `run`.
+    pub fn open_plant(run: &RunId) -> Result<PlantLink, ChannelError> {
+        open_link(run, "plant", "state", "command")
+    }
+}
+
+impl ControllerLink {
+    /// Open the controller side of run `run`.
+    pub fn open_controller(run: &RunId) -> Result<ControllerLink, ChannelError> {
+        open_link(run, "controller", "command", "state")
+    }
+}
+
+/// How often a waiting side looks at its peer's liveness. Reading the node
+/// list costs ~150 us, so it is polled, not checked per message.
+pub const PEER_POLL: Duration = Duration::from_millis(20);
+
+impl<Out: Versioned, In: Versioned> Link<Out, In> {
+    /// Publish one message (zero-copy loan, write, send).
+    #[inline]
+    pub fn send(&self, m: Out) -> Result<(), ChannelError> {
+        let s = self
+            .publisher
+            .loan_uninit()
+            .map_err(|_| ChannelError::Send(self.out_name))?;
+        s.write_payload(m)
+            .send()
+            .map_err(|_| ChannelError::Send(self.out_name))?;
+        Ok(())
+    }
+
+    /// The next unread message, if any (checked for the layout version).
+    #[inline]
+    pub fn try_recv(&self) -> Result<Option<In>, ChannelError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => {
+                let m = *s;
+                drop(s);
+                if m.layout_version() != LAYOUT_VERSION {
+                    return Err(ChannelError::LayoutVersion {
+                        got: m.layout_version(),
+                        expected: LAYOUT_VERSION,
+                    });
+                }
+                Ok(Some(m))
+            }
+            Ok(None) => Ok(None),
+            Err(_) => Err(ChannelError::Receive(self.in_name)),
+        }
+    }
+
+    /// Drain to the newest message; also returns how many older unread
+    /// messages were passed over.
+    #[inline]
+    pub fn recv_latest(&self) -> Result<Option<(In, u64)>, ChannelError> {
+        let mut last = None;
+        let mut n = 0u64;
+        while let Some(m) = self.try_recv()? {
+            last = Some(m);
+            n += 1;
+        }
+        Ok(last.map(|m| (m, n - 1)))
+    }
+
+    /// Whether the peer's ports are connected to both services.
+    pub fn peer_connected(&self) -> bool {
+        self.out_svc.dynamic_config().number_of_subscribers() >= 1
+            && self.in_svc.dynamic_config().number_of_publishers() >= 1
+    }
+
+    /// Whether a node attached to the run's services is dead (its process
+    /// was killed); cleans its resources up when so. Costs ~150 us.
+    pub fn peer_dead(&self) -> bool {
+        let mut dead = false;
+        let _ = self.in_svc.nodes(|st| {
+            if matches!(st, NodeState::Dead(_)) {
+                dead = true;
+            }
+            CallbackProgression::Continue
+        });
+        if dead {
+            self.in_svc.try_cleanup_dead_nodes();
+            self.out_svc.try_cleanup_dead_nodes();
+        }
+        dead
+    }
+
+    /// Check the peer: `Err` when it died or disconnected after having
+    /// been connected.
+    pub fn check_peer(&mut self) -> Result<(), WaitError> {
+        if self.peer_connected() {
+            self.was_connected = true;
+        } else if self.was_connected {
+            return Err(WaitError::PeerGone);
+        }
+        if self.peer_dead() {
+            return Err(WaitError::PeerDead);
+        }
+        Ok(())
+    }
+
+    /// Wait (sleeping 1 ms at a time) until the peer is connected to both
+    /// services, up to `timeout`.
+    pub fn wait_for_peer(&mut self, timeout: Duration) -> Result<(), WaitError> {
+        let start = Instant::now();
+        loop {
+            let _ = self.publisher.update_connections();
+            if self.peer_connected() {
+                self.was_connected = true;
+                return Ok(());
+            }
+            if start.elapsed() > timeout {
+                return Err(WaitError::Timeout(timeout));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Busy-poll for the next message for which `accept` is true, up to
+    /// `timeout`, looking at the peer's liveness every [`PEER_POLL`].
+    /// Messages `accept` rejects are passed to it and dropped.
+    #[inline]
+    pub fn recv_until(
+        &mut self,
+        timeout: Duration,
+        mut accept: impl FnMut(&In) -> bool,
+    ) -> Result<In, WaitError> {
+        // Fast path: the answer is usually there within a microsecond or two.
+        for _ in 0..4096 {
+            if let Some(m) = self.try_recv()? {
+                if accept(&m) {
+                    return Ok(m);
+                }
+            }
+            std::hint::spin_loop();
+        }
+        let start = Instant::now();
+        let mut next_check = start + PEER_POLL;
+        loop {
+            for _ in 0..256 {
+                if let Some(m) = self.try_recv()? {
+                    if accept(&m) {
+                        return Ok(m);
+                    }
+                }
+                std::hint::spin_loop();
+            }
+            let now = Instant::now();
+            if now >= next_check {
+                self.check_peer()?;
+                if now - start > timeout {
+                    return Err(WaitError::Timeout(timeout));
+                }
+                next_check = now + PEER_POLL;
+            }
+        }
+    }
+}

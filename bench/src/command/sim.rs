@@ -64,5 +64,9 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
     }
     print::summary(&result.summary);
     println!("run folder    {}", dir.display());
-    Ok(ExitCode::SUCCESS)
+    Ok(if result.summary.held() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

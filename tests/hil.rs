@@ -1,0 +1,6 @@
+//! tauguard's integration tests: they start the real processes over real
+//! iceoryx2 shared memory (no mock transport).
+
+mod util;
+
+mod lockstep;

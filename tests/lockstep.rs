@@ -1,0 +1,266 @@
+//! Lockstep mode through the real processes: bit-identical to the in-process
+//! engine, parallel runs, and a peer killed mid-run.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::util::*;
+
+const SHIPPED: [&str; 6] = [
+    "samg1",
+    "pert",
+    "lvb-bfa",
+    "lvb-linear",
+    "ic-0.201",
+    "ic-201",
+];
+
+/// The summary fields that describe the loop (not the machine).
+fn loop_fields(v: &serde_json::Value) -> serde_json::Value {
+    let mut v = v.clone();
+    let o = v.as_object_mut().expect("summary object");
+    for k in [
+        "mode",
+        "wall_seconds",
+        "steps_per_second",
+        "realtime_factor",
+    ] {
+        o.remove(k);
+    }
+    o.retain(|k, _| {
+        ![
+            "complete",
+            "run_id",
+            "processes",
+            "transport",
+            "controller",
+            "plant_pin",
+        ]
+        .contains(&k.as_str())
+    });
+    v
+}
+
+fn sim(dir: &Path, name: &str) {
+    let out = run_tauguard(
+        &[
+            "sim",
+            scenario(name).to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(120),
+    );
+    // pert's verdict fails on purpose (it leaves the barrier): exit 1
+    assert_code(&out, if name == "pert" { 1 } else { 0 });
+}
+
+fn lockstep(dir: &Path, scn: &Path) -> std::process::Output {
+    run_tauguard(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            "lockstep",
+            "--out",
+            dir.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(180),
+    )
+}
+
+#[test]
+fn every_shipped_scenario_is_bit_identical_to_the_engine() {
+    let _g = process_lock();
+    let base = fresh_dir("bit-identical");
+    for name in SHIPPED {
+        let a = base.join(format!("{name}-sim"));
+        let b = base.join(format!("{name}-lockstep"));
+        sim(&a, name);
+        let out = lockstep(&b, &scenario(name));
+        assert_code(&out, if name == "pert" { 1 } else { 0 });
+        let sa = std::fs::read(a.join("samples.csv")).unwrap();
+        let sb = std::fs::read(b.join("samples.csv")).unwrap();
+        assert!(sa.len() > 100, "{name}: samples.csv too short");
+        assert!(
+            sa == sb,
+            "{name}: lockstep samples.csv differs from the in-process engine's"
+        );
+        let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
+        let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
+        assert!(ta == tb, "{name}: trajectory.csv differs");
+        let ja = json(&a.join("summary.json"));
+        let jb = json(&b.join("summary.json"));
+        assert_eq!(
+            loop_fields(&ja),
+            loop_fields(&jb),
+            "{name}: summaries disagree"
+        );
+        assert_eq!(jb["mode"], "lockstep");
+        assert_eq!(jb["complete"], true);
+        // the controller answered every sample the plant published
+        assert_eq!(jb["controller"]["samples"], jb["samples"], "{name}");
+        let rows = std::fs::read_to_string(b.join("controller.csv"))
+            .unwrap()
+            .lines()
+            .count() as u64
+            - 1;
+        assert_eq!(
+            Some(rows),
+            jb["samples"].as_u64(),
+            "{name}: controller.csv rows"
+        );
+    }
+}
+
+#[test]
+fn two_lockstep_runs_at_once_do_not_interfere() {
+    let _g = process_lock();
+    let base = fresh_dir("parallel");
+    sim(&base.join("ref"), "samg1");
+    let spawn = |d: &Path| {
+        Command::new(tauguard())
+            .args([
+                "run",
+                scenario("samg1").to_str().unwrap(),
+                "--out",
+                d.to_str().unwrap(),
+                "--no-plot",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn")
+    };
+    let (da, db) = (base.join("a"), base.join("b"));
+    let mut a = spawn(&da);
+    let mut b = spawn(&db);
+    let sa = wait_with_watchdog(&mut a, Duration::from_secs(120), "run a");
+    let sb = wait_with_watchdog(&mut b, Duration::from_secs(120), "run b");
+    assert!(sa.success() && sb.success(), "{sa:?} {sb:?}");
+    let reference = std::fs::read(base.join("ref/samples.csv")).unwrap();
+    for d in [&da, &db] {
+        assert!(
+            std::fs::read(d.join("samples.csv")).unwrap() == reference,
+            "{}",
+            d.display()
+        );
+    }
+    let (ja, jb) = (
+        json(&da.join("summary.json")),
+        json(&db.join("summary.json")),
+    );
+    assert_ne!(ja["run_id"], jb["run_id"], "each run has its own services");
+}
+
+/// Start a long lockstep run, wait until it is well under way, `kill -9`
+/// one side, and check the survivor's exit, the launcher's report and the
+/// data left behind.
+fn kill_mid_run(victim: &str) {
+    let _g = process_lock();
+    let dir = fresh_dir(&format!("kill-{victim}"));
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "long",
+        &[("duration = 5.0", "duration = 600.0")],
+    );
+    let run_dir = dir.join("run");
+    let mut launcher = Command::new(tauguard())
+        .args([
+            "run",
+            scn.to_str().unwrap(),
+            "--out",
+            run_dir.to_str().unwrap(),
+            "--no-plot",
+            "--peer-timeout",
+            "2",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // Wait for the run to be under way: processes.json written and samples flowing.
+    let start = Instant::now();
+    let samples = run_dir.join("samples.csv");
+    loop {
+        let len = std::fs::metadata(&samples).map(|m| m.len()).unwrap_or(0);
+        if len > 200_000 && run_dir.join("processes.json").exists() {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let procs = json(&run_dir.join("processes.json"));
+    let pid = procs[format!("{victim}_pid")].as_u64().unwrap() as i32;
+    let killed_at = Instant::now();
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let st = wait_with_watchdog(
+        &mut launcher,
+        Duration::from_secs(30),
+        "launcher after kill",
+    );
+    let took = killed_at.elapsed();
+    assert!(!st.success(), "the launcher must report the failure");
+    let mut err = String::new();
+    std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(err.contains(&format!("first to fail: {victim}")), "{err}");
+    assert!(err.contains("killed by signal 9"), "{err}");
+
+    let summary = json(&run_dir.join("summary.json"));
+    assert_eq!(summary["complete"], false);
+    let survivor = if victim == "plant" {
+        "controller"
+    } else {
+        "plant"
+    };
+    let s = &summary["processes"][survivor];
+    assert_eq!(s["code"], 3, "survivor exits with 'peer lost': {s}");
+    assert_eq!(
+        s["killed_by_launcher"], false,
+        "survivor noticed by itself: {s}"
+    );
+    // Stated bound for a dead peer: one peer poll (20 ms) plus reading the
+    // node list; asserted with slack for the VM's stalls of tens of ms.
+    let gap = s["wall_seconds"].as_f64().unwrap()
+        - summary["processes"][victim]["wall_seconds"]
+            .as_f64()
+            .unwrap();
+    assert!(gap < 1.0, "survivor exited {gap} s after the victim died");
+    assert!(
+        took < Duration::from_secs(10),
+        "launcher returned after {took:?}"
+    );
+    assert_eq!(summary["processes"]["first_failure"], victim);
+
+    // samples.csv holds complete, consecutive rows up to the crash.
+    let recs = tauguard::record::read_samples_csv(&samples).expect("parseable after a crash");
+    assert!(recs.len() > 1000);
+    for (i, r) in recs.iter().enumerate() {
+        assert_eq!(r.k, i as u64);
+    }
+
+    // The next run starts cleanly over the stale resources.
+    let out = lockstep(&dir.join("next"), &scenario("samg1"));
+    assert_code(&out, 0);
+}
+
+#[test]
+fn controller_killed_mid_run() {
+    kill_mid_run("controller");
+}
+
+#[test]
+fn plant_killed_mid_run() {
+    kill_mid_run("plant");
+}

@@ -75,7 +75,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         m.u_k = last_k;
         m.mono_ns = sent;
         link.send(m)?;
-        // The controller is computing u_k now: record the previous sample.
+        // The controller is computing u_k now: evaluate this interval's
+        // forcing and record the previous sample meanwhile.
+        lp.prepare();
         if let Some(r) = pending.take() {
             record::sample_row(samples.row(), &r, div.map(|d| d.classify(r.x).number()));
             samples.maybe_flush().map_err(|e| io(e.into()))?;

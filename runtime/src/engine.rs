@@ -113,6 +113,8 @@ pub struct LockstepPlant {
     h: f64,
     next_k: u64,
     pending: Option<PlantSample>,
+    grid: Vec<(f64, f64)>,
+    prepared: bool,
 }
 
 impl LockstepPlant {
@@ -131,6 +133,8 @@ impl LockstepPlant {
             h: scn.plant.h,
             next_k: 0,
             pending: None,
+            grid: Vec::with_capacity(2 * scn.steps_per_sample as usize + 1),
+            prepared: false,
         }
     }
 
@@ -151,6 +155,17 @@ impl LockstepPlant {
         Some(s)
     }
 
+    /// Evaluate the current interval's forcing now (it does not depend on
+    /// `u_k`); a plant process calls this while it waits for the command.
+    /// [`LockstepPlant::apply`] does it itself when it was not done.
+    pub fn prepare(&mut self) {
+        if let (Some(s), false) = (self.pending, self.prepared) {
+            let steps = self.steps_per_sample.min(self.total_steps - s.step);
+            self.plant.prepare_hold(s.x, steps, &mut self.grid);
+            self.prepared = true;
+        }
+    }
+
     /// Hold `u` for the current sample's interval (at most `tau/h` steps,
     /// fewer at the end of the run), checking every step. Returns the
     /// record of the sample.
@@ -158,12 +173,13 @@ impl LockstepPlant {
     /// # Panics
     /// If called without a preceding [`LockstepPlant::sample`].
     pub fn apply(&mut self, u: f64) -> SampleRecord {
+        self.prepare();
         let s = self.pending.take().expect("apply() without sample()");
+        self.prepared = false;
         let steps = self.steps_per_sample.min(self.total_steps - s.step);
-        self.plant.begin_hold(s.x);
         let h = self.h;
-        for _ in 0..steps {
-            let x = self.plant.step(u);
+        for j in 0..steps as usize {
+            let x = self.plant.step_on(u, &self.grid, j);
             let n = self.plant.steps();
             self.watch.observe(n, x);
             self.traj.push(|| n as f64 * h, x, u);

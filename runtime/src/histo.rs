@@ -115,4 +115,93 @@ mod tests {
         assert!(p.max >= 999_000 && p.max <= 1_001_000);
         assert_eq!(NsHistogram::new().percentiles().count, 0);
     }
+
+    #[test]
+    fn interval_log_round_trips() {
+        let mut a = NsHistogram::new();
+        let mut b = NsHistogram::new();
+        for v in 0..5000u64 {
+            a.record(1000 + v);
+            b.record(138_000 + 7 * v);
+        }
+        let dir = std::env::temp_dir().join(format!("tg-hlog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.hlog");
+        let t0 = std::time::SystemTime::now();
+        write_interval_log(&p, t0, std::time::Duration::from_secs(2), &[("period", &a), ("hold", &b)]).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.contains("Tag=period,") && text.contains("Tag=hold,"), "{text}");
+        assert!(text.contains("HISTF"), "V2+deflate cookie expected");
+        let back = read_interval_log(&p).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0].0, "period");
+        assert_eq!(back[0].1.percentiles(), a.percentiles());
+        assert_eq!(back[1].1.percentiles(), b.percentiles());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// Write histograms to `path` in HdrHistogram's interval-log format
+/// (`.hlog`, V2 + deflate encoding, readable by HdrHistogram's
+/// `HistogramLogProcessor` and HdrHistogram_py). Each `(tag, histogram)`
+/// becomes one interval covering `[0, duration)` of the run.
+pub fn write_interval_log(
+    path: &std::path::Path,
+    start: std::time::SystemTime,
+    duration: std::time::Duration,
+    histograms: &[(&str, &NsHistogram)],
+) -> std::io::Result<()> {
+    use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+    use hdrhistogram::serialization::V2DeflateSerializer;
+    let mut out = Vec::new();
+    let mut ser = V2DeflateSerializer::new();
+    {
+        let mut w = IntervalLogWriterBuilder::new()
+            .add_comment("[Logged with tauguard]")
+            .add_comment("[Histogram log format version 1.3]")
+            .add_comment("[values in nanoseconds]")
+            .with_start_time(start)
+            .with_base_time(start)
+            .with_max_value_divisor(1.0)
+            .begin_log_with(&mut out, &mut ser)
+            .map_err(std::io::Error::other)?;
+        for (tag, h) in histograms {
+            // Tags may not hold ',' or whitespace; ours are identifiers.
+            let tag = Tag::new(tag).ok_or_else(|| std::io::Error::other(format!("bad tag {tag:?}")))?;
+            w.write_histogram(h.inner(), std::time::Duration::ZERO, duration, Some(tag))
+                .map_err(|e| std::io::Error::other(format!("{e:?}")))?;
+        }
+    }
+    crate::record::write_atomic(path, &out)
+}
+
+/// Read every tagged histogram of an interval log written by
+/// [`write_interval_log`] (intervals of the same tag are merged).
+pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String, NsHistogram)>> {
+    use base64::Engine as _;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    use hdrhistogram::serialization::Deserializer;
+    let bytes = std::fs::read(path)?;
+    let mut de = Deserializer::new();
+    let mut out: Vec<(String, NsHistogram)> = Vec::new();
+    let bad = |what: String| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{}: {what}", path.display()));
+    for e in IntervalLogIterator::new(&bytes) {
+        let e = e.map_err(|e| bad(format!("{e:?}")))?;
+        if let LogEntry::Interval(ilh) = e {
+            let raw = base64::engine::general_purpose::STANDARD
+                .decode(ilh.encoded_histogram())
+                .map_err(|e| bad(e.to_string()))?;
+            let h: Histogram<u64> = de.deserialize(&mut &raw[..]).map_err(|e| bad(format!("{e:?}")))?;
+            let tag = ilh.tag().map_or(String::new(), |t| t.as_str().to_string());
+            let slot = match out.iter().position(|(t, _)| *t == tag) {
+                Some(i) => i,
+                None => {
+                    out.push((tag, NsHistogram::new()));
+                    out.len() - 1
+                }
+            };
+            let _ = out[slot].1.h.add(&h);
+        }
+    }
+    Ok(out)
 }

@@ -88,6 +88,50 @@ impl SimPlant {
         self.forcing.hold_sample(x_k);
     }
 
+    /// Start a hold interval of `steps` plant steps and evaluate its forcing
+    /// in advance into `grid`: the `(g, delta)` values [`SimPlant::step_on`]
+    /// consumes. The values do not depend on the command, so a plant process
+    /// can compute them while it waits for `u_k`.
+    pub fn prepare_hold(&mut self, x_k: f64, steps: u64, grid: &mut Vec<(f64, f64)>) {
+        self.begin_hold(x_k);
+        let points = match self.model.integrator {
+            Integrator::Euler => steps,
+            Integrator::Rk4 => 2 * steps + 1,
+        };
+        grid.clear();
+        for i in 0..points {
+            grid.push(self.forcing.current());
+            if i + 1 < points {
+                self.forcing.advance();
+            }
+        }
+    }
+
+    /// Step `j` of a hold interval prepared by [`SimPlant::prepare_hold`],
+    /// with command `u`. The same arithmetic as [`SimPlant::step`], so the
+    /// same bits.
+    #[inline(always)]
+    pub fn step_on(&mut self, u: f64, grid: &[(f64, f64)], j: usize) -> f64 {
+        let h = self.model.h;
+        match self.model.integrator {
+            Integrator::Euler => {
+                let (g, d) = grid[j];
+                self.x += h * (g * (d + u));
+            }
+            Integrator::Rk4 => {
+                let (g0, d0) = grid[2 * j];
+                let (gm, dm) = grid[2 * j + 1];
+                let (g1, d1) = grid[2 * j + 2];
+                let k1 = g0 * (d0 + u);
+                let k2 = gm * (dm + u);
+                let k4 = g1 * (d1 + u);
+                self.x += h / 6.0 * (k1 + 4.0 * k2 + k4);
+            }
+        }
+        self.n += 1;
+        self.x
+    }
+
     /// One plant step of `h` with command `u` held. Returns the new state.
     #[inline(always)]
     pub fn step(&mut self, u: f64) -> f64 {
@@ -168,6 +212,34 @@ mod tests {
             "RK4 ratio {ratio} ({e1}, {e2})"
         );
         assert!(e2 < 1e-3 * error_at_one_second(Integrator::Euler, 2e-2));
+    }
+
+    #[test]
+    fn prepared_hold_gives_the_same_bits_as_stepping() {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let model = PlantModel {
+                gain: GainModel::Switching { g1: 1.0, g2: 1.5 },
+                disturbance: DisturbanceModel::Paper { dbar: 4.4 },
+                integrator,
+                h: 1e-6,
+                x0: 0.005,
+            };
+            let (mut a, mut b) = (SimPlant::new(model), SimPlant::new(model));
+            let mut grid = Vec::new();
+            for k in 0..50 {
+                let u = -0.3 * k as f64;
+                a.begin_hold(a.x());
+                for _ in 0..138 {
+                    a.step(u);
+                }
+                b.prepare_hold(b.x(), 138, &mut grid);
+                for j in 0..138 {
+                    b.step_on(u, &grid, j);
+                }
+                assert_eq!(a.x().to_bits(), b.x().to_bits(), "{integrator:?} k={k}");
+                assert_eq!(a.steps(), b.steps());
+            }
+        }
     }
 
     #[test]

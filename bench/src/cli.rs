@@ -30,6 +30,9 @@ pub enum Command {
     /// (internal) Run as the controller process; what `tauguard-controller` runs.
     #[command(hide = true)]
     Controller(controller_proc::Args),
+    /// Benchmarks, printed as ratios against baselines measured in the same run.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
     Tune(TuneArgs),
 }
@@ -91,4 +94,28 @@ pub struct TuneArgs {
     /// Disturbance bound dbar (optional: gives the admissible c1 interval).
     #[arg(long)]
     pub dbar: Option<f64>,
+}
+
+/// `tauguard bench ...`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Plant steps/s: in-process engine and two-process lockstep vs a naive libm loop.
+    Engine(BenchEngineArgs),
+}
+
+/// `tauguard bench engine`.
+#[derive(Debug, clap::Args)]
+pub struct BenchEngineArgs {
+    /// Scenario (default: the shipped samg1).
+    #[arg(long, default_value = "scenarios/samg1.toml")]
+    pub scenario: PathBuf,
+    /// Interleaved rounds; the best of each loop is kept.
+    #[arg(long, default_value_t = 5)]
+    pub reps: u32,
+    /// Skip the two-process lockstep run.
+    #[arg(long)]
+    pub no_lockstep: bool,
+    /// Bench folder (default: bench-out/engine-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }

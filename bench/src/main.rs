@@ -18,6 +18,11 @@ fn main() -> ExitCode {
         cli::Command::Check(a) => command::check::run(a),
         cli::Command::Tune(a) => command::tune::run(a),
         cli::Command::Run(a) => command::run::run(a),
+        cli::Command::Bench(b) => match b {
+            cli::BenchCommand::Engine(a) => {
+                command::bench::engine::run(a).map(|()| ExitCode::SUCCESS)
+            }
+        },
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),
     };

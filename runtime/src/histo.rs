@@ -128,9 +128,18 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("t.hlog");
         let t0 = std::time::SystemTime::now();
-        write_interval_log(&p, t0, std::time::Duration::from_secs(2), &[("period", &a), ("hold", &b)]).unwrap();
+        write_interval_log(
+            &p,
+            t0,
+            std::time::Duration::from_secs(2),
+            &[("period", &a), ("hold", &b)],
+        )
+        .unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.contains("Tag=period,") && text.contains("Tag=hold,"), "{text}");
+        assert!(
+            text.contains("Tag=period,") && text.contains("Tag=hold,"),
+            "{text}"
+        );
         assert!(text.contains("HISTF"), "V2+deflate cookie expected");
         let back = read_interval_log(&p).unwrap();
         assert_eq!(back.len(), 2);
@@ -167,7 +176,8 @@ pub fn write_interval_log(
             .map_err(std::io::Error::other)?;
         for (tag, h) in histograms {
             // Tags may not hold ',' or whitespace; ours are identifiers.
-            let tag = Tag::new(tag).ok_or_else(|| std::io::Error::other(format!("bad tag {tag:?}")))?;
+            let tag =
+                Tag::new(tag).ok_or_else(|| std::io::Error::other(format!("bad tag {tag:?}")))?;
             w.write_histogram(h.inner(), std::time::Duration::ZERO, duration, Some(tag))
                 .map_err(|e| std::io::Error::other(format!("{e:?}")))?;
         }
@@ -184,14 +194,21 @@ pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String,
     let bytes = std::fs::read(path)?;
     let mut de = Deserializer::new();
     let mut out: Vec<(String, NsHistogram)> = Vec::new();
-    let bad = |what: String| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{}: {what}", path.display()));
+    let bad = |what: String| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("{}: {what}", path.display()),
+        )
+    };
     for e in IntervalLogIterator::new(&bytes) {
         let e = e.map_err(|e| bad(format!("{e:?}")))?;
         if let LogEntry::Interval(ilh) = e {
             let raw = base64::engine::general_purpose::STANDARD
                 .decode(ilh.encoded_histogram())
                 .map_err(|e| bad(e.to_string()))?;
-            let h: Histogram<u64> = de.deserialize(&mut &raw[..]).map_err(|e| bad(format!("{e:?}")))?;
+            let h: Histogram<u64> = de
+                .deserialize(&mut &raw[..])
+                .map_err(|e| bad(format!("{e:?}")))?;
             let tag = ilh.tag().map_or(String::new(), |t| t.as_str().to_string());
             let slot = match out.iter().position(|(t, _)| *t == tag) {
                 Some(i) => i,

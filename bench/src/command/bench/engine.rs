@@ -1,0 +1,162 @@
+//! `tauguard bench engine`: plant steps per second of the in-process engine
+//! and of the two-process lockstep run, beside a naive baseline (libm
+//! evaluation of the paper's delta and g at every step), interleaved so
+//! the machine's drift hits all alike.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::json;
+use tauguard::control::{ControlLaw, Law};
+use tauguard::engine;
+use tauguard::launch::{self, LaunchSpec};
+use tauguard::theory::sign;
+use tauguard::{Mode, Scenario};
+
+use crate::cli::BenchEngineArgs;
+use crate::command::run::self_role;
+
+/// The naive loop: the same sampled loop and per-step |x| check, with
+/// `g(t)` and `delta(t)` evaluated by libm at every step.
+fn naive(scn: &Scenario) -> (u64, f64) {
+    let m = scn.plant;
+    let mut law = Law(scn.law);
+    let mut x = m.x0;
+    let mut n = 0u64;
+    let mut max_abs = 0.0f64;
+    for k in 0..scn.samples {
+        let u = law.step(x);
+        let held = sign(x);
+        for _ in 0..scn.steps_in_sample(k) {
+            let t = n as f64 * m.h;
+            let g = m.gain.eval(t);
+            let d = m.disturbance.eval(t, held);
+            x += m.h * (g * (d + u));
+            max_abs = max_abs.max(x.abs());
+            n += 1;
+        }
+    }
+    (n, black_box(max_abs + x * 0.0))
+}
+
+struct Best {
+    wall: f64,
+    steps: u64,
+}
+
+impl Best {
+    fn new() -> Self {
+        Best {
+            wall: f64::INFINITY,
+            steps: 0,
+        }
+    }
+    fn add(&mut self, wall: f64, steps: u64) {
+        if wall < self.wall {
+            self.wall = wall;
+            self.steps = steps;
+        }
+    }
+    fn rate(&self) -> f64 {
+        self.steps as f64 / self.wall
+    }
+}
+
+/// Run the bench.
+pub fn run(a: BenchEngineArgs) -> Result<()> {
+    let scn = Scenario::load(&a.scenario)?;
+    let dir = super::out_dir("engine", a.out)?;
+    let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
+    let mut rtt = None;
+    for rep in 0..a.reps {
+        let t = Instant::now();
+        let (n, _) = naive(&scn);
+        b_naive.add(t.elapsed().as_secs_f64(), n);
+
+        let r = engine::run_in_process(&scn, |_| {});
+        b_engine.add(r.summary.wall_seconds, r.summary.plant_steps);
+
+        if !a.no_lockstep {
+            let run_dir = dir.join(format!("lockstep-{rep}"));
+            let spec = LaunchSpec {
+                dir: run_dir.clone(),
+                mode: Mode::Lockstep,
+                plant: self_role("plant")?,
+                controller: self_role("controller")?,
+                peer_timeout: 5.0,
+            };
+            let out = launch::launch(&scn, &spec)?;
+            anyhow::ensure!(
+                out.ok(),
+                "lockstep run failed: {} / {}",
+                out.plant.how,
+                out.controller.how
+            );
+            let s = launch::gather(&run_dir, &out)?;
+            let wall = s["wall_seconds"].as_f64().context("wall_seconds")?;
+            let steps = s["plant_steps"].as_u64().context("plant_steps")?;
+            if wall < b_lock.wall {
+                rtt = s.pointer("/transport/handshake_rtt_ns").cloned();
+            }
+            b_lock.add(wall, steps);
+        }
+    }
+    let h = scn.plant.h;
+    println!(
+        "engine bench: {} ({} plant steps, h = {h} s), best of {} interleaved rounds",
+        scn.name, scn.total_steps, a.reps
+    );
+    println!(
+        "{:<34} {:>14} {:>12} {:>16}",
+        "loop", "M steps/s", "vs naive", "real-time factor"
+    );
+    let row = |name: &str, b: &Best| {
+        println!(
+            "{name:<34} {:>14.1} {:>11.2}x {:>15.1}x",
+            b.rate() / 1e6,
+            b.rate() / b_naive.rate(),
+            b.rate() * h
+        );
+    };
+    row("naive (libm per step)", &b_naive);
+    row("in-process engine", &b_engine);
+    let mut table = json!({
+        "scenario": scn.name,
+        "plant_steps": scn.total_steps,
+        "reps": a.reps,
+        "naive_steps_per_s": b_naive.rate(),
+        "engine_steps_per_s": b_engine.rate(),
+        "engine_vs_naive": b_engine.rate() / b_naive.rate(),
+        "engine_realtime_factor": b_engine.rate() * h,
+    });
+    if !a.no_lockstep {
+        row("two-process lockstep (iceoryx2)", &b_lock);
+        let ratio = b_lock.rate() / b_engine.rate();
+        println!(
+            "lockstep / in-process: {ratio:.2}x (goal >= 0.80x: {})",
+            if ratio >= 0.8 { "met" } else { "NOT met" }
+        );
+        if let Some(r) = &rtt {
+            let g = |k: &str| r.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+            println!(
+                "lockstep handshake round trip per sample: p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
+                g("p50"),
+                g("p99"),
+                g("p999"),
+                g("max")
+            );
+        }
+        let o = table.as_object_mut().expect("object");
+        o.insert("lockstep_steps_per_s".into(), json!(b_lock.rate()));
+        o.insert("lockstep_vs_engine".into(), json!(ratio));
+        o.insert("lockstep_realtime_factor".into(), json!(b_lock.rate() * h));
+        o.insert(
+            "lockstep_handshake_rtt_ns".into(),
+            rtt.unwrap_or(json!(null)),
+        );
+    }
+    super::write_table(&dir, "engine", &table)?;
+    println!("bench folder  {}", dir.display());
+    Ok(())
+}

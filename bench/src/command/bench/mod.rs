@@ -1,0 +1,24 @@
+//! `tauguard bench ...`: measurements printed as ratios against a baseline
+//! measured in the same run on the same machine. One file per bench.
+
+pub mod engine;
+
+use std::path::{Path, PathBuf};
+
+/// A fresh bench folder: `bench-out/<name>-<unix seconds>` unless given.
+pub fn out_dir(name: &str, given: Option<PathBuf>) -> std::io::Result<PathBuf> {
+    let d = given.unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        PathBuf::from("bench-out").join(format!("{name}-{secs}"))
+    });
+    std::fs::create_dir_all(&d)?;
+    Ok(d)
+}
+
+/// Write the bench's table as JSON.
+pub fn write_table(dir: &Path, name: &str, value: &serde_json::Value) -> std::io::Result<()> {
+    tauguard::record::write_json(&dir.join(format!("{name}.json")), value)
+}

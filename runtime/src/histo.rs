@@ -98,58 +98,6 @@ pub struct Percentiles {
     pub mean: f64,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn percentiles_of_known_values() {
-        let mut h = NsHistogram::new();
-        for v in 1..=1000u64 {
-            h.record(v * 1000);
-        }
-        let p = h.percentiles();
-        assert_eq!(p.count, 1000);
-        assert!((499_000..=501_000).contains(&p.p50), "{}", p.p50);
-        assert!((989_000..=991_000).contains(&p.p99), "{}", p.p99);
-        assert!(p.max >= 999_000 && p.max <= 1_001_000);
-        assert_eq!(NsHistogram::new().percentiles().count, 0);
-    }
-
-    #[test]
-    fn interval_log_round_trips() {
-        let mut a = NsHistogram::new();
-        let mut b = NsHistogram::new();
-        for v in 0..5000u64 {
-            a.record(1000 + v);
-            b.record(138_000 + 7 * v);
-        }
-        let dir = std::env::temp_dir().join(format!("tg-hlog-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("t.hlog");
-        let t0 = std::time::SystemTime::now();
-        write_interval_log(
-            &p,
-            t0,
-            std::time::Duration::from_secs(2),
-            &[("period", &a), ("hold", &b)],
-        )
-        .unwrap();
-        let text = std::fs::read_to_string(&p).unwrap();
-        assert!(
-            text.contains("Tag=period,") && text.contains("Tag=hold,"),
-            "{text}"
-        );
-        assert!(text.contains("HISTF"), "V2+deflate cookie expected");
-        let back = read_interval_log(&p).unwrap();
-        assert_eq!(back.len(), 2);
-        assert_eq!(back[0].0, "period");
-        assert_eq!(back[0].1.percentiles(), a.percentiles());
-        assert_eq!(back[1].1.percentiles(), b.percentiles());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 /// Write histograms to `path` in HdrHistogram's interval-log format
 /// (`.hlog`, V2 + deflate encoding, readable by HdrHistogram's
 /// `HistogramLogProcessor` and HdrHistogram_py). Each `(tag, histogram)`
@@ -221,4 +169,56 @@ pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String,
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_known_values() {
+        let mut h = NsHistogram::new();
+        for v in 1..=1000u64 {
+            h.record(v * 1000);
+        }
+        let p = h.percentiles();
+        assert_eq!(p.count, 1000);
+        assert!((499_000..=501_000).contains(&p.p50), "{}", p.p50);
+        assert!((989_000..=991_000).contains(&p.p99), "{}", p.p99);
+        assert!(p.max >= 999_000 && p.max <= 1_001_000);
+        assert_eq!(NsHistogram::new().percentiles().count, 0);
+    }
+
+    #[test]
+    fn interval_log_round_trips() {
+        let mut a = NsHistogram::new();
+        let mut b = NsHistogram::new();
+        for v in 0..5000u64 {
+            a.record(1000 + v);
+            b.record(138_000 + 7 * v);
+        }
+        let dir = std::env::temp_dir().join(format!("tg-hlog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.hlog");
+        let t0 = std::time::SystemTime::now();
+        write_interval_log(
+            &p,
+            t0,
+            std::time::Duration::from_secs(2),
+            &[("period", &a), ("hold", &b)],
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(
+            text.contains("Tag=period,") && text.contains("Tag=hold,"),
+            "{text}"
+        );
+        assert!(text.contains("HISTF"), "V2+deflate cookie expected");
+        let back = read_interval_log(&p).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0].0, "period");
+        assert_eq!(back[0].1.percentiles(), a.percentiles());
+        assert_eq!(back[1].1.percentiles(), b.percentiles());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

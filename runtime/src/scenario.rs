@@ -11,6 +11,8 @@ use serde::{Deserialize, Serialize};
 use crate::control::LawConfig;
 use crate::plant::{DisturbanceModel, GainModel, Integrator, PlantModel};
 use crate::theory::{self, Divisions};
+use crate::timing::rt::RtKnobs;
+use crate::timing::wait::WaitKind;
 
 /// Default plant step: the paper's 1 us.
 pub const DEFAULT_H: f64 = 1e-6;
@@ -72,6 +74,32 @@ pub struct ControllerSection {
     /// CPU core to pin the controller to.
     #[serde(default)]
     pub core: Option<usize>,
+    /// Realtime: how to wait for each deadline (default hybrid).
+    #[serde(default)]
+    pub wait: WaitKind,
+    /// Realtime, hybrid wait: spin margin before each deadline, us
+    /// (default: calibrated at start from the machine's sleep overshoot).
+    #[serde(default)]
+    pub hybrid_margin_us: Option<f64>,
+    /// Realtime: what to do after a missed period (default skip).
+    #[serde(default)]
+    pub overrun: OverrunPolicy,
+    /// Realtime setup knobs of the controller process.
+    #[serde(default)]
+    pub rt: RtKnobs,
+}
+
+/// What the realtime controller does when it wakes after its next
+/// deadline has already passed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OverrunPolicy {
+    /// Skip the missed periods: the next sample is at the next deadline still
+    /// ahead (the sample index jumps; the gap is counted).
+    #[default]
+    Skip,
+    /// Catch up: take the missed samples back to back, immediately.
+    Catchup,
 }
 
 /// `[plant]`.
@@ -93,6 +121,12 @@ pub struct PlantSection {
     /// CPU core to pin the plant to.
     #[serde(default)]
     pub core: Option<usize>,
+    /// Realtime: publish the state every this many plant steps (default 1).
+    #[serde(default)]
+    pub publish_every: Option<u64>,
+    /// Realtime setup knobs of the plant process.
+    #[serde(default)]
+    pub rt: RtKnobs,
 }
 
 /// `[bounds]`: what the designer declares; the theory uses these.
@@ -219,6 +253,18 @@ pub struct Scenario {
     pub controller_core: Option<usize>,
     /// Core for the plant process.
     pub plant_core: Option<usize>,
+    /// Realtime knobs of the controller.
+    pub controller_rt: RtKnobs,
+    /// Realtime knobs of the plant.
+    pub plant_rt: RtKnobs,
+    /// Realtime wait strategy of the controller.
+    pub wait: WaitKind,
+    /// Hybrid spin margin, ns (None: calibrate).
+    pub hybrid_margin_ns: Option<u64>,
+    /// Realtime overrun policy.
+    pub overrun: OverrunPolicy,
+    /// Realtime: plant publishes every this many steps.
+    pub publish_every: u64,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
     /// The file as given, for the run folder's copy.
@@ -554,6 +600,37 @@ impl ScenarioFile {
             _ => LawConfig::Bfa { eps: ctl.eps },
         };
 
+        // Cores and realtime knobs.
+        let cores = crate::timing::available_cores();
+        for (field, core) in [("controller.core", ctl.core), ("plant.core", pl.core)] {
+            if let Some(core) = core {
+                if !cores.is_empty() && !cores.contains(&core) {
+                    c.fail(field, core, &format!("must be a core this machine has (available: {cores:?})"), None);
+                }
+            }
+        }
+        for (field, knobs) in [("controller.rt", &ctl.rt), ("plant.rt", &pl.rt)] {
+            if let Some(p) = knobs.fifo_priority {
+                if !(1..=99).contains(&p) {
+                    c.fail(&format!("{field}.fifo_priority"), p, "must be a SCHED_FIFO priority in 1..=99", None);
+                }
+            }
+            if let Some(ns) = knobs.timer_slack_ns {
+                if ns == 0 || ns > 1_000_000_000 {
+                    c.fail(&format!("{field}.timer_slack_ns"), ns, "must be in 1..=1e9 ns (0 would restore the default slack)", None);
+                }
+            }
+        }
+        if let Some(m) = ctl.hybrid_margin_us {
+            if !(m.is_finite() && m >= 0.0 && m * 1e-6 < ctl.tau.max(0.0)) {
+                c.fail("controller.hybrid_margin_us", m, "must be >= 0 and shorter than tau", None);
+            }
+        }
+        let publish_every = pl.publish_every.unwrap_or(1);
+        if publish_every == 0 || (steps_per_sample > 0 && publish_every > steps_per_sample) {
+            c.fail("plant.publish_every", publish_every, "must be in 1..=tau/h", None);
+        }
+
         let trajectory_points = self
             .output
             .trajectory_points
@@ -604,6 +681,12 @@ impl ScenarioFile {
             trajectory_points,
             controller_core: ctl.core,
             plant_core: pl.core,
+            controller_rt: ctl.rt,
+            plant_rt: pl.rt,
+            wait: ctl.wait,
+            hybrid_margin_ns: ctl.hybrid_margin_us.map(|m| (m * 1e3).round() as u64),
+            overrun: ctl.overrun,
+            publish_every,
             warnings,
             file: self.clone(),
         })

@@ -1,5 +1,9 @@
 //! Time and CPU placement: CLOCK_MONOTONIC in nanoseconds (the clock both
-//! processes stamp messages with) and pinning a thread to a core.
+//! processes stamp messages with), pinning a thread to a core, the
+//! real-time knobs and the wait strategies.
+
+pub mod rt;
+pub mod wait;
 
 use nix::time::{clock_gettime, ClockId};
 

@@ -47,6 +47,9 @@ pub struct PlantState {
     pub u_k: u64,
     /// CLOCK_MONOTONIC at publication, ns.
     pub mono_ns: u64,
+    /// Realtime: CLOCK_MONOTONIC of plant step 0, ns (simulated time
+    /// `t` corresponds to `t0_ns + t * 1e9`); 0 in lockstep.
+    pub t0_ns: u64,
 }
 
 /// A control command `u_k`, published by the controller side.
@@ -66,6 +69,8 @@ pub struct ControlCommand {
     pub state_seq: u64,
     /// `step` of that state.
     pub state_step: u64,
+    /// `x` of that state (the sample `x_k`).
+    pub x_sampled: f64,
     /// CLOCK_MONOTONIC of the controller's wake-up for sample k, ns.
     pub wake_ns: u64,
     /// CLOCK_MONOTONIC at publication, ns.

@@ -1,0 +1,172 @@
+//! Recording off the hot path: a loop hands rows to a writer thread through
+//! a bounded lock-free queue and never blocks on I/O; a row that could not
+//! be queued is counted and reported, never silently lost. The writer
+//! writes whole lines and flushes at least every 100 ms, so a crash leaves a
+//! file that ends at a row boundary.
+
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crossbeam_channel::{bounded, Receiver, RecvTimeoutError, Sender};
+
+/// A record that is one CSV row.
+pub trait CsvRow: Send + 'static {
+    /// The file's header line (no newline).
+    const HEADER: &'static str;
+    /// Append the row, with its newline, to `out`.
+    fn write_row(&self, out: &mut String);
+}
+
+/// What a recorder did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RecorderStats {
+    /// Rows written.
+    pub written: u64,
+    /// Rows the loop could not queue (queue full): lost, and counted.
+    pub dropped: u64,
+}
+
+/// A CSV file written by its own thread.
+pub struct Recorder<T: CsvRow> {
+    tx: Option<Sender<T>>,
+    dropped: u64,
+    handle: Option<JoinHandle<io::Result<u64>>>,
+    path: PathBuf,
+}
+
+fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64> {
+    let mut buf = String::with_capacity(1 << 17);
+    let mut written = 0u64;
+    let _ = writeln!(buf, "{}", T::HEADER);
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(r) => {
+                r.write_row(&mut buf);
+                written += 1;
+                // Take whatever else is queued before touching the file.
+                for r in rx.try_iter().take(4096) {
+                    r.write_row(&mut buf);
+                    written += 1;
+                }
+                if buf.len() >= 1 << 16 {
+                    file.write_all(buf.as_bytes())?;
+                    buf.clear();
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                if !buf.is_empty() {
+                    file.write_all(buf.as_bytes())?;
+                    buf.clear();
+                }
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    file.write_all(buf.as_bytes())?;
+    file.sync_all()?;
+    Ok(written)
+}
+
+impl<T: CsvRow> Recorder<T> {
+    /// Create `path` and start its writer thread with a queue of
+    /// `capacity` rows. The thread is pinned away from `avoid_core` (the
+    /// loop's core) when the machine has another.
+    pub fn spawn(path: &Path, capacity: usize, avoid_core: Option<usize>) -> io::Result<Self> {
+        let file = std::fs::File::create(path)?;
+        let (tx, rx) = bounded::<T>(capacity.max(16));
+        let other = avoid_core.and_then(|c| {
+            crate::timing::available_cores()
+                .into_iter()
+                .find(|&o| o != c)
+        });
+        let handle = std::thread::Builder::new()
+            .name("tauguard-recorder".into())
+            .spawn(move || {
+                if let Some(core) = other {
+                    crate::timing::pin_to_core(core);
+                }
+                writer(file, rx)
+            })?;
+        Ok(Recorder {
+            tx: Some(tx),
+            dropped: 0,
+            handle: Some(handle),
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Queue a row; never blocks. A full queue counts the row as dropped.
+    #[inline]
+    pub fn push(&mut self, r: T) {
+        if let Some(tx) = &self.tx {
+            if tx.try_send(r).is_err() {
+                self.dropped += 1;
+            }
+        }
+    }
+
+    /// Rows dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Stop the writer, wait for it to write and sync everything.
+    pub fn finish(mut self) -> io::Result<RecorderStats> {
+        self.tx.take();
+        let written = match self.handle.take() {
+            Some(h) => h
+                .join()
+                .map_err(|_| io::Error::other(format!("recorder of {} panicked", self.path.display())))??,
+            None => 0,
+        };
+        Ok(RecorderStats {
+            written,
+            dropped: self.dropped,
+        })
+    }
+}
+
+impl<T: CsvRow> Drop for Recorder<T> {
+    fn drop(&mut self) {
+        self.tx.take();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Row(u64);
+    impl CsvRow for Row {
+        const HEADER: &'static str = "n";
+        fn write_row(&self, out: &mut String) {
+            let _ = writeln!(out, "{}", self.0);
+        }
+    }
+
+    #[test]
+    fn every_row_is_written_or_counted() {
+        let dir = std::env::temp_dir().join(format!("tg-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("r.csv");
+        // A tiny queue and a burst: some rows must be dropped, all are accounted for.
+        let mut r = Recorder::spawn(&p, 16, None).unwrap();
+        for i in 0..100_000 {
+            r.push(Row(i));
+        }
+        let st = r.finish().unwrap();
+        assert_eq!(st.written + st.dropped, 100_000);
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(text.lines().count() as u64, st.written + 1);
+        // Rows that made it are in order.
+        let v: Vec<u64> = text.lines().skip(1).map(|l| l.parse().unwrap()).collect();
+        assert!(v.windows(2).all(|w| w[0] < w[1]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

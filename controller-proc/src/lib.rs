@@ -4,11 +4,11 @@
 //! `controller.json`).
 
 mod lockstep;
+mod realtime;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use tauguard::exit;
 pub use tauguard::Mode;
 
 /// Arguments of the controller process.
@@ -43,10 +43,7 @@ pub struct Args {
 pub fn main_with(args: Args) -> ExitCode {
     let r = match args.mode {
         Mode::Lockstep => lockstep::run(&args),
-        Mode::Realtime => Err(exit::Failure::new(
-            exit::BAD_INPUT,
-            "--mode realtime is not built yet",
-        )),
+        Mode::Realtime => realtime::run(&args),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -81,6 +81,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         c.u = u;
         c.state_seq = st.seq;
         c.state_step = st.step;
+        c.x_sampled = st.x;
         c.wake_ns = got;
         c.publish_ns = timing::mono_ns();
         link.send(c)?;

@@ -22,6 +22,8 @@ use crate::Args;
 pub struct PlantReport {
     /// The loop's summary, as `tauguard sim` computes it.
     pub summary: Summary,
+    /// The summary's one-line verdict.
+    pub verdict: String,
     /// Publish of `x_k` to receipt of `u_k`, per sample.
     pub handshake_rtt_ns: Percentiles,
     /// Commands that were not finite: never applied, the safe command 0 was held instead.
@@ -136,6 +138,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     .map_err(|e| io(e.into()))?;
     let summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
     let report = PlantReport {
+        verdict: summary.verdict(),
         summary,
         handshake_rtt_ns: rtt.percentiles(),
         non_finite_commands: non_finite,

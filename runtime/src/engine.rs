@@ -43,49 +43,68 @@ pub struct TrajectoryPoint {
     pub u: f64,
 }
 
-/// Min/max envelope decimation of the per-step trajectory.
+/// Min/max envelope decimation of the per-step trajectory: one point per
+/// stride of plant steps, carrying the stride's extremes.
 #[derive(Debug, Clone)]
-struct Decimator {
+pub struct Decimator {
     stride: u64,
     count: u64,
     lo: f64,
     hi: f64,
-    points: Vec<TrajectoryPoint>,
 }
 
 impl Decimator {
-    fn new(total_steps: u64, points: u64) -> Self {
-        let stride = total_steps.div_ceil(points.max(1)).max(1);
+    /// A decimator giving about `points` points over `total_steps` steps.
+    pub fn new(total_steps: u64, points: u64) -> Self {
         Decimator {
-            stride,
+            stride: total_steps.div_ceil(points.max(1)).max(1),
             count: 0,
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
-            points: Vec::with_capacity(points.min(1 << 20) as usize + 2),
         }
     }
 
+    /// Add one step's state; returns a point at the end of each stride.
     #[inline(always)]
-    fn push(&mut self, t_of: impl FnOnce() -> f64, x: f64, u: f64) {
+    pub fn push(&mut self, t_of: impl FnOnce() -> f64, x: f64, u: f64) -> Option<TrajectoryPoint> {
         self.lo = self.lo.min(x);
         self.hi = self.hi.max(x);
         self.count += 1;
         if self.count == self.stride {
-            self.emit(t_of(), x, u);
+            Some(self.emit(t_of(), x, u))
+        } else {
+            None
         }
     }
 
-    fn emit(&mut self, t: f64, x: f64, u: f64) {
-        self.points.push(TrajectoryPoint {
+    /// The point of a partial stride, if steps are pending.
+    pub fn flush(&mut self, t: f64, x: f64, u: f64) -> Option<TrajectoryPoint> {
+        (self.count > 0).then(|| self.emit(t, x, u))
+    }
+
+    fn emit(&mut self, t: f64, x: f64, u: f64) -> TrajectoryPoint {
+        let p = TrajectoryPoint {
             t,
             x,
             x_min: self.lo,
             x_max: self.hi,
             u,
-        });
+        };
         self.count = 0;
         self.lo = f64::INFINITY;
         self.hi = f64::NEG_INFINITY;
+        p
+    }
+}
+
+/// The first trajectory point: the initial state.
+pub fn initial_point(x0: f64) -> TrajectoryPoint {
+    TrajectoryPoint {
+        t: 0.0,
+        x: x0,
+        x_min: x0,
+        x_max: x0,
+        u: 0.0,
     }
 }
 
@@ -108,6 +127,7 @@ pub struct LockstepPlant {
     plant: SimPlant,
     watch: InvarianceWatch,
     traj: Decimator,
+    points: Vec<TrajectoryPoint>,
     steps_per_sample: u64,
     total_steps: u64,
     h: f64,
@@ -120,14 +140,13 @@ pub struct LockstepPlant {
 impl LockstepPlant {
     /// A plant side at `k = 0` for `scn`.
     pub fn new(scn: &Scenario) -> Self {
-        let mut traj = Decimator::new(scn.total_steps, scn.trajectory_points);
-        traj.emit(0.0, scn.plant.x0, 0.0);
-        traj.points[0].x_min = scn.plant.x0;
-        traj.points[0].x_max = scn.plant.x0;
+        let mut points = Vec::with_capacity(scn.trajectory_points.min(1 << 20) as usize + 2);
+        points.push(initial_point(scn.plant.x0));
         LockstepPlant {
             plant: SimPlant::new(scn.plant),
             watch: InvarianceWatch::new(scn.eps, scn.divisions()),
-            traj,
+            traj: Decimator::new(scn.total_steps, scn.trajectory_points),
+            points,
             steps_per_sample: scn.steps_per_sample,
             total_steps: scn.total_steps,
             h: scn.plant.h,
@@ -182,7 +201,9 @@ impl LockstepPlant {
             let x = self.plant.step_on(u, &self.grid, j);
             let n = self.plant.steps();
             self.watch.observe(n, x);
-            self.traj.push(|| n as f64 * h, x, u);
+            if let Some(p) = self.traj.push(|| n as f64 * h, x, u) {
+                self.points.push(p);
+            }
         }
         self.next_k += 1;
         SampleRecord {
@@ -206,13 +227,11 @@ impl LockstepPlant {
 
     /// Finish: the per-step watch and the decimated trajectory.
     pub fn finish(mut self) -> (InvarianceWatch, Vec<TrajectoryPoint>) {
-        if self.traj.count > 0 {
-            let t = self.plant.time();
-            let x = self.plant.x();
-            let u = self.traj.points.last().map_or(0.0, |p| p.u);
-            self.traj.emit(t, x, u);
+        let u = self.points.last().map_or(0.0, |p| p.u);
+        if let Some(p) = self.traj.flush(self.plant.time(), self.plant.x(), u) {
+            self.points.push(p);
         }
-        (self.watch, self.traj.points)
+        (self.watch, self.points)
     }
 }
 

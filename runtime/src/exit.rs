@@ -17,6 +17,8 @@ pub const TRANSPORT: u8 = 5;
 pub const PROTOCOL: u8 = 6;
 /// Writing the run's records failed.
 pub const IO: u8 = 7;
+/// A real-time knob the scenario required (`rt.require = true`) was refused.
+pub const RT_REFUSED: u8 = 8;
 /// Interrupted by SIGINT or SIGTERM; records flushed.
 pub const INTERRUPTED: u8 = 130;
 
@@ -31,6 +33,7 @@ pub fn describe(code: i32) -> &'static str {
         5 => "transport error",
         6 => "protocol error",
         7 => "i/o error",
+        8 => "required real-time setup refused",
         130 => "interrupted",
         _ => "unexpected exit code",
     }

@@ -98,10 +98,11 @@ impl InvarianceWatch {
         }
     }
 
-    /// Check plant step `n`'s state. Returns true when an excursion of some
-    /// level started at this step (rare; callers may then classify it).
+    /// Check plant step `n`'s state. Returns a bit set of the levels (bit
+    /// `i` for `Level::ALL[i]`) whose excursion started at this step; 0
+    /// almost always (callers may then classify the rare others).
     #[inline(always)]
-    pub fn observe(&mut self, n: u64, x: f64) -> bool {
+    pub fn observe(&mut self, n: u64, x: f64) -> u8 {
         let a = x.abs();
         if a > self.max_abs_x {
             self.max_abs_x = a;
@@ -109,15 +110,15 @@ impl InvarianceWatch {
         if !a.is_finite() {
             self.non_finite_steps += 1;
         }
-        let mut started = false;
-        for l in &mut self.levels {
+        let mut started = 0u8;
+        for (i, l) in self.levels.iter_mut().enumerate() {
             // NaN compares false: `!(a < bound)` counts it as outside.
             let out = !(a < l.bound);
             if out != l.outside && l.entered_at_sample.is_some() {
                 if out {
                     l.excursions += 1;
                     l.first_exit_step.get_or_insert(n);
-                    started = true;
+                    started |= 1 << i;
                 }
                 l.outside = out;
             }
@@ -138,11 +139,11 @@ mod tests {
     fn excursion_between_samples_is_seen() {
         let mut w = watch();
         w.on_sample(0, 0.005);
-        assert!(!w.observe(1, 0.007));
-        assert!(w.observe(2, 0.0083)); // leaves Div 4 (0.008148...)
-        assert!(!w.observe(3, 0.0082));
-        assert!(!w.observe(4, 0.007)); // back inside
-        assert!(w.observe(5, 0.0082)); // second excursion
+        assert_eq!(w.observe(1, 0.007), 0);
+        assert_eq!(w.observe(2, 0.0083), 0b100); // leaves Div 4 (0.008148...)
+        assert_eq!(w.observe(3, 0.0082), 0);
+        assert_eq!(w.observe(4, 0.007), 0); // back inside
+        assert_eq!(w.observe(5, 0.0082), 0b100); // second excursion
         let f = w.level(Level::FinalSet).unwrap();
         assert_eq!(f.excursions, 2);
         assert_eq!(f.first_exit_step, Some(2));
@@ -162,7 +163,7 @@ mod tests {
         w.on_sample(7, 0.0082);
         assert_eq!(w.level(Level::Div34).unwrap().entered_at_sample, Some(7));
         assert_eq!(w.level(Level::FinalSet).unwrap().entered_at_sample, None);
-        assert!(w.observe(11, 0.0095));
+        assert_eq!(w.observe(11, 0.0095), 0b010);
         assert_eq!(w.level(Level::Div34).unwrap().first_exit_step, Some(11));
     }
 
@@ -171,8 +172,8 @@ mod tests {
         let mut w = InvarianceWatch::new(0.01, None);
         assert_eq!(w.levels.len(), 1);
         w.on_sample(0, 0.0);
-        assert!(w.observe(1, 0.01));
-        assert!(!w.observe(2, f64::NAN));
+        assert_eq!(w.observe(1, 0.01), 1);
+        assert_eq!(w.observe(2, f64::NAN), 0);
         assert_eq!(w.non_finite_steps, 1);
     }
 }

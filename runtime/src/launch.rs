@@ -182,6 +182,10 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
         &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
     )?;
 
+    // Keep the launcher's own wake-ups off the plant's core.
+    if let Some(c) = scn.housekeeping_core() {
+        crate::timing::pin_to_core(c);
+    }
     let bound = survivor_bound(spec.peer_timeout);
     let mut done: [Option<(ExitStatus, f64, bool)>; 2] = [None, None];
     let mut first_failure = None;
@@ -221,7 +225,7 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
                 break;
             }
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(Duration::from_millis(20));
     }
     let outcome = |role: Role, child: &Child, d: (ExitStatus, f64, bool)| {
         use std::os::unix::process::ExitStatusExt;
@@ -253,9 +257,10 @@ fn read_json(path: &Path) -> Option<Value> {
 
 /// Gather the processes' reports into the run's `summary.json` and return
 /// it. The plant's loop summary comes first (the same fields as
-/// `tauguard sim`), then `processes`, `transport`, `controller`, and
-/// `complete` (false when a process failed; the CSV files then hold the
-/// samples up to the failure).
+/// `tauguard sim`), then `verdict`, `complete` (false when a process
+/// failed; the CSV files then hold the records up to the failure),
+/// `processes`, `plant` (the plant's monitor, certificate, costs) and
+/// `controller` (likewise).
 pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
     let plant = read_json(&dir.join("plant.json"));
     let controller = read_json(&dir.join("controller.json"));
@@ -266,6 +271,14 @@ pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
     let obj = summary
         .as_object_mut()
         .ok_or_else(|| io::Error::other("plant summary is not an object"))?;
+    let verdict = match (&plant, outcome.ok()) {
+        (Some(p), true) => p.get("verdict").cloned().unwrap_or(json!(null)),
+        _ => json!(format!(
+            "INCOMPLETE: {}; {}",
+            outcome.plant.how, outcome.controller.how
+        )),
+    };
+    obj.insert("verdict".into(), verdict);
     obj.insert("complete".into(), json!(outcome.ok() && plant.is_some()));
     obj.insert("run_id".into(), json!(outcome.run_id));
     obj.insert(
@@ -276,22 +289,12 @@ pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
             "first_failure": outcome.first_failure,
         }),
     );
-    if let Some(p) = &plant {
-        let mut t = serde_json::Map::new();
-        for k in [
-            "handshake_rtt_ns",
-            "non_finite_commands",
-            "unexpected_commands",
-            "stale_nodes_removed",
-        ] {
-            if let Some(v) = p.get(k) {
-                t.insert(k.into(), v.clone());
-            }
+    if let Some(mut p) = plant {
+        if let Some(o) = p.as_object_mut() {
+            o.remove("summary");
+            o.remove("verdict");
         }
-        obj.insert("transport".into(), Value::Object(t));
-        if let Some(pin) = p.get("pin") {
-            obj.insert("plant_pin".into(), pin.clone());
-        }
+        obj.insert("plant".into(), p);
     }
     if let Some(c) = controller {
         obj.insert("controller".into(), c);

@@ -89,6 +89,9 @@ pub struct HoldMonitor {
     pub counts: HoldCounts,
     /// Commands that arrived but were replaced before any step applied them.
     pub superseded: u64,
+    /// Set by the first [`HoldMonitor::on_effect`] when the initial hold
+    /// of the safe command exceeded `tau*`.
+    pub initial_violation: Option<ViolationRow>,
 }
 
 /// One `timing.csv` row: the plant's view of one command.
@@ -136,8 +139,9 @@ impl CsvRow for TimingRow {
 /// One `violations.csv` row: a hold interval above `tau*`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViolationRow {
-    /// Sample index of the command held too long.
-    pub k: u64,
+    /// Sample index of the command held too long; `None` for the safe
+    /// command held from the start until the first command arrived.
+    pub k: Option<u64>,
     /// Simulated time at the end of the hold, s.
     pub t: f64,
     /// The hold, steps.
@@ -155,10 +159,11 @@ pub struct ViolationRow {
 impl CsvRow for ViolationRow {
     const HEADER: &'static str = "k,t,hold_steps,hold_ns,x,over_1_1_tau,over_2_tau";
     fn write_row(&self, out: &mut String) {
+        let k = self.k.map_or(String::new(), |k| k.to_string());
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{}",
-            self.k, self.t, self.hold_steps, self.hold_ns, self.x, self.over_1_1_tau, self.over_2_tau
+            "{k},{},{},{},{},{},{}",
+            self.t, self.hold_steps, self.hold_ns, self.x, self.over_1_1_tau, self.over_2_tau
         );
     }
 }
@@ -253,6 +258,7 @@ impl HoldMonitor {
             transport_ns: NsHistogram::new(),
             counts: HoldCounts::default(),
             superseded: 0,
+            initial_violation: None,
         }
     }
 
@@ -277,7 +283,14 @@ impl HoldMonitor {
         }
     }
 
-    fn close(&mut self, prev: Effect, end_step: u64, end_ns: u64, x_now: f64, status: &'static str) -> HoldEnded {
+    fn close(
+        &mut self,
+        prev: Effect,
+        end_step: u64,
+        end_ns: u64,
+        x_now: f64,
+        status: &'static str,
+    ) -> HoldEnded {
         let hold_steps = end_step.saturating_sub(prev.effect_step);
         let hold_ns = self.ns(hold_steps);
         let hold_wall = end_ns.saturating_sub(prev.effect_ns);
@@ -295,7 +308,7 @@ impl HoldMonitor {
                 if held > ts {
                     self.counts.over_tau_star += 1;
                     violation = Some(ViolationRow {
-                        k: prev.k,
+                        k: Some(prev.k),
                         t: end_step as f64 * self.h,
                         hold_steps,
                         hold_ns,
@@ -331,12 +344,45 @@ impl HoldMonitor {
         }
     }
 
+    /// The first command ends the initial hold of the safe command (from
+    /// step 0): it is open-loop time too, so it is checked like any hold.
+    fn close_initial(&mut self, e: &Effect, x_now: f64) -> Option<ViolationRow> {
+        let hold_steps = e.effect_step;
+        let held = hold_steps as f64 * self.h;
+        self.hold_ns.record(self.ns(hold_steps));
+        self.counts.holds += 1;
+        let over_1_1 = held > 1.1 * self.tau;
+        let over_2 = held > 2.0 * self.tau;
+        self.counts.over_1_1_tau += over_1_1 as u64;
+        self.counts.over_2_tau += over_2 as u64;
+        self.recent = [self.recent[1], hold_steps];
+        let ts = self.tau_star?;
+        (held > ts).then(|| {
+            self.counts.over_tau_star += 1;
+            ViolationRow {
+                k: None,
+                t: e.effect_step as f64 * self.h,
+                hold_steps,
+                hold_ns: self.ns(hold_steps),
+                x: x_now,
+                over_1_1_tau: over_1_1,
+                over_2_tau: over_2,
+            }
+        })
+    }
+
     /// Command `e` takes effect now; the previous command's hold ends.
-    /// `x_now` is the state at this step.
+    /// `x_now` is the state at this step. For the first command, the
+    /// initial hold's violation (if any) is returned in `initial`.
     pub fn on_effect(&mut self, e: Effect, x_now: f64) -> Option<HoldEnded> {
+        self.initial_violation = None;
+        if self.last.is_none() {
+            self.initial_violation = self.close_initial(&e, x_now);
+        }
         self.actuation_ns
             .record(self.ns(e.effect_step.saturating_sub(e.state_step)));
-        self.transport_ns.record(e.effect_ns.saturating_sub(e.publish_ns));
+        self.transport_ns
+            .record(e.effect_ns.saturating_sub(e.publish_ns));
         let ended = self
             .last
             .map(|prev| self.close(prev, e.effect_step, e.effect_ns, x_now, "applied"));
@@ -574,6 +620,55 @@ impl TickMonitor {
     }
 }
 
+/// The one-line verdict of a realtime run: what the state did against the
+/// guarantee's sets, what the timing did against `tau*`, and what to do.
+pub fn realtime_verdict(
+    s: &crate::engine::Summary,
+    holds: &HoldTables,
+    assumption_broken: u64,
+    model_error: u64,
+) -> String {
+    let c = holds.counts;
+    let us = |ns: u64| ns as f64 / 1e3;
+    let timing = match s.tau_star {
+        Some(ts) => format!(
+            "{} of {} holds above tau* = {:.1} us (max hold {:.1} us, p99 {:.1} us)",
+            c.over_tau_star,
+            c.holds,
+            ts * 1e6,
+            us(holds.hold_ns.max),
+            us(holds.hold_ns.p99)
+        ),
+        None => format!("no tau* (no c1); max hold {:.1} us", us(holds.hold_ns.max)),
+    };
+    let left = if let Some(b) = s.left_barrier {
+        Some(format!("the state LEFT THE BARRIER at t = {:.6} s", b.t))
+    } else if s.left_div34_after_entry {
+        Some("the state left Div 3 u Div 4 after entering it".to_string())
+    } else if s.left_final_set_after_entry {
+        Some("the state left the final set Div 4 after entering it".to_string())
+    } else {
+        None
+    };
+    match left {
+        None if c.over_tau_star == 0 => format!(
+            "HELD: the state never left a set it had entered, at any plant step; {timing}"
+        ),
+        None => format!(
+            "HELD, BUT THE PREMISE BROKE: {timing}; the guarantee was void for those intervals: cut the jitter (rt knobs, cores) or tau"
+        ),
+        Some(what) if assumption_broken > 0 && model_error == 0 => format!(
+            "VIOLATED (assumption broken): {what}; {timing}; every excursion followed a hold above tau*: fix the timing (tau, rt setup), not the controller"
+        ),
+        Some(what) if model_error > 0 && assumption_broken == 0 => format!(
+            "VIOLATED (model error): {what} with every recent hold below tau*; {timing}: the plant breaks the scenario's bounds (dbar, g1, g2)"
+        ),
+        Some(what) => format!(
+            "VIOLATED: {what}; {assumption_broken} excursion(s) after holds above tau* (assumption broken), {model_error} with the timing held (model error); {timing}"
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -604,15 +699,16 @@ mod tests {
         // a 1 ms stall: hold of u_1 is 1002 steps, over tau*, 1.1 tau and 2 tau
         let e = m.on_effect(effect(2, 1140, 1142), 0.009).unwrap();
         let v = e.violation.unwrap();
-        assert_eq!((v.k, v.hold_steps, v.x), (1, 1002, 0.009));
+        assert_eq!((v.k, v.hold_steps, v.x), (Some(1), 1002, 0.009));
         assert!(v.over_1_1_tau && v.over_2_tau);
-        assert_eq!(m.counts.holds, 2);
+        // the initial 2-step hold of the safe command counts as a hold
+        assert_eq!(m.counts.holds, 3);
         assert_eq!(m.counts.over_tau_star, 1);
         assert_eq!(m.counts.over_2_tau, 1);
         // 139 steps: above tau* (138.41) and not above 1.1 tau
         let e = m.on_effect(effect(3, 1279, 1281), 0.0).unwrap();
         assert!(e.violation.is_some() && !e.violation.unwrap().over_1_1_tau);
-        assert_eq!(m.hold_ns.len(), 3);
+        assert_eq!(m.hold_ns.len(), 4);
         assert_eq!(m.actuation_ns.len(), 4);
         assert_eq!(m.transport_ns.percentiles().max, 700);
     }
@@ -642,6 +738,16 @@ mod tests {
         let e = m.on_end(5000, 5_000_000, 0.0).unwrap();
         assert_eq!(e.timing.status, "final");
         assert!(e.violation.is_none());
-        assert_eq!(m.counts.holds, 0);
+        assert_eq!(m.counts.holds, 1, "only the initial hold");
+    }
+
+    #[test]
+    fn a_late_first_command_breaks_the_premise() {
+        let mut m = HoldMonitor::new(1e-6, 138e-6, Some(1.3841e-4));
+        // the controller's first command arrives 150 ms after step 0
+        assert!(m.on_effect(effect(0, 143_000, 150_000), 0.7).is_none());
+        let v = m.initial_violation.expect("initial hold above tau*");
+        assert_eq!((v.k, v.hold_steps), (None, 150_000));
+        assert_eq!(m.counts.over_tau_star, 1);
     }
 }

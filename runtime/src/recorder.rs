@@ -1,8 +1,10 @@
 //! Recording off the hot path: a loop hands rows to a writer thread through
 //! a bounded lock-free queue and never blocks on I/O; a row that could not
-//! be queued is counted and reported, never silently lost. The writer
-//! writes whole lines and flushes at least every 100 ms, so a crash leaves a
-//! file that ends at a row boundary.
+//! be queued is counted and reported, never silently lost. The writer polls
+//! the queue every 10 ms rather than blocking on it, so a push never has a
+//! sleeping thread to wake (no futex syscall in the loop, no wake-up on the
+//! loop's core). It writes whole lines, so a crash leaves a file that ends
+//! at a row boundary, at most one poll behind.
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
@@ -10,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use crossbeam_channel::{bounded, Receiver, RecvTimeoutError, Sender};
+use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError};
 
 /// A record that is one CSV row.
 pub trait CsvRow: Send + 'static {
@@ -37,55 +39,57 @@ pub struct Recorder<T: CsvRow> {
     path: PathBuf,
 }
 
+/// How often the writer looks at its queue.
+pub const POLL: Duration = Duration::from_millis(10);
+
 fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64> {
     let mut buf = String::with_capacity(1 << 17);
     let mut written = 0u64;
     let _ = writeln!(buf, "{}", T::HEADER);
     loop {
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(r) => {
-                r.write_row(&mut buf);
-                written += 1;
-                // Take whatever else is queued before touching the file.
-                for r in rx.try_iter().take(4096) {
+        let mut closed = false;
+        loop {
+            match rx.try_recv() {
+                Ok(r) => {
                     r.write_row(&mut buf);
                     written += 1;
+                    if buf.len() >= 1 << 16 {
+                        file.write_all(buf.as_bytes())?;
+                        buf.clear();
+                    }
                 }
-                if buf.len() >= 1 << 16 {
-                    file.write_all(buf.as_bytes())?;
-                    buf.clear();
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => {
+                    closed = true;
+                    break;
                 }
             }
-            Err(RecvTimeoutError::Timeout) => {
-                if !buf.is_empty() {
-                    file.write_all(buf.as_bytes())?;
-                    buf.clear();
-                }
-            }
-            Err(RecvTimeoutError::Disconnected) => break,
         }
+        if !buf.is_empty() {
+            file.write_all(buf.as_bytes())?;
+            buf.clear();
+        }
+        if closed {
+            break;
+        }
+        std::thread::sleep(POLL);
     }
-    file.write_all(buf.as_bytes())?;
     file.sync_all()?;
     Ok(written)
 }
 
 impl<T: CsvRow> Recorder<T> {
     /// Create `path` and start its writer thread with a queue of
-    /// `capacity` rows. The thread is pinned away from `avoid_core` (the
-    /// loop's core) when the machine has another.
-    pub fn spawn(path: &Path, capacity: usize, avoid_core: Option<usize>) -> io::Result<Self> {
+    /// `capacity` rows, pinned to `core` when given (keep it off the
+    /// plant's core: the plant spins there and every preemption is a late
+    /// step).
+    pub fn spawn(path: &Path, capacity: usize, core: Option<usize>) -> io::Result<Self> {
         let file = std::fs::File::create(path)?;
         let (tx, rx) = bounded::<T>(capacity.max(16));
-        let other = avoid_core.and_then(|c| {
-            crate::timing::available_cores()
-                .into_iter()
-                .find(|&o| o != c)
-        });
         let handle = std::thread::Builder::new()
             .name("tauguard-recorder".into())
             .spawn(move || {
-                if let Some(core) = other {
+                if let Some(core) = core {
                     crate::timing::pin_to_core(core);
                 }
                 writer(file, rx)
@@ -117,9 +121,9 @@ impl<T: CsvRow> Recorder<T> {
     pub fn finish(mut self) -> io::Result<RecorderStats> {
         self.tx.take();
         let written = match self.handle.take() {
-            Some(h) => h
-                .join()
-                .map_err(|_| io::Error::other(format!("recorder of {} panicked", self.path.display())))??,
+            Some(h) => h.join().map_err(|_| {
+                io::Error::other(format!("recorder of {} panicked", self.path.display()))
+            })??,
             None => 0,
         };
         Ok(RecorderStats {

@@ -311,6 +311,18 @@ impl Scenario {
         toml::to_string_pretty(&self.file).unwrap_or_default()
     }
 
+    /// The core for housekeeping threads (recorders) of both processes:
+    /// the controller's core (the controller sleeps most of each period),
+    /// else any core but the plant's.
+    pub fn housekeeping_core(&self) -> Option<usize> {
+        self.controller_core.or_else(|| {
+            let plant = self.plant_core?;
+            crate::timing::available_cores()
+                .into_iter()
+                .find(|&c| c != plant)
+        })
+    }
+
     /// Plant steps held by sample `k` (the last one may be short).
     pub fn steps_in_sample(&self, k: u64) -> u64 {
         let start = k * self.steps_per_sample;
@@ -605,30 +617,55 @@ impl ScenarioFile {
         for (field, core) in [("controller.core", ctl.core), ("plant.core", pl.core)] {
             if let Some(core) = core {
                 if !cores.is_empty() && !cores.contains(&core) {
-                    c.fail(field, core, &format!("must be a core this machine has (available: {cores:?})"), None);
+                    c.fail(
+                        field,
+                        core,
+                        &format!("must be a core this machine has (available: {cores:?})"),
+                        None,
+                    );
                 }
             }
         }
         for (field, knobs) in [("controller.rt", &ctl.rt), ("plant.rt", &pl.rt)] {
             if let Some(p) = knobs.fifo_priority {
                 if !(1..=99).contains(&p) {
-                    c.fail(&format!("{field}.fifo_priority"), p, "must be a SCHED_FIFO priority in 1..=99", None);
+                    c.fail(
+                        &format!("{field}.fifo_priority"),
+                        p,
+                        "must be a SCHED_FIFO priority in 1..=99",
+                        None,
+                    );
                 }
             }
             if let Some(ns) = knobs.timer_slack_ns {
                 if ns == 0 || ns > 1_000_000_000 {
-                    c.fail(&format!("{field}.timer_slack_ns"), ns, "must be in 1..=1e9 ns (0 would restore the default slack)", None);
+                    c.fail(
+                        &format!("{field}.timer_slack_ns"),
+                        ns,
+                        "must be in 1..=1e9 ns (0 would restore the default slack)",
+                        None,
+                    );
                 }
             }
         }
         if let Some(m) = ctl.hybrid_margin_us {
             if !(m.is_finite() && m >= 0.0 && m * 1e-6 < ctl.tau.max(0.0)) {
-                c.fail("controller.hybrid_margin_us", m, "must be >= 0 and shorter than tau", None);
+                c.fail(
+                    "controller.hybrid_margin_us",
+                    m,
+                    "must be >= 0 and shorter than tau",
+                    None,
+                );
             }
         }
         let publish_every = pl.publish_every.unwrap_or(1);
         if publish_every == 0 || (steps_per_sample > 0 && publish_every > steps_per_sample) {
-            c.fail("plant.publish_every", publish_every, "must be in 1..=tau/h", None);
+            c.fail(
+                "plant.publish_every",
+                publish_every,
+                "must be in 1..=tau/h",
+                None,
+            );
         }
 
         let trajectory_points = self

@@ -65,7 +65,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         plot::run_plots(&dir, &scn, &samples, &traj)?;
     }
     print::summary(&s);
-    if let Some(rtt) = summary.pointer("/transport/handshake_rtt_ns") {
+    if let Some(rtt) = summary.pointer("/plant/handshake_rtt_ns") {
         let g = |k: &str| rtt.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
         println!(
             "handshake     round trip p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",

@@ -84,8 +84,20 @@ impl SimPlant {
     /// Start a hold interval: re-anchor the forcing at the current time and
     /// latch `sign(x_k)` for the worst-case disturbance.
     pub fn begin_hold(&mut self, x_k: f64) {
-        self.forcing.anchor(self.time());
+        self.reanchor();
         self.forcing.hold_sample(x_k);
+    }
+
+    /// Latch `sign(x_k)` for the worst-case disturbance without
+    /// re-anchoring (the realtime plant re-anchors on its own cadence).
+    pub fn hold_sample(&mut self, x_k: f64) {
+        self.forcing.hold_sample(x_k);
+    }
+
+    /// Re-anchor the forcing at the current time (bounds the rotation
+    /// drift when no hold starts for a long while).
+    pub fn reanchor(&mut self) {
+        self.forcing.anchor(self.time());
     }
 
     /// Start a hold interval of `steps` plant steps and evaluate its forcing

@@ -102,8 +102,14 @@ fn set_fifo(prio: u8) -> Result<String, String> {
     use thread_priority::{ThreadPriority, ThreadPriorityValue};
     let value = ThreadPriorityValue::try_from(prio).map_err(|e| format!("priority {prio}: {e}"))?;
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
-    set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Crossplatform(value), policy)
-        .map_err(|e| format!("sched_setscheduler refused: {e} (needs CAP_SYS_NICE or an RLIMIT_RTPRIO)"))?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        policy,
+    )
+    .map_err(|e| {
+        format!("sched_setscheduler refused: {e} (needs CAP_SYS_NICE or an RLIMIT_RTPRIO)")
+    })?;
     match thread_schedule_policy() {
         Ok(p) if p == policy => Ok(format!("SCHED_FIFO priority {prio} (read back)")),
         Ok(p) => Err(format!("set, but the thread reads back {p:?}")),
@@ -115,12 +121,15 @@ fn set_mlockall() -> Result<String, String> {
     use nix::sys::mman::{mlockall, MlockAllFlags};
     mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE)
         .map(|()| "MCL_CURRENT | MCL_FUTURE".to_string())
-        .map_err(|e| format!("mlockall refused: {e} (needs CAP_IPC_LOCK or a large RLIMIT_MEMLOCK)"))
+        .map_err(|e| {
+            format!("mlockall refused: {e} (needs CAP_IPC_LOCK or a large RLIMIT_MEMLOCK)")
+        })
 }
 
 fn set_slack(ns: u64) -> Result<String, String> {
     use nix::sys::prctl;
-    prctl::set_timerslack(ns.max(1) as _).map_err(|e| format!("prctl(PR_SET_TIMERSLACK) refused: {e}"))?;
+    prctl::set_timerslack(ns.max(1) as _)
+        .map_err(|e| format!("prctl(PR_SET_TIMERSLACK) refused: {e}"))?;
     match prctl::get_timerslack() {
         Ok(v) if v as u64 == ns.max(1) => Ok(format!("{v} ns (read back)")),
         Ok(v) => Err(format!("set {ns} ns, reads back {v} ns")),
@@ -158,7 +167,11 @@ pub fn apply(pin: Option<PinOutcome>, knobs: &RtKnobs) -> (Certificate, RtGuard)
     c.knobs.push(outcome(
         "mlockall",
         knobs.mlockall.then(|| "MCL_CURRENT | MCL_FUTURE".into()),
-        if knobs.mlockall { set_mlockall() } else { Ok(String::new()) },
+        if knobs.mlockall {
+            set_mlockall()
+        } else {
+            Ok(String::new())
+        },
     ));
     c.knobs.push(outcome(
         "timer_slack",

@@ -36,9 +36,11 @@ fn ts(ns: u64) -> nix::sys::time::TimeSpec {
 /// Sleep until `deadline_ns` (CLOCK_MONOTONIC), absolute, retrying on EINTR.
 pub fn sleep_until(deadline_ns: u64) {
     let t = ts(deadline_ns);
-    while let Err(nix::errno::Errno::EINTR) =
-        clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &t)
-    {}
+    while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
+        ClockId::CLOCK_MONOTONIC,
+        ClockNanosleepFlags::TIMER_ABSTIME,
+        &t,
+    ) {}
 }
 
 /// Spin until `deadline_ns`.
@@ -69,9 +71,10 @@ impl WaitStrategy {
 }
 
 /// Calibrate the hybrid margin: sleep `n` times for `period_ns` and return
-/// the 99.9th percentile of the oversleep plus 10 us (at least 20 us), so
+/// the 99th percentile of the oversleep plus 10 us (at least 20 us), so
 /// the sleep almost always ends before the deadline and the spin absorbs
-/// the rest.
+/// the rest. (The 99th, not the maximum: a hypervisor stall of tens of ms
+/// during calibration would otherwise turn the hybrid into a spin.)
 pub fn calibrate_margin(period_ns: u64, n: usize) -> u64 {
     let mut late = Vec::with_capacity(n);
     let mut d = mono_ns() + period_ns;
@@ -81,6 +84,6 @@ pub fn calibrate_margin(period_ns: u64, n: usize) -> u64 {
         d += period_ns;
     }
     late.sort_unstable();
-    let p = late.get(late.len() * 999 / 1000).copied().unwrap_or(0);
+    let p = late.get(late.len() * 99 / 100).copied().unwrap_or(0);
     (p + 10_000).max(20_000)
 }

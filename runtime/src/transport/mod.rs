@@ -23,9 +23,13 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 pub use msg::{ControlCommand, PlantState, LAYOUT_VERSION};
 
-/// Samples a subscriber can hold unread. Lockstep has one message in
-/// flight; realtime consumers drain to the newest and count what they skip.
-const BUFFER: usize = 8;
+/// Samples a command subscriber can hold unread: lockstep has one in
+/// flight; the realtime plant drains and records every one.
+const COMMAND_BUFFER: usize = 8;
+/// The state channel has latest-value semantics: a buffer of one with safe
+/// overflow keeps only the newest state, so the controller reads one sample
+/// per tick however many the plant published since.
+const STATE_BUFFER: usize = 1;
 
 /// A run id: 1..=64 of `[A-Za-z0-9._-]`, part of every service name.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -202,7 +206,11 @@ fn service<T: Versioned>(
     node.service_builder(&name)
         .publish_subscribe::<T>()
         .history_size(1)
-        .subscriber_max_buffer_size(BUFFER)
+        .subscriber_max_buffer_size(if channel == "state" {
+            STATE_BUFFER
+        } else {
+            COMMAND_BUFFER
+        })
         .subscriber_max_borrowed_samples(2)
         .max_publishers(1)
         .max_subscribers(4)

@@ -97,7 +97,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
             let wall = s["wall_seconds"].as_f64().context("wall_seconds")?;
             let steps = s["plant_steps"].as_u64().context("plant_steps")?;
             if wall < b_lock.wall {
-                rtt = s.pointer("/transport/handshake_rtt_ns").cloned();
+                rtt = s.pointer("/plant/handshake_rtt_ns").cloned();
             }
             b_lock.add(wall, steps);
         }

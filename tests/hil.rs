@@ -3,4 +3,7 @@
 
 mod util;
 
+mod cli;
+mod invariance;
 mod lockstep;
+mod realtime;

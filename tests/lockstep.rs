@@ -33,9 +33,9 @@ fn loop_fields(v: &serde_json::Value) -> serde_json::Value {
             "complete",
             "run_id",
             "processes",
-            "transport",
+            "plant",
             "controller",
-            "plant_pin",
+            "verdict",
         ]
         .contains(&k.as_str())
     });
@@ -53,8 +53,7 @@ fn sim(dir: &Path, name: &str) {
         ],
         Duration::from_secs(120),
     );
-    // pert's verdict fails on purpose (it leaves the barrier): exit 1
-    assert_code(&out, if name == "pert" { 1 } else { 0 });
+    assert_code(&out, 0);
 }
 
 fn lockstep(dir: &Path, scn: &Path) -> std::process::Output {
@@ -81,7 +80,7 @@ fn every_shipped_scenario_is_bit_identical_to_the_engine() {
         let b = base.join(format!("{name}-lockstep"));
         sim(&a, name);
         let out = lockstep(&b, &scenario(name));
-        assert_code(&out, if name == "pert" { 1 } else { 0 });
+        assert_code(&out, 0);
         let sa = std::fs::read(a.join("samples.csv")).unwrap();
         let sb = std::fs::read(b.join("samples.csv")).unwrap();
         assert!(sa.len() > 100, "{name}: samples.csv too short");

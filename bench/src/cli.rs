@@ -48,6 +48,9 @@ pub struct SimArgs {
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
+    /// Exit 1 when the verdict failed (the state left a set it had entered).
+    #[arg(long)]
+    pub check: bool,
 }
 
 /// `tauguard run`.
@@ -67,6 +70,9 @@ pub struct RunArgs {
     /// Seconds a process may stay silent before its peer declares it hung.
     #[arg(long, default_value_t = 2.0)]
     pub peer_timeout: f64,
+    /// Exit 1 when the verdict failed (the state left a set it had entered).
+    #[arg(long)]
+    pub check: bool,
 }
 
 /// `tauguard check`.

@@ -91,3 +91,113 @@ pub fn theory_of(scn: &Scenario) {
         );
     }
 }
+
+fn pct_row(label: &str, p: Option<&serde_json::Value>) {
+    let Some(p) = p else { return };
+    let g = |k: &str| p.get(k).and_then(|v| v.as_u64()).unwrap_or(0) as f64 / 1e3;
+    let n = p.get("count").and_then(|v| v.as_u64()).unwrap_or(0);
+    println!(
+        "  {label:<26} {n:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
+        g("p50"),
+        g("p99"),
+        g("p999"),
+        g("p9999"),
+        g("max")
+    );
+}
+
+/// Print the timing tables of a realtime run's `summary.json`.
+pub fn timing_tables(s: &serde_json::Value) {
+    let plant = &s["plant"];
+    let ctl = &s["controller"];
+    println!(
+        "timing (us)                     count        p50        p99      p99.9     p99.99          max"
+    );
+    pct_row("controller period", ctl.pointer("/monitor/period_ns"));
+    pct_row(
+        "controller wake latency",
+        ctl.pointer("/monitor/wake_latency_ns"),
+    );
+    pct_row(
+        "sampled-state staleness",
+        ctl.pointer("/monitor/staleness_ns"),
+    );
+    pct_row("controller compute", ctl.pointer("/monitor/compute_ns"));
+    pct_row("plant hold interval", plant.pointer("/monitor/hold_ns"));
+    pct_row(
+        "hold interval (wall)",
+        plant.pointer("/monitor/hold_wall_ns"),
+    );
+    pct_row(
+        "sample-to-actuation",
+        plant.pointer("/monitor/actuation_ns"),
+    );
+    pct_row(
+        "transport (one way)",
+        plant.pointer("/monitor/transport_ns"),
+    );
+    pct_row("plant step cost", plant.get("step_cost_ns"));
+    let c = &plant["monitor"]["counts"];
+    let tau_star = s["tau_star"]
+        .as_f64()
+        .map_or("-".into(), |t| format!("{:.2} us", t * 1e6));
+    println!(
+        "holds         {} checked; above tau* ({tau_star}): {}; above 1.1 tau: {}; above 2 tau: {}; superseded commands: {}",
+        c["holds"], c["over_tau_star"], c["over_1_1_tau"], c["over_2_tau"], plant["monitor"]["superseded"]
+    );
+    let m = &ctl["monitor"];
+    println!(
+        "controller    {} sent, {} overruns, {} missed (policy {}), {} ticks without a new state; wait {} (margin {} us)",
+        m["sent"],
+        m["overruns"],
+        m["missed"],
+        ctl["overrun"].as_str().unwrap_or("-"),
+        m["no_new_state"],
+        ctl.pointer("/wait/kind").and_then(|v| v.as_str()).unwrap_or("-"),
+        ctl.pointer("/wait/margin_ns").and_then(|v| v.as_u64()).unwrap_or(0) as f64 / 1e3
+    );
+    let cu = &plant["catch_up"];
+    println!(
+        "plant         {} late steps in {} episodes (largest deficit {:.3} ms); step budget use p50 {:.0}% p99 {:.0}%",
+        cu["late_steps"],
+        cu["episodes"],
+        cu["max_deficit_ns"].as_u64().unwrap_or(0) as f64 / 1e6,
+        plant["step_budget_use"][0].as_f64().unwrap_or(0.0) * 100.0,
+        plant["step_budget_use"][1].as_f64().unwrap_or(0.0) * 100.0
+    );
+    let e = &plant["excursions"];
+    println!(
+        "excursions    {} assumption broken, {} model error",
+        e["assumption_broken"], e["model_error"]
+    );
+    for (who, cert) in [
+        ("plant", &plant["certificate"]),
+        ("controller", &ctl["certificate"]),
+    ] {
+        let mut parts = Vec::new();
+        for k in cert["knobs"].as_array().into_iter().flatten() {
+            let req = k["requested"].as_str().unwrap_or("");
+            let name = k["knob"].as_str().unwrap_or("?");
+            if req == "not requested" {
+                parts.push(format!("{name}: -"));
+            } else if k["took_effect"].as_bool() == Some(true) {
+                parts.push(format!("{name}: ok"));
+            } else {
+                parts.push(format!(
+                    "{name}: REFUSED ({})",
+                    k["detail"].as_str().unwrap_or("")
+                ));
+            }
+        }
+        println!("rt {who:<10} {}", parts.join(", "));
+    }
+    let mut dropped = 0;
+    for r in plant["recorders"].as_array().into_iter().flatten() {
+        dropped += r[1]["dropped"].as_u64().unwrap_or(0);
+    }
+    dropped += ctl
+        .pointer("/recorder/dropped")
+        .and_then(|v| v.as_u64())
+        .unwrap_or(0);
+    println!("records       {dropped} rows dropped by the recorders");
+}

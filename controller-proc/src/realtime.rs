@@ -98,6 +98,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let first = link.recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
     let t0 = first.t0_ns;
     let end_ns = t0 + (scn.duration * 1e9).round() as u64;
+    // Sample indices of the run: deadlines t0 + k tau before the end.
+    let k_end = (end_ns - t0).div_ceil(tau_ns);
     let silence_ns = (args.peer_timeout * 1e9) as u64;
     let mut law = Law(scn.law);
     let mut mon = TickMonitor::default();
@@ -167,7 +169,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 OverrunPolicy::Skip => {
                     // The next deadline still ahead; the ones in between are missed.
                     let ahead = (now - t0) / tau_ns + 1;
-                    for m in k + 1..ahead {
+                    for m in k + 1..ahead.min(k_end) {
                         rec.push(mon.on_missed(m, t0 + m * tau_ns));
                     }
                     k = ahead;

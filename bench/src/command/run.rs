@@ -65,6 +65,12 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         plot::run_plots(&dir, &scn, &samples, &traj)?;
     }
     print::summary(&s);
+    if a.mode == tauguard::Mode::Realtime {
+        print::timing_tables(&summary);
+        if let Some(v) = summary["verdict"].as_str() {
+            println!("VERDICT       {v}");
+        }
+    }
     if let Some(rtt) = summary.pointer("/plant/handshake_rtt_ns") {
         let g = |k: &str| rtt.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
         println!(
@@ -76,7 +82,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         );
     }
     println!("run folder    {}", dir.display());
-    Ok(if s.held() {
+    Ok(if s.held() || !a.check {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -64,7 +64,7 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
     }
     print::summary(&result.summary);
     println!("run folder    {}", dir.display());
-    Ok(if result.summary.held() {
+    Ok(if result.summary.held() || !a.check {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

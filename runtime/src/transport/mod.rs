@@ -24,8 +24,10 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 pub use msg::{ControlCommand, PlantState, LAYOUT_VERSION};
 
 /// Samples a command subscriber can hold unread: lockstep has one in
-/// flight; the realtime plant drains and records every one.
-const COMMAND_BUFFER: usize = 8;
+/// flight; the realtime plant drains and records every one, and a VM stall
+/// of the plant must not overflow it (safe overflow would drop the oldest
+/// silently): 4096 commands is 0.56 s of samg1's 138 us period.
+const COMMAND_BUFFER: usize = 4096;
 /// The state channel has latest-value semantics: a buffer of one with safe
 /// overflow keeps only the newest state, so the controller reads one sample
 /// per tick however many the plant published since.

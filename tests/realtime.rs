@@ -1,0 +1,281 @@
+//! Realtime mode through the real processes for about a second. This
+//! machine is a VM that stalls for tens of ms: the tests assert what is
+//! counted and recorded, never that stalls did not happen.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::Duration;
+
+use tauguard::histo::read_interval_log;
+
+use crate::util::*;
+
+const KNOBS: [&str; 5] = [
+    "core",
+    "mlockall",
+    "timer_slack",
+    "cpu_dma_latency",
+    "sched_fifo",
+];
+
+/// samg1 (which requests the controller's and the plant's rt knobs) with
+/// another tau and duration.
+fn rt_scenario(dir: &Path, name: &str, tau: &str, duration: &str) -> std::path::PathBuf {
+    scenario_variant(
+        dir,
+        "samg1",
+        name,
+        &[
+            ("tau = 1.38e-4", &format!("tau = {tau}")),
+            ("duration = 5.0", &format!("duration = {duration}")),
+        ],
+    )
+}
+
+fn realtime(dir: &Path, scn: &Path) -> std::process::Output {
+    let out = run_tauguard(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            "realtime",
+            "--out",
+            dir.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(60),
+    );
+    // 0: held; 1: the verdict failed (a VM stall can break the premise).
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(1)),
+        "realtime run failed: {:?}\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+fn hlog(path: &Path, tag: &str) -> tauguard::histo::Percentiles {
+    read_interval_log(path)
+        .unwrap()
+        .into_iter()
+        .find(|(t, _)| t == tag)
+        .unwrap_or_else(|| panic!("{}: no tag {tag}", path.display()))
+        .1
+        .percentiles()
+}
+
+#[test]
+fn a_second_of_realtime_is_fully_accounted_for() {
+    let _g = process_lock();
+    let dir = fresh_dir("rt-counts");
+    let scn = rt_scenario(&dir, "rt1s", "1.38e-4", "1.0");
+    let run = dir.join("run");
+    realtime(&run, &scn);
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["mode"], "realtime");
+
+    // Controller: one row per sample index 0..K, K = ceil(duration / tau), none missing.
+    let k_end = (1.0f64 / 1.38e-4).ceil() as u64;
+    let (h, rows) = csv(&run.join("controller.csv"));
+    let ks: Vec<u64> = rows
+        .iter()
+        .map(|r| r[col(&h, "k")].parse().unwrap())
+        .collect();
+    assert_eq!(
+        ks,
+        (0..k_end).collect::<Vec<_>>(),
+        "every k accounted for, in order"
+    );
+    let sent: BTreeSet<u64> = rows
+        .iter()
+        .filter(|r| r[col(&h, "status")] == "sent")
+        .map(|r| r[col(&h, "k")].parse().unwrap())
+        .collect();
+    let missed = rows.len() - sent.len();
+    let cm = &s["controller"]["monitor"];
+    assert_eq!(cm["sent"].as_u64(), Some(sent.len() as u64));
+    assert_eq!(cm["missed"].as_u64(), Some(missed as u64));
+    assert!(
+        sent.len() as u64 > k_end / 2,
+        "most samples sent: {} of {k_end}",
+        sent.len()
+    );
+
+    // Plant: every command it saw was sent, and it saw all but the last few
+    // (published after its last step).
+    let (th, trows) = csv(&run.join("timing.csv"));
+    let seen: BTreeSet<u64> = trows
+        .iter()
+        .map(|r| r[col(&th, "k")].parse().unwrap())
+        .collect();
+    assert!(
+        seen.is_subset(&sent),
+        "the plant saw only commands the controller sent"
+    );
+    let unseen: Vec<_> = sent.difference(&seen).collect();
+    assert!(
+        unseen.len() <= 3 && unseen.iter().all(|k| **k + 3 >= k_end),
+        "commands lost in transit: {unseen:?}"
+    );
+    let applied = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "applied")
+        .count() as u64;
+    let finals = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "final")
+        .count() as u64;
+    let superseded = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "superseded")
+        .count() as u64;
+    assert_eq!(finals, 1);
+    let pm = &s["plant"]["monitor"];
+    assert_eq!(pm["superseded"].as_u64(), Some(superseded));
+
+    // samples.csv: one row per applied command, consistent with the summary.
+    let (sh, srows) = csv(&run.join("samples.csv"));
+    assert_eq!(srows.len() as u64, applied + finals);
+    assert_eq!(s["samples"].as_u64(), Some(applied + finals));
+    let steps: u64 = srows
+        .iter()
+        .map(|r| r[col(&sh, "steps")].parse::<u64>().unwrap())
+        .sum();
+    assert!(steps <= s["plant_steps"].as_u64().unwrap());
+    assert_eq!(s["plant_steps"].as_u64(), Some(1_000_000));
+
+    // Histograms: non-empty, and their counts and extremes agree with the CSV records.
+    let holds = pm["counts"]["holds"].as_u64().unwrap();
+    assert_eq!(
+        holds,
+        applied + 1,
+        "every applied hold plus the initial one"
+    );
+    let hold = hlog(&run.join("plant.hlog"), "hold_ns");
+    assert_eq!(hold.count, holds);
+    let max_hold_csv = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "applied")
+        .map(|r| r[col(&th, "hold_ns")].parse::<u64>().unwrap())
+        .max()
+        .unwrap();
+    assert!(
+        hold.max >= max_hold_csv && (hold.max as f64) <= max_hold_csv as f64 * 1.001 + 1000.0,
+        "hlog max {} vs csv max {max_hold_csv}",
+        hold.max
+    );
+    assert_eq!(
+        hlog(&run.join("plant.hlog"), "actuation_ns").count,
+        applied + finals
+    );
+    let period = hlog(&run.join("controller.hlog"), "period_ns");
+    assert_eq!(period.count, sent.len() as u64 - 1);
+    assert!(
+        period.p50 > 100_000 && period.p50 < 180_000,
+        "period p50 {} ns for tau = 138 us",
+        period.p50
+    );
+    assert_eq!(
+        hlog(&run.join("controller.hlog"), "wake_latency_ns").count,
+        sent.len() as u64
+    );
+    // violations.csv holds exactly the holds counted above tau*
+    let (_, vrows) = csv(&run.join("violations.csv"));
+    assert_eq!(
+        vrows.len() as u64,
+        pm["counts"]["over_tau_star"].as_u64().unwrap()
+    );
+
+    // The certificate reports every knob of both processes; a requested knob
+    // either took effect or says why not.
+    for who in ["plant", "controller"] {
+        let knobs = s[who]["certificate"]["knobs"].as_array().unwrap();
+        let names: Vec<&str> = knobs.iter().map(|k| k["knob"].as_str().unwrap()).collect();
+        assert_eq!(names, KNOBS, "{who}");
+        for k in knobs {
+            if k["requested"] != "not requested" && k["took_effect"] != true {
+                assert!(
+                    !k["detail"].as_str().unwrap().is_empty(),
+                    "{who}: refused without a reason: {k}"
+                );
+            }
+        }
+    }
+    assert_eq!(
+        s["controller"]["certificate"]["knobs"][4]["requested"],
+        "priority 80"
+    );
+    assert_eq!(
+        s["plant"]["certificate"]["knobs"][4]["requested"],
+        "not requested"
+    );
+    // Recorders lost nothing without saying so.
+    for r in s["plant"]["recorders"].as_array().unwrap() {
+        assert_eq!(r[1]["dropped"], 0, "{r}");
+    }
+    assert!(
+        s["verdict"].as_str().unwrap().starts_with("HELD")
+            || s["verdict"].as_str().unwrap().starts_with("VIOLATED")
+    );
+}
+
+#[test]
+fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
+    let _g = process_lock();
+    let dir = fresh_dir("rt-slow");
+    // samg1 with tau = 1 ms = 7.2 tau*
+    let scn = rt_scenario(&dir, "rt-1ms", "1e-3", "0.5");
+    let run = dir.join("run");
+    let out = realtime(&run, &scn);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("GUARANTEE IS VOID"));
+    let s = json(&run.join("summary.json"));
+    let c = &s["plant"]["monitor"]["counts"];
+    let (holds, over) = (
+        c["holds"].as_u64().unwrap(),
+        c["over_tau_star"].as_u64().unwrap(),
+    );
+    assert!(holds > 100);
+    assert!(
+        over + 2 >= holds,
+        "nearly every hold is above tau*: {over} of {holds}"
+    );
+    let (_, vrows) = csv(&run.join("violations.csv"));
+    assert_eq!(vrows.len() as u64, over);
+    // The state leaves (the barrier, within the first millisecond), and
+    // every excursion is classified as the broken timing assumption.
+    assert!(!s["left_barrier"].is_null(), "{}", s["verdict"]);
+    let (eh, erows) = csv(&run.join("excursions.csv"));
+    assert!(!erows.is_empty());
+    for r in &erows {
+        assert_eq!(r[col(&eh, "classification")], "assumption_broken", "{r:?}");
+    }
+    assert!(erows.iter().any(|r| r[col(&eh, "level")] == "barrier"));
+    assert_eq!(s["plant"]["excursions"]["model_error"], 0);
+    let v = s["verdict"].as_str().unwrap();
+    assert!(v.contains("assumption broken"), "{v}");
+}

@@ -30,6 +30,8 @@ pub enum Command {
     /// (internal) Run as the controller process; what `tauguard-controller` runs.
     #[command(hide = true)]
     Controller(controller_proc::Args),
+    /// Print the tables of a finished run from its files (and --plot them).
+    Report(ReportArgs),
     /// Benchmarks, printed as ratios against baselines measured in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -73,6 +75,16 @@ pub struct RunArgs {
     /// Exit 1 when the verdict failed (the state left a set it had entered).
     #[arg(long)]
     pub check: bool,
+}
+
+/// `tauguard report`.
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The run folder.
+    pub run_dir: PathBuf,
+    /// Draw the plots (x(t), u(t); realtime: hold and period histograms, latency percentiles).
+    #[arg(long)]
+    pub plot: bool,
 }
 
 /// `tauguard check`.

@@ -18,6 +18,7 @@ fn main() -> ExitCode {
         cli::Command::Check(a) => command::check::run(a),
         cli::Command::Tune(a) => command::tune::run(a),
         cli::Command::Run(a) => command::run::run(a),
+        cli::Command::Report(a) => command::report::run(a),
         cli::Command::Bench(b) => match b {
             cli::BenchCommand::Engine(a) => {
                 command::bench::engine::run(a).map(|()| ExitCode::SUCCESS)

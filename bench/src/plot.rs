@@ -215,3 +215,164 @@ pub fn run_plots(
     }
     command(&dir.join("u.svg"), scn, samples)
 }
+
+/// A vertical marker on a histogram.
+pub struct Marker {
+    /// Legend text.
+    pub label: String,
+    /// Position, ns.
+    pub ns: f64,
+    /// Color.
+    pub color: RGBColor,
+}
+
+/// A latency histogram with a logarithmic count axis (the cyclictest/OSADL
+/// view), in microseconds, with vertical markers (tau, tau*).
+pub fn histogram(
+    path: &Path,
+    title: &str,
+    h: &tauguard::histo::NsHistogram,
+    markers: &[Marker],
+) -> Result<()> {
+    let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let p = h.percentiles();
+    // Frame the body (up to p99.9, or 2.5x the markers): the tail beyond
+    // is counted in the legend ("above the axis").
+    let mut lo = p.min as f64;
+    let mut hi = (p.p999 as f64).max(p.p50 as f64 * 1.2);
+    for m in markers {
+        lo = lo.min(m.ns);
+        hi = hi.max(2.5 * m.ns);
+    }
+    let span = (hi - lo).max(1000.0);
+    let lo = (lo - 0.05 * span).max(0.0);
+    let hi = hi + 0.05 * span;
+    let width = (span / 200.0).max(1.0) as u64;
+    let (bins, over) = h.bins(lo as u64, hi as u64, width);
+    let ymax = bins.iter().map(|b| b.2).max().unwrap_or(1).max(over).max(1) as f64 * 2.0;
+    let us = |ns: f64| ns / 1e3;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(us(lo)..us(hi), (0.5f64..ymax).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("us")
+        .y_desc("count (log)")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(bins.iter().filter(|b| b.2 > 0).map(|&(a, b, c)| {
+            Rectangle::new(
+                [(us(a as f64), 0.5), (us(b as f64), c as f64)],
+                BLUE.mix(0.6).filled(),
+            )
+        }))
+        .map_err(err)?
+        .label(format!("{} values; {} above the axis", p.count, over))
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], BLUE.mix(0.6).filled()));
+    for m in markers {
+        let c = m.color;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(us(m.ns), 0.5), (us(m.ns), ymax)],
+                c.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(m.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// A percentile plot with log axes (HdrHistogram's usual view): x is
+/// `1/(1-p)` labelled as percentiles, y the value in microseconds. One
+/// line per named histogram.
+pub fn percentiles(
+    path: &Path,
+    title: &str,
+    series: &[(&str, &tauguard::histo::NsHistogram)],
+) -> Result<()> {
+    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let curves: Vec<(&str, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(name, h)| {
+            let pts = h
+                .percentile_curve()
+                .into_iter()
+                .filter(|(q, _)| *q < 0.999_999)
+                .map(|(q, v)| (1.0 / (1.0 - q), (v as f64 / 1e3).max(1e-3)))
+                .collect();
+            (*name, pts)
+        })
+        .collect();
+    let ymax = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.1))
+        .fold(1.0, f64::max)
+        * 2.0;
+    let ymin = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.1))
+        .fold(ymax, f64::min)
+        .max(1e-3)
+        / 2.0;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .margin_right(40)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((1f64..1e6f64).log_scale(), (ymin..ymax).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile")
+        .y_desc("us (log)")
+        .x_label_formatter(&|v| match v.log10().round() as usize {
+            0 => "p0".into(),
+            1 => "p90".into(),
+            n => format!("p99{}{}", if n > 2 { "." } else { "" }, "9".repeat(n - 2)),
+        })
+        .draw()
+        .map_err(err)?;
+    let colors = [
+        BLUE,
+        RED,
+        GREEN,
+        MAGENTA,
+        CYAN,
+        BLACK,
+        RGBColor(200, 120, 0),
+    ];
+    for (i, (name, pts)) in curves.into_iter().enumerate() {
+        let c = colors[i % colors.len()];
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+            .map_err(err)?
+            .label(name.to_string())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}

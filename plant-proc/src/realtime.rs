@@ -7,7 +7,8 @@
 //! behind (the VM stalled it), it runs the overdue steps back to back, each
 //! with the command current when that step runs, until it is on time again;
 //! every step that ran more than one h late is counted, with the largest
-//! deficit. Simulated time never skips.
+//! deficit. Simulated time never skips. While behind, the state is
+//! published every 32 steps instead of every step.
 
 use std::fs;
 use std::time::Duration;
@@ -37,6 +38,8 @@ const START_DELAY_NS: u64 = 50_000_000;
 /// Re-anchor the forcing every this many steps (six libm calls: kept off
 /// the command steps, which are the busiest).
 const REANCHOR_EVERY: u64 = 1 << 12;
+/// While catching up, publish the state every this many steps.
+const CATCH_UP_PUBLISH: u64 = 32;
 /// Measure the cost of one publication every this many steps.
 const PUBLISH_COST_EVERY: u64 = 256;
 
@@ -284,7 +287,15 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         if let Some(p) = dec.push(|| n as f64 * h, x, u) {
             rec_traj.push(TrajectoryRow(p));
         }
-        if n.is_multiple_of(scn.publish_every) {
+        // Catching up, publish every CATCH_UP_PUBLISH steps only: the channel
+        // keeps just the newest state anyway, and the plant gets back on
+        // time sooner.
+        let every = if was_late {
+            CATCH_UP_PUBLISH.max(scn.publish_every)
+        } else {
+            scn.publish_every
+        };
+        if n.is_multiple_of(every) || n == total {
             let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
             let before = if measure { mono_ns() } else { 0 };
             let mut m = PlantState::new();

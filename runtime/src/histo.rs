@@ -45,6 +45,40 @@ impl NsHistogram {
         self.h.is_empty()
     }
 
+    /// Counts in bins of `width_ns` from `lo_ns` up to `hi_ns`; values
+    /// above `hi_ns` are summed into the last bin's overflow count.
+    pub fn bins(&self, lo_ns: u64, hi_ns: u64, width_ns: u64) -> (Vec<(u64, u64, u64)>, u64) {
+        let width = width_ns.max(1);
+        let n = ((hi_ns.saturating_sub(lo_ns)) / width + 1) as usize;
+        let mut bins: Vec<(u64, u64, u64)> = (0..n)
+            .map(|i| (lo_ns + i as u64 * width, lo_ns + (i as u64 + 1) * width, 0))
+            .collect();
+        let mut over = 0;
+        for v in self.h.iter_recorded() {
+            let x = v.value_iterated_to();
+            let c = v.count_at_value();
+            if x < lo_ns {
+                bins[0].2 += c;
+            } else if x >= lo_ns + n as u64 * width {
+                over += c;
+            } else {
+                bins[((x - lo_ns) / width) as usize].2 += c;
+            }
+        }
+        (bins, over)
+    }
+
+    /// `(percentile, value)` pairs for a percentile plot.
+    pub fn percentile_curve(&self) -> Vec<(f64, u64)> {
+        if self.h.is_empty() {
+            return Vec::new();
+        }
+        self.h
+            .iter_quantiles(4)
+            .map(|v| (v.quantile_iterated_to(), v.value_iterated_to()))
+            .collect()
+    }
+
     /// Add all of `other`.
     pub fn add(&mut self, other: &NsHistogram) {
         let _ = self.h.add(&other.h);

@@ -119,6 +119,32 @@ pub struct TuneArgs {
 pub enum BenchCommand {
     /// Plant steps/s: in-process engine and two-process lockstep vs a naive libm loop.
     Engine(BenchEngineArgs),
+    /// Wake-up latency and period error: a bare wake-up loop per strategy (with and
+    /// without SCHED_FIFO) beside the realtime controller, plus the machine's facts.
+    Wakeup(BenchWakeupArgs),
+}
+
+/// `tauguard bench wakeup`.
+#[derive(Debug, clap::Args)]
+pub struct BenchWakeupArgs {
+    /// Scenario whose tau, controller core and rt knobs are used (default samg1).
+    #[arg(long, default_value = "scenarios/samg1.toml")]
+    pub scenario: PathBuf,
+    /// Seconds per loop and per controller run.
+    #[arg(long, default_value_t = 2.0)]
+    pub seconds: f64,
+    /// Interleaved rounds.
+    #[arg(long, default_value_t = 1)]
+    pub rounds: u32,
+    /// Wait strategies, comma separated.
+    #[arg(long, default_value = "sleep,hybrid,spin")]
+    pub strategies: String,
+    /// Only the bare loops (no controller runs).
+    #[arg(long)]
+    pub no_controller: bool,
+    /// Bench folder (default: bench-out/wakeup-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `tauguard bench engine`.

@@ -102,7 +102,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let k_end = (end_ns - t0).div_ceil(tau_ns);
     let silence_ns = (args.peer_timeout * 1e9) as u64;
     let mut law = Law(scn.law);
-    let mut mon = TickMonitor::default();
+    let mut mon = TickMonitor::new(tau_ns);
     let mut latest = first;
     let mut k = 0u64;
     let mut completed = false;
@@ -202,6 +202,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         wall,
         &[
             ("period_ns", &mon.period_ns),
+            ("period_error_ns", &mon.period_error_ns),
             ("wake_latency_ns", &mon.wake_latency_ns),
             ("staleness_ns", &mon.staleness_ns),
             ("compute_ns", &mon.compute_ns),

@@ -182,51 +182,21 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
         &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
     )?;
 
-    // Keep the launcher's own wake-ups off the plant's core.
-    if let Some(c) = scn.housekeeping_core() {
-        crate::timing::pin_to_core(c);
-    }
+    // Supervise from a thread of its own pinned off the plant's core (the
+    // launcher's wake-ups must not preempt the plant; the caller's thread
+    // keeps its affinity).
     let bound = survivor_bound(spec.peer_timeout);
-    let mut done: [Option<(ExitStatus, f64, bool)>; 2] = [None, None];
-    let mut first_failure = None;
-    let mut failed_at: Option<Instant> = None;
-    loop {
-        for (i, child) in [&mut plant, &mut controller].into_iter().enumerate() {
-            if done[i].is_none() {
-                if let Some(st) = child.try_wait()? {
-                    done[i] = Some((st, start.elapsed().as_secs_f64(), false));
-                    if !st.success() && first_failure.is_none() {
-                        first_failure = Some(if i == 0 {
-                            Role::Plant
-                        } else {
-                            Role::Controller
-                        });
-                        failed_at = Some(Instant::now());
-                    }
-                    if failed_at.is_none() {
-                        // A clean exit: the other side must follow within the bound too.
-                        failed_at = Some(Instant::now());
-                    }
-                }
+    let core = scn.housekeeping_core();
+    let (done, first_failure) = std::thread::scope(|s| {
+        s.spawn(|| {
+            if let Some(c) = core {
+                crate::timing::pin_to_core(c);
             }
-        }
-        if done.iter().all(Option::is_some) {
-            break;
-        }
-        if let Some(t) = failed_at {
-            if t.elapsed() > bound {
-                for (i, child) in [&mut plant, &mut controller].into_iter().enumerate() {
-                    if done[i].is_none() {
-                        let _ = child.kill();
-                        let st = child.wait()?;
-                        done[i] = Some((st, start.elapsed().as_secs_f64(), true));
-                    }
-                }
-                break;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+            supervise(&mut plant, &mut controller, bound, start)
+        })
+        .join()
+        .unwrap_or_else(|_| Err(io::Error::other("launcher supervisor panicked")))
+    })?;
     let outcome = |role: Role, child: &Child, d: (ExitStatus, f64, bool)| {
         use std::os::unix::process::ExitStatusExt;
         ProcessOutcome {
@@ -239,14 +209,62 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
             how: describe(role, &d.0, d.2),
         }
     };
-    let p = outcome(Role::Plant, &plant, done[0].expect("waited"));
-    let c = outcome(Role::Controller, &controller, done[1].expect("waited"));
+    let p = outcome(Role::Plant, &plant, done[0]);
+    let c = outcome(Role::Controller, &controller, done[1]);
     Ok(LaunchOutcome {
         run_id: run.as_str().to_string(),
         plant: p,
         controller: c,
         first_failure,
     })
+}
+
+type Ended = (ExitStatus, f64, bool);
+
+/// Wait for both children; when one ends, give the other `bound` to follow
+/// before killing it.
+fn supervise(
+    plant: &mut Child,
+    controller: &mut Child,
+    bound: Duration,
+    start: Instant,
+) -> io::Result<([Ended; 2], Option<Role>)> {
+    let mut done: [Option<Ended>; 2] = [None, None];
+    let mut first_failure = None;
+    let mut failed_at: Option<Instant> = None;
+    loop {
+        for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
+            if done[i].is_none() {
+                if let Some(st) = child.try_wait()? {
+                    done[i] = Some((st, start.elapsed().as_secs_f64(), false));
+                    if !st.success() && first_failure.is_none() {
+                        first_failure = Some(if i == 0 {
+                            Role::Plant
+                        } else {
+                            Role::Controller
+                        });
+                    }
+                    // Failed or clean, the other side must follow within the bound.
+                    failed_at.get_or_insert_with(Instant::now);
+                }
+            }
+        }
+        if done.iter().all(Option::is_some) {
+            break;
+        }
+        if failed_at.is_some_and(|t| t.elapsed() > bound) {
+            for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
+                if done[i].is_none() {
+                    let _ = child.kill();
+                    let st = child.wait()?;
+                    done[i] = Some((st, start.elapsed().as_secs_f64(), true));
+                }
+            }
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok((done.map(|d| d.expect("both ended")), first_failure))
 }
 
 fn read_json(path: &Path) -> Option<Value> {

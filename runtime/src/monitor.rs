@@ -508,6 +508,10 @@ impl CsvRow for TickRow {
 pub struct TickMonitor {
     /// Wake-up to wake-up, ns.
     pub period_ns: NsHistogram,
+    /// `|period - tau|`, ns (the period error; 0 when not yet known).
+    pub period_error_ns: NsHistogram,
+    /// Nominal period `tau`, ns.
+    pub tau_ns: u64,
     /// Wake-up minus deadline, ns.
     pub wake_latency_ns: NsHistogram,
     /// Age of the sampled state, ns.
@@ -530,6 +534,8 @@ pub struct TickMonitor {
 pub struct TickTables {
     /// Period, ns.
     pub period_ns: Percentiles,
+    /// Period error `|period - tau|`, ns.
+    pub period_error_ns: Percentiles,
     /// Wake-up latency, ns.
     pub wake_latency_ns: Percentiles,
     /// Staleness, ns.
@@ -547,6 +553,14 @@ pub struct TickTables {
 }
 
 impl TickMonitor {
+    /// A monitor for nominal period `tau_ns`.
+    pub fn new(tau_ns: u64) -> Self {
+        TickMonitor {
+            tau_ns,
+            ..Default::default()
+        }
+    }
+
     /// Record a tick that sent `u_k`; returns its row.
     #[allow(clippy::too_many_arguments)]
     pub fn on_sent(
@@ -563,6 +577,7 @@ impl TickMonitor {
         let period = self.last_wake.map_or(0, |w| wake_ns.saturating_sub(w));
         if self.last_wake.is_some() {
             self.period_ns.record(period);
+            self.period_error_ns.record(period.abs_diff(self.tau_ns));
         }
         self.last_wake = Some(wake_ns);
         let latency = wake_ns.saturating_sub(deadline_ns);
@@ -609,6 +624,7 @@ impl TickMonitor {
     pub fn tables(&self) -> TickTables {
         TickTables {
             period_ns: self.period_ns.percentiles(),
+            period_error_ns: self.period_error_ns.percentiles(),
             wake_latency_ns: self.wake_latency_ns.percentiles(),
             staleness_ns: self.staleness_ns.percentiles(),
             compute_ns: self.compute_ns.percentiles(),

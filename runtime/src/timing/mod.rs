@@ -2,8 +2,10 @@
 //! processes stamp messages with), pinning a thread to a core, the
 //! real-time knobs and the wait strategies.
 
+pub mod machine;
 pub mod rt;
 pub mod wait;
+pub mod wakeloop;
 
 use nix::time::{clock_gettime, ClockId};
 
@@ -29,8 +31,24 @@ pub struct PinOutcome {
     pub reason: Option<String>,
 }
 
-/// The cores this process may run on.
+/// The cores this machine has online (`/sys/devices/system/cpu/online`),
+/// whatever the calling thread is pinned to; falls back to the calling
+/// thread's affinity mask.
 pub fn available_cores() -> Vec<usize> {
+    if let Ok(s) = std::fs::read_to_string("/sys/devices/system/cpu/online") {
+        let mut v = Vec::new();
+        for part in s.trim().split(',') {
+            let mut ends = part.splitn(2, '-').map(|n| n.parse::<usize>());
+            match (ends.next(), ends.next()) {
+                (Some(Ok(a)), Some(Ok(b))) => v.extend(a..=b),
+                (Some(Ok(a)), None) => v.push(a),
+                _ => {}
+            }
+        }
+        if !v.is_empty() {
+            return v;
+        }
+    }
     core_affinity::get_core_ids()
         .unwrap_or_default()
         .into_iter()

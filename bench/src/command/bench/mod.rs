@@ -2,8 +2,21 @@
 //! measured in the same run on the same machine. One file per bench.
 
 pub mod engine;
+pub mod wakeup;
 
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use crate::cli::BenchCommand;
+
+/// Dispatch one bench.
+pub fn run(b: BenchCommand) -> anyhow::Result<ExitCode> {
+    match b {
+        BenchCommand::Engine(a) => engine::run(a)?,
+        BenchCommand::Wakeup(a) => wakeup::run(a)?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
 
 /// A fresh bench folder: `bench-out/<name>-<unix seconds>` unless given.
 pub fn out_dir(name: &str, given: Option<PathBuf>) -> std::io::Result<PathBuf> {

@@ -42,7 +42,7 @@ pub enum Command {
 /// `tauguard sim`.
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
-    /// Scenario file (TOML).
+    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
     pub scenario: PathBuf,
     /// Run folder (default: a fresh folder under runs/).
     #[arg(long)]
@@ -58,7 +58,7 @@ pub struct SimArgs {
 /// `tauguard run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Scenario file (TOML).
+    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
     pub scenario: PathBuf,
     /// Time mode.
     #[arg(long, default_value = "lockstep")]
@@ -90,7 +90,7 @@ pub struct ReportArgs {
 /// `tauguard check`.
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
-    /// Scenario file (TOML).
+    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
     pub scenario: PathBuf,
 }
 
@@ -127,8 +127,8 @@ pub enum BenchCommand {
 /// `tauguard bench wakeup`.
 #[derive(Debug, clap::Args)]
 pub struct BenchWakeupArgs {
-    /// Scenario whose tau, controller core and rt knobs are used (default samg1).
-    #[arg(long, default_value = "scenarios/samg1.toml")]
+    /// Scenario file or built-in name whose tau, controller core and rt knobs are used.
+    #[arg(long, default_value = "samg1")]
     pub scenario: PathBuf,
     /// Seconds per loop and per controller run.
     #[arg(long, default_value_t = 2.0)]
@@ -150,8 +150,8 @@ pub struct BenchWakeupArgs {
 /// `tauguard bench engine`.
 #[derive(Debug, clap::Args)]
 pub struct BenchEngineArgs {
-    /// Scenario (default: the shipped samg1).
-    #[arg(long, default_value = "scenarios/samg1.toml")]
+    /// Scenario file or built-in name (default: the built-in samg1).
+    #[arg(long, default_value = "samg1")]
     pub scenario: PathBuf,
     /// Interleaved rounds; the best of each loop is kept.
     #[arg(long, default_value_t = 5)]

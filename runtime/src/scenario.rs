@@ -14,6 +14,19 @@ use crate::theory::{self, Divisions};
 use crate::timing::rt::RtKnobs;
 use crate::timing::wait::WaitKind;
 
+/// The shipped scenarios (`scenarios/*.toml`), built in.
+pub const BUILTIN: [(&str, &str); 6] = [
+    ("samg1", include_str!("../../scenarios/samg1.toml")),
+    ("pert", include_str!("../../scenarios/pert.toml")),
+    ("lvb-bfa", include_str!("../../scenarios/lvb-bfa.toml")),
+    (
+        "lvb-linear",
+        include_str!("../../scenarios/lvb-linear.toml"),
+    ),
+    ("ic-0.201", include_str!("../../scenarios/ic-0.201.toml")),
+    ("ic-201", include_str!("../../scenarios/ic-201.toml")),
+];
+
 /// Default plant step: the paper's 1 us.
 pub const DEFAULT_H: f64 = 1e-6;
 /// Default number of points kept in `trajectory.csv`.
@@ -176,12 +189,12 @@ impl fmt::Display for FieldError {
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
-    #[error("cannot read scenario file {path}: {source}")]
+    #[error("cannot read scenario file {path}: {cause}")]
     Read {
         /// The path.
         path: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message; not chained, so it prints once).
+        cause: std::io::Error,
     },
     /// The TOML is malformed, a field is missing, unknown or has the wrong type.
     #[error("scenario {path} is not valid TOML for a scenario: {message}")]
@@ -275,9 +288,9 @@ pub struct Scenario {
 impl Scenario {
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ScenarioError::Read {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         Self::parse(&text, &path.display().to_string())
     }
@@ -292,6 +305,12 @@ impl Scenario {
             path: origin.to_string(),
             errors,
         })
+    }
+
+    /// A scenario shipped in `scenarios/`, built into the binary.
+    pub fn builtin(name: &str) -> Option<Scenario> {
+        let text = BUILTIN.iter().find(|(n, _)| *n == name)?.1;
+        Scenario::parse(text, &format!("built-in {name}")).ok()
     }
 
     /// The divisions, when `c1` is known.
@@ -772,6 +791,15 @@ disturbance = { kind = "paper", dbar = 4.4 }
         assert!(s.warnings.is_empty(), "{:?}", s.warnings);
         assert!((s.tau_star().unwrap() - 1.3841e-4).abs() < 1e-8);
         assert_eq!(s.steps_in_sample(s.samples - 1), 5_000_000 % 138);
+    }
+
+    #[test]
+    fn every_builtin_scenario_is_valid() {
+        for (name, _) in BUILTIN {
+            let s = Scenario::builtin(name).unwrap_or_else(|| panic!("{name}"));
+            assert_eq!(s.name, name);
+        }
+        assert!(Scenario::builtin("nope").is_none());
     }
 
     #[test]

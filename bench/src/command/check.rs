@@ -3,14 +3,13 @@
 use std::process::ExitCode;
 
 use anyhow::Result;
-use tauguard::Scenario;
 
 use crate::cli::CheckArgs;
 use crate::print;
 
 /// Validate the scenario and print its theory.
 pub fn run(a: CheckArgs) -> Result<ExitCode> {
-    let scn = Scenario::load(&a.scenario)?;
+    let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
     print::theory_of(&scn);
     println!("ok: {} is a valid scenario", a.scenario.display());

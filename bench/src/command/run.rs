@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use tauguard::engine::Summary;
 use tauguard::launch::{self, LaunchSpec, ProcessCommand};
-use tauguard::{record, Scenario};
+use tauguard::record;
 
 use crate::cli::RunArgs;
 use crate::{plot, print};
@@ -22,7 +22,7 @@ pub fn self_role(role: &str) -> Result<ProcessCommand> {
 
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
-    let scn = Scenario::load(&a.scenario)?;
+    let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
     let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
     let spec = LaunchSpec {

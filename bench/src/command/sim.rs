@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use tauguard::{engine, record, Scenario};
+use tauguard::{engine, record};
 
 use crate::cli::SimArgs;
 use crate::{plot, print};
@@ -51,7 +51,7 @@ impl LateBar {
 
 /// Simulate, write the run folder, print the summary.
 pub fn run(a: SimArgs) -> Result<ExitCode> {
-    let scn = Scenario::load(&a.scenario)?;
+    let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
     let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
     let mut bar = LateBar::new(&scn.name);

@@ -65,7 +65,7 @@ impl Best {
 
 /// Run the bench.
 pub fn run(a: BenchEngineArgs) -> Result<()> {
-    let scn = Scenario::load(&a.scenario)?;
+    let scn = crate::command::load_scenario(&a.scenario)?;
     let dir = super::out_dir("engine", a.out)?;
     let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
     let mut rtt = None;

@@ -11,7 +11,7 @@ use tauguard::histo::{self, read_interval_log, NsHistogram, Percentiles};
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::timing::{machine, wakeloop};
-use tauguard::{Mode, Scenario};
+use tauguard::Mode;
 
 use crate::cli::BenchWakeupArgs;
 use crate::command::run::self_role;
@@ -89,7 +89,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
         "rt            SCHED_FIFO available: {}; mlockall available: {}; sched_rt_runtime_us = {}",
         facts.sched_fifo_available, facts.mlockall_available, facts.rt_runtime_us
     );
-    let scn = Scenario::load(&a.scenario)?;
+    let scn = crate::command::load_scenario(&a.scenario)?;
     let tau_ns = (scn.tau * 1e9).round() as u64;
     let iterations = ((a.seconds / scn.tau) as u64).max(10);
     let prio = scn.controller_rt.fifo_priority.unwrap_or(80);

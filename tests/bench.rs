@@ -1,0 +1,107 @@
+//! Each bench runs end to end on a tiny iteration count and writes
+//! well-formed output (the numbers themselves are not asserted: this is a
+//! shared, noisy machine).
+
+use std::path::Path;
+use std::time::Duration;
+
+use crate::util::*;
+
+fn hlog_tags(path: &Path) -> Vec<String> {
+    tauguard::histo::read_interval_log(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .into_iter()
+        .map(|(t, h)| {
+            assert!(!h.is_empty(), "{}: tag {t} is empty", path.display());
+            t
+        })
+        .collect()
+}
+
+#[test]
+fn bench_engine_runs_and_writes_its_table() {
+    let _g = process_lock();
+    let dir = fresh_dir("bench-engine");
+    let out = run_tauguard(
+        &[
+            "bench",
+            "engine",
+            "--scenario",
+            scenario("ic-0.201").to_str().unwrap(),
+            "--reps",
+            "1",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    let t = json(&dir.join("engine.json"));
+    for k in [
+        "naive_steps_per_s",
+        "engine_steps_per_s",
+        "lockstep_steps_per_s",
+        "lockstep_vs_engine",
+        "engine_vs_naive",
+    ] {
+        assert!(t[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {}", t[k]);
+    }
+    assert!(t["lockstep_handshake_rtt_ns"]["count"].as_u64().unwrap() > 0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("lockstep / in-process") && text.contains("goal >= 0.80x"),
+        "{text}"
+    );
+}
+
+#[test]
+fn bench_wakeup_runs_and_writes_its_table_histograms_and_plot() {
+    let _g = process_lock();
+    let dir = fresh_dir("bench-wakeup");
+    let out = run_tauguard(
+        &[
+            "bench",
+            "wakeup",
+            "--seconds",
+            "0.2",
+            "--strategies",
+            "sleep,hybrid",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    let t = json(&dir.join("wakeup.json"));
+    assert!(t["machine"]["kernel_release"]
+        .as_str()
+        .is_some_and(|s| !s.is_empty()));
+    assert_eq!(
+        t["table"].as_array().unwrap().len(),
+        6,
+        "3 loops x 2 strategies"
+    );
+    assert_eq!(t["goals"].as_array().unwrap().len(), 2);
+    let tags = hlog_tags(&dir.join("wakeup.hlog"));
+    assert!(
+        tags.contains(&"hybrid.controller.period_error_ns".to_string()),
+        "{tags:?}"
+    );
+    assert!(
+        tags.contains(&"sleep.bare_fifo.latency_ns".to_string()),
+        "{tags:?}"
+    );
+    assert!(std::fs::read_to_string(dir.join("wakeup-percentiles.svg"))
+        .unwrap()
+        .contains("<text"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for s in [
+        "PREEMPT_RT",
+        "clocksource",
+        "SCHED_FIFO available",
+        "goal <= 1.10x",
+        "plant step budget use",
+    ] {
+        assert!(text.contains(s), "missing {s:?} in\n{text}");
+    }
+}

@@ -1,5 +1,6 @@
 //! Lockstep controller: for each `x_k` the plant publishes, compute `u_k`
-//! and publish it; every k must arrive, in order.
+//! and publish it; every k must arrive, in order. On SIGINT/SIGTERM it
+//! tells the plant to stop; however it ends, its records are written.
 
 use std::fs;
 
@@ -8,8 +9,9 @@ use tauguard::control::{ControlLaw, Law};
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo::{NsHistogram, Percentiles};
 use tauguard::record::{self, CsvStream};
+use tauguard::stop::{signal_name, Interrupted, StopFlag};
 use tauguard::timing::{self, PinOutcome};
-use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId};
+use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId, WaitError};
 use tauguard::Scenario;
 
 use crate::Args;
@@ -26,6 +28,13 @@ pub struct ControllerReport {
     pub compute_ns: Percentiles,
     /// Whether the run ended by the plant's final message.
     pub completed: bool,
+    /// When interrupted: by what, and where.
+    pub interrupted: Option<Interrupted>,
+    /// When failed: why.
+    pub failure: Option<String>,
+    /// States that were not finite: the law was not evaluated; the safe
+    /// command was sent.
+    pub non_finite_states: u64,
     /// Core pinning.
     pub pin: Option<PinOutcome>,
     /// Process id.
@@ -36,15 +45,23 @@ fn io(e: std::io::Error) -> Failure {
     Failure::new(exit::IO, e)
 }
 
+fn row(log: &mut CsvStream, r: (u64, f64, f64, f64, u64)) {
+    use std::fmt::Write;
+    let (k, t, x, u, ns) = r;
+    let _ = writeln!(log.row(), "{k},{t},{x},{u},{ns}");
+}
+
 /// Run the lockstep controller.
 pub fn run(args: &Args) -> Result<(), Failure> {
     let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
     let run = RunId::new(&args.run_id)?;
     fs::create_dir_all(&args.out).map_err(io)?;
+    let stop = StopFlag::install().map_err(io)?;
     transport::quiet_logs();
     transport::cleanup_dead_nodes();
     let pin = scn.controller_core.map(timing::pin_to_core);
     let mut link = ControllerLink::open_controller(&run)?;
+    link.set_stop(stop.clone());
     link.wait_for_peer(secs(args.connect_timeout))?;
     let timeout = secs(args.peer_timeout);
 
@@ -53,29 +70,60 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut law = Law(scn.law);
     let mut compute = NsHistogram::new();
     let mut expect = 0u64;
+    let mut non_finite = 0u64;
     let mut pending: Option<(u64, f64, f64, f64, u64)> = None;
-    let completed;
+    let mut completed = false;
+    let mut interrupted = None;
+    let mut failure: Option<Failure> = None;
+    let interrupt = |by: String, expect: u64| Interrupted {
+        by,
+        at_sample: expect.checked_sub(1),
+        at_step: 0,
+    };
     loop {
-        let st = link.recv_until(timeout, |_| true)?;
+        let st = match link.recv_until(timeout, |_| true) {
+            Ok(s) => s,
+            Err(WaitError::Stopped) => {
+                interrupted = Some(interrupt(
+                    stop.signal().map_or("signal".into(), signal_name),
+                    expect,
+                ));
+                break;
+            }
+            Err(e) => {
+                failure = Some(e.into());
+                break;
+            }
+        };
         if st.flags & msg::STATE_FINAL != 0 {
-            let mut ack = ControlCommand::new();
-            ack.flags = msg::CMD_FINAL;
-            ack.k = st.seq;
-            link.send(ack)?;
-            completed = true;
+            if st.flags & msg::STATE_STOP != 0 {
+                interrupted = Some(interrupt("peer".into(), expect));
+            } else {
+                let mut ack = ControlCommand::new();
+                ack.flags = msg::CMD_FINAL;
+                ack.k = st.seq;
+                let _ = link.send(ack);
+                completed = true;
+            }
             break;
         }
         let got = timing::mono_ns();
         if st.seq != expect {
-            return Err(Failure::new(
+            failure = Some(Failure::new(
                 exit::PROTOCOL,
                 format!(
                     "lockstep sample gap: expected k = {expect}, received k = {}",
                     st.seq
                 ),
             ));
+            break;
         }
-        let u = law.step(st.x);
+        let u = if st.x.is_finite() {
+            law.step(st.x)
+        } else {
+            non_finite += 1;
+            scn.safe_command
+        };
         let mut c = ControlCommand::new();
         c.k = st.seq;
         c.u = u;
@@ -84,30 +132,56 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         c.x_sampled = st.x;
         c.wake_ns = got;
         c.publish_ns = timing::mono_ns();
-        link.send(c)?;
+        if let Err(e) = link.send(c) {
+            failure = Some(e.into());
+            break;
+        }
         let took = c.publish_ns.saturating_sub(got);
         compute.record(took);
         // The plant is integrating now: record the previous sample.
-        if let Some((k, t, x, u, ns)) = pending.take() {
-            use std::fmt::Write;
-            let _ = writeln!(log.row(), "{k},{t},{x},{u},{ns}");
+        if let Some(r) = pending.take() {
+            row(&mut log, r);
             log.maybe_flush().map_err(io)?;
         }
         pending = Some((st.seq, st.t, st.x, u, took));
         expect += 1;
+        if stop.requested() {
+            interrupted = Some(interrupt(
+                stop.signal().map_or("signal".into(), signal_name),
+                expect,
+            ));
+            break;
+        }
     }
-    if let Some((k, t, x, u, ns)) = pending.take() {
-        use std::fmt::Write;
-        let _ = writeln!(log.row(), "{k},{t},{x},{u},{ns}");
+    if interrupted.as_ref().is_some_and(|i| i.by != "peer") {
+        // Tell the plant to stop the run too.
+        let mut bye = ControlCommand::new();
+        bye.flags = msg::CMD_FINAL | msg::CMD_STOP;
+        bye.k = expect;
+        let _ = link.send(bye);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    if let Some(r) = pending.take() {
+        row(&mut log, r);
     }
     log.finish().map_err(io)?;
     let report = ControllerReport {
         samples: expect,
         compute_ns: compute.percentiles(),
         completed,
+        interrupted: interrupted.clone(),
+        failure: failure.as_ref().map(|f| f.to_string()),
+        non_finite_states: non_finite,
         pin,
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("controller.json"), &report).map_err(io)?;
-    Ok(())
+    match (failure, interrupted) {
+        (Some(f), _) => Err(f),
+        (None, Some(i)) => Err(Failure::new(
+            exit::INTERRUPTED,
+            format!("interrupted by {} after sample {:?}", i.by, i.at_sample),
+        )),
+        (None, None) => Ok(()),
+    }
 }

@@ -1,6 +1,8 @@
 //! Lockstep plant: publish `x_k`, wait for `u_k` with the same k, integrate
-//! `tau/h` steps with it held, repeat. While waiting it writes the previous
-//! sample's record, so recording costs the loop nothing.
+//! `tau/h` steps with it held, repeat. While waiting it evaluates the next
+//! interval's forcing and writes the previous sample's record, so recording
+//! costs the loop nothing. However the loop ends (completed, interrupted,
+//! peer lost) the records are written out whole.
 
 use std::fs;
 use std::time::Duration;
@@ -11,8 +13,9 @@ use tauguard::engine::{LockstepPlant, SampleRecord, SampleStats, Summary};
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo::{NsHistogram, Percentiles};
 use tauguard::record::{self, CsvStream};
+use tauguard::stop::{signal_name, Interrupted, StopFlag};
 use tauguard::timing::{self, PinOutcome};
-use tauguard::transport::{self, msg, PlantLink, PlantState, RunId};
+use tauguard::transport::{self, msg, PlantLink, PlantState, RunId, WaitError};
 use tauguard::Scenario;
 
 use crate::Args;
@@ -20,13 +23,20 @@ use crate::Args;
 /// What the plant process writes to `plant.json`.
 #[derive(Debug, Serialize)]
 pub struct PlantReport {
-    /// The loop's summary, as `tauguard sim` computes it.
+    /// The loop's summary, as `tauguard sim` computes it (up to where the
+    /// loop ended).
     pub summary: Summary,
     /// The summary's one-line verdict.
     pub verdict: String,
+    /// How the loop ended: `completed`, `interrupted` or `failed`.
+    pub ended: String,
+    /// When interrupted: by what, and where.
+    pub interrupted: Option<Interrupted>,
+    /// When failed: why.
+    pub failure: Option<String>,
     /// Publish of `x_k` to receipt of `u_k`, per sample.
     pub handshake_rtt_ns: Percentiles,
-    /// Commands that were not finite: never applied, the safe command 0 was held instead.
+    /// Commands that were not finite: never applied; the safe command was held instead.
     pub non_finite_commands: u64,
     /// Commands with another sample index than the one awaited (dropped).
     pub unexpected_commands: u64,
@@ -42,15 +52,24 @@ fn io(e: anyhow::Error) -> Failure {
     Failure::new(exit::IO, format!("{e:#}"))
 }
 
+/// How the sample loop ended.
+enum End {
+    Completed,
+    Interrupted(Interrupted),
+    Failed(Failure),
+}
+
 /// Run the lockstep plant.
 pub fn run(args: &Args) -> Result<(), Failure> {
     let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
     let run = RunId::new(&args.run_id)?;
     fs::create_dir_all(&args.out).map_err(|e| io(e.into()))?;
+    let stop = StopFlag::install().map_err(|e| io(e.into()))?;
     transport::quiet_logs();
     let stale = transport::cleanup_dead_nodes();
     let pin = scn.plant_core.map(timing::pin_to_core);
     let mut link = PlantLink::open_plant(&run)?;
+    link.set_stop(stop.clone());
     link.wait_for_peer(secs(args.connect_timeout))?;
     let timeout = secs(args.peer_timeout);
 
@@ -62,11 +81,23 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut stats = SampleStats::new(&scn);
     let mut rtt = NsHistogram::new();
     let mut pending: Option<SampleRecord> = None;
-    let (mut last_u, mut last_k) = (0.0, msg::NO_COMMAND);
+    let (mut last_u, mut last_k) = (scn.safe_command, msg::NO_COMMAND);
     let (mut non_finite, mut unexpected) = (0u64, 0u64);
     let start = std::time::Instant::now();
+    let mut taken: Option<u64> = None;
 
-    while let Some(s) = lp.sample() {
+    let end = loop {
+        if stop.requested() {
+            break End::Interrupted(Interrupted {
+                by: stop.signal().map_or("signal".into(), signal_name),
+                at_sample: taken,
+                at_step: lp.steps(),
+            });
+        }
+        let Some(s) = lp.sample() else {
+            break End::Completed;
+        };
+        taken = Some(s.k);
         let sent = timing::mono_ns();
         let mut m = PlantState::new();
         m.seq = s.k;
@@ -76,35 +107,57 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         m.u_applied = last_u;
         m.u_k = last_k;
         m.mono_ns = sent;
-        link.send(m)?;
+        if let Err(e) = link.send(m) {
+            break End::Failed(e.into());
+        }
         // The controller is computing u_k now: evaluate this interval's
         // forcing and record the previous sample meanwhile.
         lp.prepare();
         if let Some(r) = pending.take() {
             record::sample_row(samples.row(), &r, div.map(|d| d.classify(r.x).number()));
-            samples.maybe_flush().map_err(|e| io(e.into()))?;
+            if let Err(e) = samples.maybe_flush() {
+                break End::Failed(io(e.into()));
+            }
         }
         let k = s.k;
-        let cmd = link.recv_until(timeout, |c| {
-            let ok = c.k == k && c.flags & msg::CMD_FINAL == 0;
+        let cmd = match link.recv_until(timeout, |c| {
+            let ok = c.k == k || c.flags & msg::CMD_FINAL != 0;
             if !ok {
                 unexpected += 1;
             }
             ok
-        })?;
+        }) {
+            Ok(c) => c,
+            Err(WaitError::Stopped) => {
+                break End::Interrupted(Interrupted {
+                    by: stop.signal().map_or("signal".into(), signal_name),
+                    at_sample: taken,
+                    at_step: lp.steps(),
+                })
+            }
+            Err(e) => break End::Failed(e.into()),
+        };
+        if cmd.flags & msg::CMD_FINAL != 0 {
+            // The controller stopped before the run's end: it was interrupted.
+            break End::Interrupted(Interrupted {
+                by: "peer".into(),
+                at_sample: taken,
+                at_step: lp.steps(),
+            });
+        }
         rtt.record(timing::mono_ns().saturating_sub(sent));
         let u = if cmd.u.is_finite() {
             cmd.u
         } else {
             non_finite += 1;
-            0.0
+            scn.safe_command
         };
         let r = lp.apply(u);
         stats.add(&r);
         last_u = u;
         last_k = k;
         pending = Some(r);
-    }
+    };
     if let Some(r) = pending.take() {
         record::sample_row(samples.row(), &r, div.map(|d| d.classify(r.x).number()));
     }
@@ -114,19 +167,27 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         .context("writing samples.csv")
         .map_err(io)?;
 
-    // Tell the controller the run is over and give it a moment to read it
-    // (a sample sent just before its publisher goes away can be lost).
-    let mut fin = PlantState::new();
-    fin.flags = msg::STATE_FINAL;
-    fin.seq = lp.steps() / scn.steps_per_sample.max(1) + 1;
-    fin.step = lp.steps();
-    fin.t = lp.steps() as f64 * scn.plant.h;
-    fin.x = lp.final_state();
-    fin.mono_ns = timing::mono_ns();
-    link.send(fin)?;
-    let _ = link.recv_until(Duration::from_millis(500), |c| {
-        c.flags & msg::CMD_FINAL != 0
-    });
+    // Tell the controller the run is over (or stopped) and give it a moment
+    // to read it (a sample sent just before its publisher goes away can be lost).
+    let peer_alive = !matches!(end, End::Failed(_));
+    if peer_alive {
+        let mut fin = PlantState::new();
+        fin.flags = msg::STATE_FINAL;
+        if matches!(end, End::Interrupted(_)) {
+            fin.flags |= msg::STATE_STOP;
+        }
+        fin.seq = taken.map_or(0, |k| k + 1);
+        fin.step = lp.steps();
+        fin.t = lp.steps() as f64 * scn.plant.h;
+        fin.x = lp.final_state();
+        fin.mono_ns = timing::mono_ns();
+        let _ = link.send(fin);
+        if matches!(end, End::Completed) {
+            let _ = link.recv_until(Duration::from_millis(500), |c| {
+                c.flags & msg::CMD_FINAL != 0
+            });
+        }
+    }
 
     let final_x = lp.final_state();
     let steps = lp.steps();
@@ -137,9 +198,27 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     )
     .map_err(|e| io(e.into()))?;
     let summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
+    let (ended, interrupted, failure) = match &end {
+        End::Completed => ("completed", None, None),
+        End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
+        End::Failed(f) => ("failed", None, Some(f.to_string())),
+    };
+    let verdict = match (&interrupted, &failure) {
+        (Some(i), _) => format!(
+            "INTERRUPTED ({}) at sample {}: {}",
+            i.by,
+            i.at_sample.map_or("-".into(), |k| k.to_string()),
+            summary.verdict()
+        ),
+        (_, Some(f)) => format!("INCOMPLETE ({f}): {}", summary.verdict()),
+        _ => summary.verdict(),
+    };
     let report = PlantReport {
-        verdict: summary.verdict(),
+        verdict,
         summary,
+        ended: ended.into(),
+        interrupted,
+        failure,
         handshake_rtt_ns: rtt.percentiles(),
         non_finite_commands: non_finite,
         unexpected_commands: unexpected,
@@ -148,5 +227,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("plant.json"), &report).map_err(|e| io(e.into()))?;
-    Ok(())
+    match end {
+        End::Completed => Ok(()),
+        End::Interrupted(i) => Err(Failure::new(
+            exit::INTERRUPTED,
+            format!("interrupted by {} at sample {:?}", i.by, i.at_sample),
+        )),
+        End::Failed(f) => Err(f),
+    }
 }

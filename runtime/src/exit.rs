@@ -88,6 +88,7 @@ impl From<crate::transport::WaitError> for Failure {
         let code = match e {
             W::PeerDead | W::PeerGone => PEER_LOST,
             W::Timeout(_) => PEER_TIMEOUT,
+            W::Stopped => INTERRUPTED,
             W::Channel(c) => return c.into(),
         };
         Failure::new(code, e)

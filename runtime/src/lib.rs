@@ -18,6 +18,7 @@ pub mod plant;
 pub mod record;
 pub mod recorder;
 pub mod scenario;
+pub mod stop;
 pub mod theory;
 pub mod timing;
 pub mod transport;

@@ -137,6 +137,14 @@ pub struct PlantSection {
     /// Realtime: publish the state every this many plant steps (default 1).
     #[serde(default)]
     pub publish_every: Option<u64>,
+    /// The command the plant applies when the controller falls silent or
+    /// sends a non-finite command (default 0: no actuation).
+    #[serde(default)]
+    pub safe_command: Option<f64>,
+    /// Realtime: apply the safe command after this many periods without a
+    /// command (default 10).
+    #[serde(default)]
+    pub watchdog_periods: Option<u64>,
     /// Realtime setup knobs of the plant process.
     #[serde(default)]
     pub rt: RtKnobs,
@@ -278,6 +286,10 @@ pub struct Scenario {
     pub overrun: OverrunPolicy,
     /// Realtime: plant publishes every this many steps.
     pub publish_every: u64,
+    /// The safe command.
+    pub safe_command: f64,
+    /// Realtime watchdog: periods without a command before the safe command.
+    pub watchdog_periods: u64,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
     /// The file as given, for the run folder's copy.
@@ -677,6 +689,28 @@ impl ScenarioFile {
                 );
             }
         }
+        let safe_command = pl.safe_command.unwrap_or(0.0);
+        if !safe_command.is_finite() {
+            c.fail(
+                "plant.safe_command",
+                safe_command,
+                "must be a finite number",
+                None,
+            );
+        } else if let Some(c1) = ctl.c1 {
+            if safe_command.abs() > c1 {
+                c.fail(
+                    "plant.safe_command",
+                    safe_command,
+                    &format!("must satisfy |safe_command| <= c1 = {c1} (the actuator's capacity)"),
+                    Some(ASSUMPTION3),
+                );
+            }
+        }
+        let watchdog_periods = pl.watchdog_periods.unwrap_or(10);
+        if watchdog_periods == 0 {
+            c.fail("plant.watchdog_periods", 0, "must be >= 1", None);
+        }
         let publish_every = pl.publish_every.unwrap_or(1);
         if publish_every == 0 || (steps_per_sample > 0 && publish_every > steps_per_sample) {
             c.fail(
@@ -743,6 +777,8 @@ impl ScenarioFile {
             hybrid_margin_ns: ctl.hybrid_margin_us.map(|m| (m * 1e3).round() as u64),
             overrun: ctl.overrun,
             publish_every,
+            safe_command,
+            watchdog_periods,
             warnings,
             file: self.clone(),
         })

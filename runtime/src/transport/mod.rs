@@ -144,6 +144,9 @@ pub enum WaitError {
     /// The peer closed its ports (exited).
     #[error("the peer disconnected (exited)")]
     PeerGone,
+    /// A stop was requested (SIGINT/SIGTERM) while waiting.
+    #[error("stop requested while waiting")]
+    Stopped,
     /// The transport failed.
     #[error(transparent)]
     Channel(#[from] ChannelError),
@@ -245,6 +248,7 @@ pub struct Link<Out: Versioned, In: Versioned> {
     out_name: &'static str,
     in_name: &'static str,
     was_connected: bool,
+    stop: crate::stop::StopFlag,
     // Dropped last: ports must go before their node.
     _node: Node<ipc::Service>,
 }
@@ -286,6 +290,7 @@ fn open_link<Out: Versioned, In: Versioned>(
         out_name,
         in_name,
         was_connected: false,
+        stop: crate::stop::StopFlag::never(),
         _node: node,
     })
 }
@@ -309,6 +314,12 @@ impl ControllerLink {
 pub const PEER_POLL: Duration = Duration::from_millis(20);
 
 impl<Out: Versioned, In: Versioned> Link<Out, In> {
+    /// Make the waits of this link end with [`WaitError::Stopped`] when
+    /// `stop` is requested.
+    pub fn set_stop(&mut self, stop: crate::stop::StopFlag) {
+        self.stop = stop;
+    }
+
     /// Publish one message (zero-copy loan, write, send).
     #[inline]
     pub fn send(&self, m: Out) -> Result<(), ChannelError> {
@@ -405,6 +416,9 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
             if start.elapsed() > timeout {
                 return Err(WaitError::Timeout(timeout));
             }
+            if self.stop.requested() {
+                return Err(WaitError::Stopped);
+            }
             std::thread::sleep(Duration::from_millis(1));
         }
     }
@@ -437,6 +451,9 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
                     }
                 }
                 std::hint::spin_loop();
+            }
+            if self.stop.requested() {
+                return Err(WaitError::Stopped);
             }
             let now = Instant::now();
             if now >= next_check {

@@ -13,9 +13,14 @@ pub const LAYOUT_VERSION: u32 = 1;
 pub const STATE_FINAL: u32 = 1;
 /// `PlantState::flags`: the plant applies its safe command (watchdog).
 pub const STATE_SAFE: u32 = 2;
+/// `PlantState::flags` with [`STATE_FINAL`]: the run was interrupted.
+pub const STATE_STOP: u32 = 4;
 
 /// `ControlCommand::flags`: the controller stops; no further commands follow.
 pub const CMD_FINAL: u32 = 1;
+/// `ControlCommand::flags` with [`CMD_FINAL`]: the controller was
+/// interrupted: the plant stops the run too.
+pub const CMD_STOP: u32 = 2;
 
 /// "No command yet" in [`PlantState::u_k`].
 pub const NO_COMMAND: u64 = u64::MAX;

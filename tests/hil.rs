@@ -8,3 +8,4 @@ mod cli;
 mod invariance;
 mod lockstep;
 mod realtime;
+mod reliability;

@@ -15,11 +15,16 @@ use tauguard::monitor::{TickMonitor, TickRow, TickTables};
 use tauguard::record;
 use tauguard::recorder::{Recorder, RecorderStats};
 use tauguard::scenario::OverrunPolicy;
+use tauguard::stop::{signal_name, Interrupted, StopFlag};
 use tauguard::timing::rt::{self, Certificate};
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::timing::{self, mono_ns};
 use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId, WaitError};
 use tauguard::Scenario;
+
+/// Ticks without a new plant state after which the state counts as stale:
+/// the controller then publishes nothing and checks the plant's liveness.
+const STALE_TICKS: u64 = 10;
 
 use crate::Args;
 
@@ -38,6 +43,14 @@ pub struct RealtimeControllerReport {
     pub overrun: OverrunPolicy,
     /// Whether the run ended by the plant's final message.
     pub completed: bool,
+    /// When interrupted: by what, and where.
+    pub interrupted: Option<Interrupted>,
+    /// When failed: why.
+    pub failure: Option<String>,
+    /// Ticks that published nothing because the plant's state was stale.
+    pub stale_skipped: u64,
+    /// States that were not finite: the safe command was sent instead.
+    pub non_finite_states: u64,
     /// The controller.csv recorder.
     pub recorder: RecorderStats,
     /// The real-time setup certificate.
@@ -55,6 +68,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
     let run = RunId::new(&args.run_id)?;
     fs::create_dir_all(&args.out).map_err(io)?;
+    let stop = StopFlag::install().map_err(io)?;
     transport::quiet_logs();
     transport::cleanup_dead_nodes();
     let mut rec = Recorder::<TickRow>::spawn(
@@ -93,6 +107,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     };
 
     let mut link = ControllerLink::open_controller(&run)?;
+    link.set_stop(stop.clone());
     link.wait_for_peer(secs(args.connect_timeout))?;
     // The plant's first message carries t0, the CLOCK_MONOTONIC of step 0.
     let first = link.recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
@@ -107,39 +122,82 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut k = 0u64;
     let mut completed = false;
     let mut last_step = u64::MAX;
+    let mut stale_ticks = 0u64;
+    let mut stale_skipped = 0u64;
+    let mut non_finite = 0u64;
+    let mut next_peer_check = 0u64;
+    let mut end = End::Completed;
     loop {
         let deadline = t0 + k * tau_ns;
         if deadline >= end_ns {
             break;
         }
+        if stop.requested() {
+            end = End::Interrupted(interrupt(
+                stop.signal().map_or("signal".into(), signal_name),
+                k,
+            ));
+            break;
+        }
         let wake = strategy.wait_until(deadline);
         let mut fresh = false;
-        while let Some(s) = link.try_recv()? {
-            if s.flags & msg::STATE_FINAL != 0 {
-                completed = true;
+        loop {
+            match link.try_recv() {
+                Ok(Some(s)) => {
+                    if s.flags & msg::STATE_FINAL != 0 {
+                        if s.flags & msg::STATE_STOP != 0 {
+                            end = End::Interrupted(interrupt("peer".into(), k));
+                        } else {
+                            completed = true;
+                        }
+                    }
+                    latest = s;
+                    fresh = true;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    end = End::Failed(e.into());
+                    break;
+                }
             }
-            latest = s;
-            fresh = true;
         }
-        if completed {
+        if completed || !matches!(end, End::Completed) {
             break;
         }
         if !fresh || latest.step == last_step {
             mon.no_new_state += 1;
+            stale_ticks += 1;
+        } else {
+            stale_ticks = 0;
         }
         last_step = latest.step;
         let state_time = t0 + latest.step * h_ns;
-        if wake.saturating_sub(state_time) > silence_ns {
-            // The plant's state is stale: stop publishing (issue: the plant
-            // then holds its safe command) and say why.
-            let e = match link.check_peer() {
-                Err(e) => e,
-                Ok(()) => WaitError::Timeout(Duration::from_nanos(silence_ns)),
-            };
-            rec.finish().map_err(io)?;
-            return Err(e.into());
+        if stale_ticks >= STALE_TICKS {
+            // The plant's state is stale: publish nothing on it, and find out
+            // whether the plant is gone (the plant holds its safe command
+            // meanwhile, by its watchdog).
+            stale_skipped += 1;
+            if wake >= next_peer_check {
+                next_peer_check = wake + 20_000_000;
+                if let Err(e) = link.check_peer() {
+                    end = End::Failed(e.into());
+                    break;
+                }
+            }
+            if wake.saturating_sub(state_time) > silence_ns {
+                end = End::Failed(WaitError::Timeout(Duration::from_nanos(silence_ns)).into());
+                break;
+            }
+            rec.push(mon.on_missed(k, deadline));
+            k += 1;
+            continue;
         }
-        let u = law.step(latest.x);
+        let u = if latest.x.is_finite() {
+            law.step(latest.x)
+        } else {
+            non_finite += 1;
+            scn.safe_command
+        };
         let mut c = ControlCommand::new();
         c.k = k;
         c.u = u;
@@ -148,7 +206,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         c.state_step = latest.step;
         c.wake_ns = wake;
         c.publish_ns = mono_ns();
-        link.send(c)?;
+        if let Err(e) = link.send(c) {
+            end = End::Failed(e.into());
+            break;
+        }
         rec.push(mon.on_sent(
             k,
             deadline,
@@ -179,18 +240,29 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             k += 1;
         }
     }
-    // Wait for the plant's end of run (it integrates up to the duration).
-    if !completed {
-        let r = link.recv_until(
-            Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
-            |s| s.flags & msg::STATE_FINAL != 0,
-        );
-        completed = r.is_ok();
+    match &end {
+        End::Completed => {
+            // Wait for the plant's end of run (it integrates up to the duration).
+            if !completed {
+                let r = link.recv_until(
+                    Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
+                    |s| s.flags & msg::STATE_FINAL != 0,
+                );
+                completed = r.is_ok();
+            }
+            let mut ack = ControlCommand::new();
+            ack.flags = msg::CMD_FINAL;
+            ack.k = k;
+            let _ = link.send(ack);
+        }
+        End::Interrupted(i) if i.by != "peer" => {
+            let mut bye = ControlCommand::new();
+            bye.flags = msg::CMD_FINAL | msg::CMD_STOP;
+            bye.k = k;
+            let _ = link.send(bye);
+        }
+        _ => {}
     }
-    let mut ack = ControlCommand::new();
-    ack.flags = msg::CMD_FINAL;
-    ack.k = k;
-    link.send(ack)?;
     // Give the plant a moment to read it before the publisher goes away.
     std::thread::sleep(Duration::from_millis(20));
 
@@ -209,7 +281,16 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ],
     )
     .map_err(io)?;
+    let (interrupted, failure) = match &end {
+        End::Completed => (None, None),
+        End::Interrupted(i) => (Some(i.clone()), None),
+        End::Failed(f) => (None, Some(f.to_string())),
+    };
     let report = RealtimeControllerReport {
+        interrupted,
+        failure,
+        stale_skipped,
+        non_finite_states: non_finite,
         samples: mon.sent,
         monitor: mon.tables(),
         wait: strategy,
@@ -221,11 +302,31 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("controller.json"), &report).map_err(io)?;
-    if !completed {
-        return Err(Failure::new(
+    match end {
+        End::Failed(f) => Err(f),
+        End::Interrupted(i) => Err(Failure::new(
+            exit::INTERRUPTED,
+            format!("interrupted by {} at sample {:?}", i.by, i.at_sample),
+        )),
+        End::Completed if !completed => Err(Failure::new(
             exit::PEER_LOST,
             "the plant never sent its end-of-run message",
-        ));
+        )),
+        End::Completed => Ok(()),
     }
-    Ok(())
+}
+
+/// How the tick loop ended.
+enum End {
+    Completed,
+    Interrupted(Interrupted),
+    Failed(Failure),
+}
+
+fn interrupt(by: String, k: u64) -> Interrupted {
+    Interrupted {
+        by,
+        at_sample: k.checked_sub(1),
+        at_step: 0,
+    }
 }

@@ -84,13 +84,15 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let (mut last_u, mut last_k) = (scn.safe_command, msg::NO_COMMAND);
     let (mut non_finite, mut unexpected) = (0u64, 0u64);
     let start = std::time::Instant::now();
+    // The last sample taken, and the last one whose command was applied.
     let mut taken: Option<u64> = None;
+    let mut applied: Option<u64> = None;
 
     let end = loop {
         if stop.requested() {
             break End::Interrupted(Interrupted {
                 by: stop.signal().map_or("signal".into(), signal_name),
-                at_sample: taken,
+                at_sample: applied,
                 at_step: lp.steps(),
             });
         }
@@ -131,7 +133,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             Err(WaitError::Stopped) => {
                 break End::Interrupted(Interrupted {
                     by: stop.signal().map_or("signal".into(), signal_name),
-                    at_sample: taken,
+                    at_sample: applied,
                     at_step: lp.steps(),
                 })
             }
@@ -141,7 +143,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             // The controller stopped before the run's end: it was interrupted.
             break End::Interrupted(Interrupted {
                 by: "peer".into(),
-                at_sample: taken,
+                at_sample: applied,
                 at_step: lp.steps(),
             });
         }
@@ -153,6 +155,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             scn.safe_command
         };
         let r = lp.apply(u);
+        applied = Some(k);
         stats.add(&r);
         last_u = u;
         last_k = k;

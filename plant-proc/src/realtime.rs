@@ -25,6 +25,7 @@ use tauguard::monitor::{
 use tauguard::plant::SimPlant;
 use tauguard::record;
 use tauguard::recorder::{Recorder, RecorderStats};
+use tauguard::stop::{signal_name, Interrupted, StopFlag};
 use tauguard::timing::rt::{self, Certificate};
 use tauguard::timing::{self, mono_ns};
 use tauguard::transport::{self, msg, PlantLink, PlantState, RunId};
@@ -63,6 +64,23 @@ pub struct ExcursionCounts {
     pub model_error: u64,
 }
 
+/// The watchdog's record.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Watchdog {
+    /// Periods without a command after which the safe command is applied.
+    pub periods: u64,
+    /// The safe command.
+    pub safe_command: f64,
+    /// Times it engaged.
+    pub engaged: u64,
+    /// Times a command arrived again after it had engaged.
+    pub resumed: u64,
+    /// Plant step of the first engagement.
+    pub first_engaged_step: Option<u64>,
+    /// Plant steps spent under the safe command.
+    pub steps_in_safe_state: u64,
+}
+
 /// What the realtime plant writes to `plant.json`.
 #[derive(Debug, Serialize)]
 pub struct RealtimeReport {
@@ -70,6 +88,16 @@ pub struct RealtimeReport {
     pub summary: Summary,
     /// The one-line verdict.
     pub verdict: String,
+    /// How the loop ended: `completed`, `interrupted` or `failed`.
+    pub ended: String,
+    /// When interrupted: by what, and where.
+    pub interrupted: Option<Interrupted>,
+    /// When failed: why.
+    pub failure: Option<String>,
+    /// The watchdog.
+    pub watchdog: Watchdog,
+    /// Commands with the same k as the one before (dropped).
+    pub duplicate_commands: u64,
     /// Hold, actuation and transport tables with the threshold counts.
     pub monitor: HoldTables,
     /// Excursions by classification.
@@ -121,9 +149,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let run = RunId::new(&args.run_id)?;
     let out = &args.out;
     fs::create_dir_all(out).map_err(io)?;
+    let stop = StopFlag::install().map_err(io)?;
     transport::quiet_logs();
     let stale = transport::cleanup_dead_nodes();
     let mut link = PlantLink::open_plant(&run)?;
+    link.set_stop(stop.clone());
     link.wait_for_peer(secs(args.connect_timeout))?;
 
     // Writer threads first: they must not inherit SCHED_FIFO or the pin.
@@ -178,8 +208,16 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut publish_cost = NsHistogram::new();
     let mut catch = CatchUp::default();
     let mut exc = ExcursionCounts::default();
-    let (mut u, mut u_k) = (0.0f64, msg::NO_COMMAND);
-    let (mut non_finite, mut k_gaps) = (0u64, 0u64);
+    let (mut u, mut u_k) = (scn.safe_command, msg::NO_COMMAND);
+    let (mut non_finite, mut k_gaps, mut duplicates) = (0u64, 0u64, 0u64);
+    let mut dog = Watchdog {
+        periods: scn.watchdog_periods,
+        safe_command: scn.safe_command,
+        ..Default::default()
+    };
+    let watchdog_steps = scn.watchdog_periods * scn.steps_per_sample;
+    let mut last_effect_step = 0u64;
+    let mut safe = false;
     let mut last_k: Option<u64> = None;
     let mut last_anchor = 0u64;
     let mut last_cmd_ns = t0;
@@ -189,8 +227,17 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut seq = 1u64;
     let mut n = 0u64;
     let mut controller_done = false;
+    let mut end = End::Completed;
 
     while n < total {
+        if stop.requested() {
+            end = End::Interrupted(Interrupted {
+                by: stop.signal().map_or("signal".into(), signal_name),
+                at_sample: last_k,
+                at_step: n,
+            });
+            break;
+        }
         let due = t0 + (n + 1) * h_ns;
         let mut now = mono_ns();
         if now < due {
@@ -214,9 +261,28 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         // Commands that arrived since the last step: the newest takes effect now.
         let mut newest: Option<msg::ControlCommand> = None;
         let mut had_cmd = false;
-        while let Some(c) = link.try_recv()? {
+        loop {
+            let c = match link.try_recv() {
+                Ok(Some(c)) => c,
+                Ok(None) => break,
+                Err(e) => {
+                    end = End::Failed(e.into());
+                    break;
+                }
+            };
             if c.flags & msg::CMD_FINAL != 0 {
                 controller_done = true;
+                if c.flags & msg::CMD_STOP != 0 {
+                    end = End::Interrupted(Interrupted {
+                        by: "peer".into(),
+                        at_sample: last_k,
+                        at_step: n,
+                    });
+                }
+                continue;
+            }
+            if last_k == Some(c.k) || newest.is_some_and(|o| o.k == c.k) {
+                duplicates += 1;
                 continue;
             }
             if let Some(old) = newest.replace(c) {
@@ -224,12 +290,15 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 rec_timing.push(mon.on_superseded(&e));
             }
         }
+        if !matches!(end, End::Completed) {
+            break;
+        }
         if let Some(c) = newest {
             let uc = if c.u.is_finite() {
                 c.u
             } else {
                 non_finite += 1;
-                0.0
+                scn.safe_command
             };
             if last_k.is_some_and(|l| c.k != l + 1) {
                 k_gaps += 1;
@@ -254,7 +323,21 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             u_k = c.k;
             plant.hold_sample(c.x_sampled);
             last_cmd_ns = now;
+            last_effect_step = n;
             had_cmd = true;
+            if safe {
+                safe = false;
+                dog.resumed += 1;
+            }
+        } else if !safe && n - last_effect_step >= watchdog_steps {
+            // The controller fell silent: hold the safe command until it is back.
+            safe = true;
+            u = scn.safe_command;
+            dog.engaged += 1;
+            dog.first_engaged_step.get_or_insert(n);
+        }
+        if safe {
+            dog.steps_in_safe_state += 1;
         }
         if n - last_anchor >= REANCHOR_EVERY {
             plant.reanchor();
@@ -299,6 +382,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
             let before = if measure { mono_ns() } else { 0 };
             let mut m = PlantState::new();
+            if safe {
+                m.flags = msg::STATE_SAFE;
+            }
             m.seq = seq;
             m.step = n;
             m.t = n as f64 * h;
@@ -307,28 +393,34 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             m.u_k = u_k;
             m.mono_ns = now;
             m.t0_ns = t0;
-            link.send(m)?;
+            if let Err(e) = link.send(m) {
+                end = End::Failed(e.into());
+                break;
+            }
             seq += 1;
             if measure {
                 publish_cost.record(mono_ns() - before);
             }
         }
-        let end = mono_ns();
-        step_cost.record(end - now);
+        let done = mono_ns();
+        step_cost.record(done - now);
         if had_cmd {
-            cmd_step_cost.record(end - now);
+            cmd_step_cost.record(done - now);
         }
 
-        // A silent controller: look at its liveness (costs ~150 us, so only then).
-        if end.saturating_sub(last_cmd_ns) > silence_ns.min(100_000_000) && end >= next_peer_check {
-            next_peer_check = end + 20_000_000;
+        // A silent controller (the watchdog holds the safe command by now):
+        // look at its liveness, which costs ~150 us, so only then.
+        if safe && done >= next_peer_check {
+            next_peer_check = done + 20_000_000;
             if let Err(e) = link.check_peer() {
-                flush_all(rec_samples, rec_timing, rec_viol, rec_exc, rec_traj)?;
-                return Err(e.into());
+                end = End::Failed(e.into());
+                break;
             }
-            if end.saturating_sub(last_cmd_ns) > silence_ns && !controller_done {
-                flush_all(rec_samples, rec_timing, rec_viol, rec_exc, rec_traj)?;
-                return Err(transport::WaitError::Timeout(Duration::from_nanos(silence_ns)).into());
+            if done.saturating_sub(last_cmd_ns) > silence_ns && !controller_done {
+                end = End::Failed(
+                    transport::WaitError::Timeout(Duration::from_nanos(silence_ns)).into(),
+                );
+                break;
             }
         }
     }
@@ -343,20 +435,25 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         rec_traj.push(TrajectoryRow(p));
     }
 
-    // Tell the controller the run is over; wait for its last word.
-    let mut fin = PlantState::new();
-    fin.flags = msg::STATE_FINAL;
-    fin.seq = seq;
-    fin.step = n;
-    fin.t = n as f64 * h;
-    fin.x = plant.x();
-    fin.mono_ns = mono_ns();
-    fin.t0_ns = t0;
-    link.send(fin)?;
-    if !controller_done {
-        let _ = link.recv_until(Duration::from_millis(1000), |c| {
-            c.flags & msg::CMD_FINAL != 0
-        });
+    // Tell the controller the run is over (or stopped); wait for its last word.
+    if !matches!(end, End::Failed(_)) {
+        let mut fin = PlantState::new();
+        fin.flags = msg::STATE_FINAL;
+        if matches!(end, End::Interrupted(_)) {
+            fin.flags |= msg::STATE_STOP;
+        }
+        fin.seq = seq;
+        fin.step = n;
+        fin.t = n as f64 * h;
+        fin.x = plant.x();
+        fin.mono_ns = mono_ns();
+        fin.t0_ns = t0;
+        let _ = link.send(fin);
+        if !controller_done {
+            let _ = link.recv_until(Duration::from_millis(1000), |c| {
+                c.flags & msg::CMD_FINAL != 0
+            });
+        }
     }
 
     let recorders = vec![
@@ -382,8 +479,36 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let summary = stats.summarize(&scn, "realtime", &watch, plant.x(), n, wall);
     let sc = step_cost.percentiles();
     let tables = mon.tables();
+    let (ended, interrupted, failure) = match &end {
+        End::Completed => ("completed", None, None),
+        End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
+        End::Failed(f) => ("failed", None, Some(f.to_string())),
+    };
+    let mut verdict = realtime_verdict(&summary, &tables, exc.assumption_broken, exc.model_error);
+    if dog.engaged > 0 {
+        verdict = format!(
+            "{verdict}; WATCHDOG engaged {} time(s): the safe command u = {} was held for {} steps",
+            dog.engaged, dog.safe_command, dog.steps_in_safe_state
+        );
+    }
+    if let Some(i) = &interrupted {
+        verdict = format!(
+            "INTERRUPTED ({}) at sample {} (step {}): {verdict}",
+            i.by,
+            i.at_sample.map_or("-".into(), |k| k.to_string()),
+            i.at_step
+        );
+    }
+    if let Some(f) = &failure {
+        verdict = format!("INCOMPLETE ({f}): {verdict}");
+    }
     let report = RealtimeReport {
-        verdict: realtime_verdict(&summary, &tables, exc.assumption_broken, exc.model_error),
+        verdict,
+        ended: ended.into(),
+        interrupted,
+        failure,
+        watchdog: dog,
+        duplicate_commands: duplicates,
         summary,
         monitor: tables,
         excursions: exc,
@@ -401,7 +526,21 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pid: std::process::id(),
     };
     record::write_json(&out.join("plant.json"), &report).map_err(io)?;
-    Ok(())
+    match end {
+        End::Completed => Ok(()),
+        End::Interrupted(i) => Err(Failure::new(
+            exit::INTERRUPTED,
+            format!("interrupted by {} at step {}", i.by, i.at_step),
+        )),
+        End::Failed(f) => Err(f),
+    }
+}
+
+/// How the step loop ended.
+enum End {
+    Completed,
+    Interrupted(Interrupted),
+    Failed(Failure),
 }
 
 fn effect(c: &msg::ControlCommand, n: u64, now: u64) -> Effect {
@@ -414,19 +553,4 @@ fn effect(c: &msg::ControlCommand, n: u64, now: u64) -> Effect {
         effect_ns: now,
         publish_ns: c.publish_ns,
     }
-}
-
-fn flush_all(
-    a: Recorder<SampleRow>,
-    b: Recorder<TimingRow>,
-    c: Recorder<ViolationRow>,
-    d: Recorder<ExcursionRow>,
-    e: Recorder<TrajectoryRow>,
-) -> Result<(), Failure> {
-    a.finish().map_err(io)?;
-    b.finish().map_err(io)?;
-    c.finish().map_err(io)?;
-    d.finish().map_err(io)?;
-    e.finish().map_err(io)?;
-    Ok(())
 }

@@ -98,12 +98,33 @@ pub struct LaunchOutcome {
     pub controller: ProcessOutcome,
     /// The process that failed first, if one did.
     pub first_failure: Option<Role>,
+    /// The run was interrupted (a signal to the launcher or to a process).
+    pub interrupted: bool,
 }
 
 impl LaunchOutcome {
     /// Both processes exited 0.
     pub fn ok(&self) -> bool {
         self.plant.ok() && self.controller.ok()
+    }
+
+    /// The launcher's exit code: 0, 130 when interrupted, else the first
+    /// non-zero exit code of a process (3 when one was killed by a signal).
+    pub fn exit_code(&self) -> u8 {
+        if self.ok() {
+            exit::OK
+        } else if self.interrupted {
+            exit::INTERRUPTED
+        } else {
+            let first = match self.first_failure {
+                Some(Role::Controller) => [&self.controller, &self.plant],
+                _ => [&self.plant, &self.controller],
+            };
+            first
+                .iter()
+                .find_map(|p| p.code.filter(|c| *c != 0))
+                .map_or(exit::PEER_LOST, |c| c.clamp(1, 255) as u8)
+        }
     }
 }
 
@@ -161,8 +182,18 @@ pub fn survivor_bound(peer_timeout: f64) -> Duration {
 
 /// Start both sides of `scn`, wait for both, and return how they ended.
 /// When one fails, the other gets [`survivor_bound`] to notice and exit on
-/// its own before the launcher kills it.
+/// its own before the launcher kills it. A stop request on `stop` (the
+/// launcher's SIGINT/SIGTERM) is forwarded to both as SIGTERM.
 pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
+    launch_with_stop(scn, spec, &crate::stop::StopFlag::never())
+}
+
+/// [`launch`] with a stop flag to forward.
+pub fn launch_with_stop(
+    scn: &Scenario,
+    spec: &LaunchSpec,
+    stop: &crate::stop::StopFlag,
+) -> io::Result<LaunchOutcome> {
     fs::create_dir_all(&spec.dir)?;
     let scenario = spec.dir.join("scenario.toml");
     crate::record::write_atomic(&scenario, scn.to_toml().as_bytes())?;
@@ -192,7 +223,7 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
             if let Some(c) = core {
                 crate::timing::pin_to_core(c);
             }
-            supervise(&mut plant, &mut controller, bound, start)
+            supervise(&mut plant, &mut controller, bound, start, stop)
         })
         .join()
         .unwrap_or_else(|_| Err(io::Error::other("launcher supervisor panicked")))
@@ -211,11 +242,16 @@ pub fn launch(scn: &Scenario, spec: &LaunchSpec) -> io::Result<LaunchOutcome> {
     };
     let p = outcome(Role::Plant, &plant, done[0]);
     let c = outcome(Role::Controller, &controller, done[1]);
+    let interrupted = stop.requested()
+        || [&p, &c]
+            .iter()
+            .any(|o| o.code == Some(exit::INTERRUPTED as i32));
     Ok(LaunchOutcome {
         run_id: run.as_str().to_string(),
         plant: p,
         controller: c,
         first_failure,
+        interrupted,
     })
 }
 
@@ -228,16 +264,29 @@ fn supervise(
     controller: &mut Child,
     bound: Duration,
     start: Instant,
+    stop: &crate::stop::StopFlag,
 ) -> io::Result<([Ended; 2], Option<Role>)> {
     let mut done: [Option<Ended>; 2] = [None, None];
     let mut first_failure = None;
     let mut failed_at: Option<Instant> = None;
+    let mut forwarded = false;
     loop {
+        if stop.requested() && !forwarded {
+            forwarded = true;
+            for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
+                if done[i].is_none() {
+                    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+                    let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+                }
+            }
+            failed_at.get_or_insert_with(Instant::now);
+        }
         for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
             if done[i].is_none() {
                 if let Some(st) = child.try_wait()? {
                     done[i] = Some((st, start.elapsed().as_secs_f64(), false));
-                    if !st.success() && first_failure.is_none() {
+                    let interrupted = st.code() == Some(exit::INTERRUPTED as i32);
+                    if !st.success() && !interrupted && first_failure.is_none() {
                         first_failure = Some(if i == 0 {
                             Role::Plant
                         } else {
@@ -289,15 +338,38 @@ pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
     let obj = summary
         .as_object_mut()
         .ok_or_else(|| io::Error::other("plant summary is not an object"))?;
-    let verdict = match (&plant, outcome.ok()) {
-        (Some(p), true) => p.get("verdict").cloned().unwrap_or(json!(null)),
-        _ => json!(format!(
+    let plant_verdict = plant
+        .as_ref()
+        .and_then(|p| p.get("verdict"))
+        .and_then(|v| v.as_str())
+        .map(str::to_string);
+    let verdict = match (plant_verdict, outcome.ok()) {
+        (Some(v), true) => v,
+        // The plant's own verdict already says INTERRUPTED / INCOMPLETE.
+        (Some(v), false) if v.starts_with("INTERRUPTED") || v.starts_with("INCOMPLETE") => v,
+        (Some(v), false) => format!("INCOMPLETE ({}): {v}", outcome.controller.how),
+        (None, _) => format!(
             "INCOMPLETE: {}; {}",
             outcome.plant.how, outcome.controller.how
-        )),
+        ),
     };
-    obj.insert("verdict".into(), verdict);
+    obj.insert("verdict".into(), json!(verdict));
     obj.insert("complete".into(), json!(outcome.ok() && plant.is_some()));
+    obj.insert("interrupted".into(), json!(outcome.interrupted));
+    if plant.is_none() {
+        // The plant died before its report: say what its records hold.
+        if let Ok(recs) = crate::record::read_samples_csv(&dir.join("samples.csv")) {
+            obj.insert(
+                "recorded".into(),
+                json!({
+                    "samples": recs.len(),
+                    "last_k": recs.last().map(|r| r.k),
+                    "last_t": recs.last().map(|r| r.t),
+                    "max_abs_x_at_samples": recs.iter().map(|r| r.x.abs()).fold(0.0, f64::max),
+                }),
+            );
+        }
+    }
     obj.insert("run_id".into(), json!(outcome.run_id));
     obj.insert(
         "processes".into(),

@@ -53,7 +53,8 @@ impl StopFlag {
 pub struct Interrupted {
     /// `SIGINT`, `SIGTERM`, or `peer` (the other process stopped the run).
     pub by: String,
-    /// The last sample index taken.
+    /// The last sample index whose command was applied (plant) or sent
+    /// (controller).
     pub at_sample: Option<u64>,
     /// The plant step reached.
     pub at_step: u64,

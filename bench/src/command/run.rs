@@ -32,8 +32,22 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         controller: self_role("controller")?,
         peer_timeout: a.peer_timeout,
     };
-    let outcome = launch::launch(&scn, &spec).context("launching the processes")?;
+    let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
+    let outcome =
+        launch::launch_with_stop(&scn, &spec, &stop).context("launching the processes")?;
     let summary = launch::gather(&dir, &outcome).context("gathering the run folder")?;
+    if outcome.interrupted {
+        eprintln!(
+            "run INTERRUPTED: {}",
+            summary["verdict"].as_str().unwrap_or("")
+        );
+        eprintln!("  {} / {}", outcome.plant.how, outcome.controller.how);
+        eprintln!(
+            "run folder    {} (records up to the interruption)",
+            dir.display()
+        );
+        return Ok(ExitCode::from(outcome.exit_code()));
+    }
     if !outcome.ok() {
         eprintln!("run FAILED:");
         for p in [&outcome.plant, &outcome.controller] {

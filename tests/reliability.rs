@@ -284,10 +284,7 @@ fn fake_controller(
     tauguard::transport::quiet_logs();
     let mut link = ControllerLink::open_controller(&run).unwrap();
     link.wait_for_peer(Duration::from_secs(10)).unwrap();
-    loop {
-        let Ok(st) = link.recv_until(Duration::from_secs(5), |_| true) else {
-            break;
-        };
+    while let Ok(st) = link.recv_until(Duration::from_secs(5), |_| true) {
         if st.flags & msg::STATE_FINAL != 0 {
             let mut ack = ControlCommand::new();
             ack.flags = msg::CMD_FINAL;

@@ -3,6 +3,7 @@
 
 mod util;
 
+mod access;
 mod bench;
 mod cli;
 mod invariance;

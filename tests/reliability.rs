@@ -336,3 +336,43 @@ fn a_peer_with_another_layout_version_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn soak_reports_memory_anomalies_and_lost_samples() {
+    let _g = process_lock();
+    let dir = fresh_dir("soak");
+    let out = run_tauguard(
+        &[
+            "soak",
+            "samg1",
+            "--minutes",
+            "0.03",
+            "--sample-seconds",
+            "0.5",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_code(&out, 0);
+    let r = json(&dir.join("soak.json"));
+    assert_eq!(r["complete"], true);
+    assert_eq!(r["samples_lost"], 0);
+    assert_eq!(r["samples_sent"], r["samples_seen_by_plant"]);
+    assert!(r["samples_sent"].as_u64().unwrap() > 5000);
+    assert!(
+        r["memory"]["plant"]["growth_kib"].is_i64()
+            && r["memory"]["controller"]["end_kib"].as_u64().unwrap() > 0,
+        "{}",
+        r["memory"]
+    );
+    for k in [
+        "holds_over_tau_star",
+        "late_plant_steps",
+        "watchdog_engaged",
+        "records_dropped",
+        "controller_missed_samples",
+    ] {
+        assert!(r["anomalies"][k].is_u64(), "{k}: {}", r["anomalies"][k]);
+    }
+}

@@ -32,6 +32,8 @@ pub enum Command {
     Controller(controller_proc::Args),
     /// Print the tables of a finished run from its files (and --plot them).
     Report(ReportArgs),
+    /// Run a realtime scenario for minutes: memory growth, every anomaly, samples lost.
+    Soak(SoakArgs),
     /// Benchmarks, printed as ratios against baselines measured in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -75,6 +77,23 @@ pub struct RunArgs {
     /// Exit 1 when the verdict failed (the state left a set it had entered).
     #[arg(long)]
     pub check: bool,
+}
+
+/// `tauguard soak`.
+#[derive(Debug, clap::Args)]
+pub struct SoakArgs {
+    /// Scenario file or built-in name (its duration is replaced).
+    #[arg(default_value = "samg1")]
+    pub scenario: PathBuf,
+    /// Minutes to run.
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Seconds between memory samples.
+    #[arg(long, default_value_t = 5.0)]
+    pub sample_seconds: f64,
+    /// Run folder (default: a fresh folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `tauguard report`.

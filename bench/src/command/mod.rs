@@ -5,6 +5,7 @@ pub mod check;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod soak;
 pub mod tune;
 
 use std::path::Path;

@@ -1,0 +1,192 @@
+//! `tauguard soak SCENARIO --minutes M`: a realtime run for minutes that
+//! reports memory growth of both processes, the count of every anomaly, and
+//! whether any sample was lost between the controller and the plant.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use serde_json::{json, Value};
+use tauguard::launch::{self, LaunchSpec};
+use tauguard::{record, Mode};
+
+use crate::cli::SoakArgs;
+use crate::command::run::self_role;
+
+/// One memory sample: seconds since start, plant RSS, controller RSS (KiB).
+type MemSample = (f64, Option<u64>, Option<u64>);
+
+/// Resident set size of a process, KiB (None once it is gone).
+fn rss_kib(pid: u64) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+}
+
+fn column_set(path: &Path, status_col: &str, keep: &[&str]) -> Result<BTreeSet<u64>> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == "k")
+        .context("no k column")?;
+    let st = header
+        .iter()
+        .position(|h| *h == status_col)
+        .context("no status column")?;
+    Ok(lines
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (keep.contains(&f.get(st).copied().unwrap_or("")))
+                .then(|| f[k].parse().ok())
+                .flatten()
+        })
+        .collect())
+}
+
+/// Run the soak.
+pub fn run(a: SoakArgs) -> Result<ExitCode> {
+    let scn0 = crate::command::load_scenario(&a.scenario)?;
+    let mut file = scn0.file.clone();
+    file.duration = a.minutes * 60.0;
+    let scn = file
+        .validate()
+        .map_err(|e| anyhow::anyhow!("soak scenario: {e:?}"))?;
+    let dir = a
+        .out
+        .unwrap_or_else(|| record::default_run_dir(&format!("soak-{}", scn.name)));
+    let spec = LaunchSpec {
+        dir: dir.clone(),
+        mode: Mode::Realtime,
+        plant: self_role("plant")?,
+        controller: self_role("controller")?,
+        peer_timeout: 5.0,
+    };
+    println!(
+        "soak: {} in realtime for {:.1} min into {}",
+        scn.name,
+        a.minutes,
+        dir.display()
+    );
+    let stop = tauguard::stop::StopFlag::install()?;
+    let (scn_t, spec_t, stop_t) = (scn.clone(), spec.clone(), stop.clone());
+    let handle = std::thread::spawn(move || launch::launch_with_stop(&scn_t, &spec_t, &stop_t));
+
+    // Memory: sample both processes' RSS every few seconds.
+    let start = Instant::now();
+    let mut pids = None;
+    let mut mem: Vec<MemSample> = Vec::new();
+    while !handle.is_finished() {
+        std::thread::sleep(Duration::from_millis(500));
+        if pids.is_none() {
+            if let Ok(t) = std::fs::read_to_string(dir.join("processes.json")) {
+                let v: Value = serde_json::from_str(&t).unwrap_or(Value::Null);
+                pids = v["plant_pid"].as_u64().zip(v["controller_pid"].as_u64());
+            }
+        }
+        if let Some((p, c)) = pids {
+            let t = start.elapsed().as_secs_f64();
+            if mem.last().is_none_or(|m| t - m.0 >= a.sample_seconds) {
+                mem.push((t, rss_kib(p), rss_kib(c)));
+            }
+        }
+    }
+    let outcome = handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("launcher thread panicked"))??;
+    let s = launch::gather(&dir, &outcome)?;
+
+    // Memory growth after the first 10% of the run (start-up allocations excluded).
+    let warm = mem
+        .iter()
+        .find(|m| m.0 >= a.minutes * 6.0)
+        .or(mem.first())
+        .copied();
+    let last = mem
+        .iter()
+        .rev()
+        .find(|m| m.1.is_some() && m.2.is_some())
+        .copied();
+    let growth = |f: fn(&MemSample) -> Option<u64>| -> Value {
+        match (warm.as_ref().and_then(f), last.as_ref().and_then(f)) {
+            (Some(a0), Some(a1)) => {
+                json!({"start_kib": a0, "end_kib": a1, "growth_kib": a1 as i64 - a0 as i64})
+            }
+            _ => Value::Null,
+        }
+    };
+    let memory =
+        json!({"plant": growth(|m| m.1), "controller": growth(|m| m.2), "samples": mem.len()});
+
+    // Samples lost: sent by the controller, never seen by the plant (the
+    // last three may be published after the plant's last step).
+    let sent = column_set(&dir.join("controller.csv"), "status", &["sent"])?;
+    let seen = column_set(
+        &dir.join("timing.csv"),
+        "status",
+        &["applied", "superseded", "final"],
+    )?;
+    let k_max = sent.iter().next_back().copied().unwrap_or(0);
+    let lost: Vec<u64> = sent
+        .difference(&seen)
+        .copied()
+        .filter(|k| k + 3 < k_max)
+        .collect();
+    let p = &s["plant"];
+    let c = &s["controller"];
+    let dropped: u64 = p["recorders"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| r[1]["dropped"].as_u64().unwrap_or(0))
+        .sum::<u64>()
+        + c.pointer("/recorder/dropped")
+            .and_then(Value::as_u64)
+            .unwrap_or(0);
+    let anomalies = json!({
+        "holds": p.pointer("/monitor/counts/holds"),
+        "holds_over_tau_star": p.pointer("/monitor/counts/over_tau_star"),
+        "holds_over_1_1_tau": p.pointer("/monitor/counts/over_1_1_tau"),
+        "holds_over_2_tau": p.pointer("/monitor/counts/over_2_tau"),
+        "superseded_commands": p.pointer("/monitor/superseded"),
+        "duplicate_commands": p.get("duplicate_commands"),
+        "k_gaps_at_plant": p.get("k_gaps"),
+        "non_finite_commands": p.get("non_finite_commands"),
+        "late_plant_steps": p.pointer("/catch_up/late_steps"),
+        "catch_up_episodes": p.pointer("/catch_up/episodes"),
+        "max_plant_deficit_ns": p.pointer("/catch_up/max_deficit_ns"),
+        "watchdog_engaged": p.pointer("/watchdog/engaged"),
+        "excursions_assumption_broken": p.pointer("/excursions/assumption_broken"),
+        "excursions_model_error": p.pointer("/excursions/model_error"),
+        "controller_overruns": c.pointer("/monitor/overruns"),
+        "controller_missed_samples": c.pointer("/monitor/missed"),
+        "controller_stale_ticks": c.get("stale_skipped"),
+        "non_finite_states": c.get("non_finite_states"),
+        "records_dropped": dropped,
+    });
+    let report = json!({
+        "scenario": scn.name,
+        "minutes": a.minutes,
+        "complete": s["complete"],
+        "verdict": s["verdict"],
+        "memory": memory,
+        "samples_sent": sent.len(),
+        "samples_seen_by_plant": seen.len(),
+        "samples_lost": lost.len(),
+        "lost_k": lost.iter().take(20).collect::<Vec<_>>(),
+        "anomalies": anomalies,
+        "wall_seconds": start.elapsed().as_secs_f64(),
+    });
+    record::write_json(&dir.join("soak.json"), &report)?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(if outcome.ok() && lost.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(outcome.exit_code().max(1))
+    })
+}

@@ -19,6 +19,8 @@ pub const PROTOCOL: u8 = 6;
 pub const IO: u8 = 7;
 /// A real-time knob the scenario required (`rt.require = true`) was refused.
 pub const RT_REFUSED: u8 = 8;
+/// The plant device (a hardware driver) reported an error.
+pub const DEVICE: u8 = 9;
 /// Interrupted by SIGINT or SIGTERM; records flushed.
 pub const INTERRUPTED: u8 = 130;
 
@@ -34,6 +36,7 @@ pub fn describe(code: i32) -> &'static str {
         6 => "protocol error",
         7 => "i/o error",
         8 => "required real-time setup refused",
+        9 => "plant device error",
         130 => "interrupted",
         _ => "unexpected exit code",
     }

@@ -344,6 +344,23 @@ impl HoldMonitor {
         }
     }
 
+    /// The watchdog put the safe command in force at step `n` (a
+    /// `watchdog` row for `timing.csv`; the hold of the last command goes
+    /// on until the next command, since all of it is open-loop time).
+    pub fn on_safe(&mut self, n: u64, now_ns: u64) -> TimingRow {
+        TimingRow {
+            k: self.last.map_or(0, |e| e.k),
+            status: "watchdog",
+            state_step: n,
+            effect_step: n,
+            hold_steps: 0,
+            hold_ns: 0,
+            hold_wall_ns: now_ns.saturating_sub(self.last.map_or(now_ns, |e| e.effect_ns)),
+            actuation_steps: 0,
+            transport_ns: 0,
+        }
+    }
+
     /// The first command ends the initial hold of the safe command (from
     /// step 0): it is open-loop time too, so it is checked like any hold.
     fn close_initial(&mut self, e: &Effect, x_now: f64) -> Option<ViolationRow> {

@@ -1,7 +1,10 @@
-//! Realtime plant: integrates at step h against CLOCK_MONOTONIC on its own
-//! core (simulated time = elapsed wall time), publishes its latest state,
-//! applies each command from the first step after it arrives, and monitors
-//! every hold interval and every step. Records go to writer threads.
+//! The realtime plant loop, generic over the device ([`Sensor`] +
+//! [`Actuator`]): ticks at h against CLOCK_MONOTONIC on its own core
+//! (simulated time = elapsed wall time), reads the device every tick and
+//! publishes its latest state, applies each command from the first tick
+//! after it arrives, runs the watchdog, and monitors every hold interval and
+//! every tick. Records go to writer threads. The built-in plant runs it with
+//! a [`crate::plant::SimDevice`]; a hardware driver with its own device.
 //!
 //! Catch-up policy: a step is due at `t0 + (n+1) h`. When the plant is
 //! behind (the VM stalled it), it runs the overdue steps back to back, each
@@ -13,32 +16,27 @@
 use std::fs;
 use std::time::Duration;
 
-use serde::Serialize;
-use tauguard::engine::{initial_point, Decimator, SampleStats, Summary};
-use tauguard::exit::{self, secs, Failure};
-use tauguard::histo::{self, NsHistogram, Percentiles};
-use tauguard::invariance::{InvarianceWatch, Level};
-use tauguard::monitor::{
+use super::ProcessArgs;
+use crate::engine::{initial_point, Decimator, SampleStats, Summary};
+use crate::exit::{self, secs, Failure};
+use crate::histo::{self, NsHistogram, Percentiles};
+use crate::invariance::{InvarianceWatch, Level};
+use crate::monitor::{
     realtime_verdict, Classification, Effect, ExcursionRow, HoldMonitor, HoldTables, SampleRow,
     TimingRow, TrajectoryRow, ViolationRow,
 };
-use tauguard::plant::SimPlant;
-use tauguard::record;
-use tauguard::recorder::{Recorder, RecorderStats};
-use tauguard::stop::{signal_name, Interrupted, StopFlag};
-use tauguard::timing::rt::{self, Certificate};
-use tauguard::timing::{self, mono_ns};
-use tauguard::transport::{self, msg, PlantLink, PlantState, RunId};
-use tauguard::Scenario;
-
-use crate::Args;
+use crate::plant::{Actuator, Sensor};
+use crate::record;
+use crate::recorder::{Recorder, RecorderStats};
+use crate::stop::{signal_name, Interrupted, StopFlag};
+use crate::timing::rt::{self, Certificate};
+use crate::timing::{self, mono_ns};
+use crate::transport::{self, msg, PlantLink, PlantState, RunId};
+use serde::Serialize;
 
 /// Delay between the handshake and plant step 0, so the controller can
 /// read the start time and sleep until it.
 const START_DELAY_NS: u64 = 50_000_000;
-/// Re-anchor the forcing every this many steps (six libm calls: kept off
-/// the command steps, which are the busiest).
-const REANCHOR_EVERY: u64 = 1 << 12;
 /// While catching up, publish the state every this many steps.
 const CATCH_UP_PUBLISH: u64 = 32;
 /// Measure the cost of one publication every this many steps.
@@ -132,9 +130,13 @@ fn io(e: std::io::Error) -> Failure {
     Failure::new(exit::IO, e)
 }
 
-/// Run the realtime plant.
-pub fn run(args: &Args) -> Result<(), Failure> {
-    let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
+fn device<E: std::fmt::Display>(e: E) -> Failure {
+    Failure::new(exit::DEVICE, format!("plant device: {e}"))
+}
+
+/// Run the realtime plant loop over `dev`.
+pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), Failure> {
+    let scn = &args.scenario;
     let h_ns_f = scn.plant.h * 1e9;
     let h_ns = h_ns_f.round() as u64;
     if h_ns < 100 || (h_ns_f - h_ns as f64).abs() > 1e-6 {
@@ -186,23 +188,24 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let division = |x: f64| div.map(|d| d.classify(x).number());
     let total = scn.total_steps;
     let h = scn.plant.h;
+    let x0 = dev.read(0).map_err(device)?.x;
+    dev.hold_safe(scn.safe_command, 0).map_err(device)?;
     let t0 = mono_ns() + START_DELAY_NS;
     let mut st = PlantState::new();
-    st.x = scn.plant.x0;
+    st.x = x0;
     st.mono_ns = t0;
     st.t0_ns = t0;
     link.send(st)?;
     timing::wait::spin_until(t0);
 
-    let mut plant = SimPlant::new(scn.plant);
-    plant.begin_hold(scn.plant.x0);
+    let mut x = x0;
     let mut watch = InvarianceWatch::new(scn.eps, div);
     // The initial state arms the levels it is inside, as sample 0 does in lockstep.
-    watch.on_sample(0, scn.plant.x0);
+    watch.on_sample(0, x0);
     let mut mon = HoldMonitor::new(h, scn.tau, scn.tau_star());
-    let mut stats = SampleStats::new(&scn);
+    let mut stats = SampleStats::new(scn);
     let mut dec = Decimator::new(total, scn.trajectory_points);
-    rec_traj.push(TrajectoryRow(initial_point(scn.plant.x0)));
+    rec_traj.push(TrajectoryRow(initial_point(x0)));
     let mut step_cost = NsHistogram::new();
     let mut cmd_step_cost = NsHistogram::new();
     let mut publish_cost = NsHistogram::new();
@@ -219,7 +222,6 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut last_effect_step = 0u64;
     let mut safe = false;
     let mut last_k: Option<u64> = None;
-    let mut last_anchor = 0u64;
     let mut last_cmd_ns = t0;
     let mut next_peer_check = t0;
     let silence_ns = (args.peer_timeout * 1e9) as u64;
@@ -304,9 +306,16 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 k_gaps += 1;
             }
             last_k = Some(c.k);
-            let mut e = effect(&c, n, now);
+            let eff = match dev.write(uc, c.x_sampled, n) {
+                Ok(t) => t,
+                Err(e) => {
+                    end = End::Failed(device(e));
+                    break;
+                }
+            };
+            let mut e = effect(&c, eff, now);
             e.u = uc;
-            let ended = mon.on_effect(e, plant.x());
+            let ended = mon.on_effect(e, x);
             if let Some(v) = mon.initial_violation.take() {
                 rec_viol.push(v);
             }
@@ -321,7 +330,6 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             watch.on_sample(c.k, c.x_sampled);
             u = uc;
             u_k = c.k;
-            plant.hold_sample(c.x_sampled);
             last_cmd_ns = now;
             last_effect_step = n;
             had_cmd = true;
@@ -333,18 +341,26 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             // The controller fell silent: hold the safe command until it is back.
             safe = true;
             u = scn.safe_command;
+            if let Err(e) = dev.hold_safe(u, n) {
+                end = End::Failed(device(e));
+                break;
+            }
+            rec_timing.push(mon.on_safe(n, now));
             dog.engaged += 1;
             dog.first_engaged_step.get_or_insert(n);
         }
         if safe {
             dog.steps_in_safe_state += 1;
         }
-        if n - last_anchor >= REANCHOR_EVERY {
-            plant.reanchor();
-            last_anchor = n;
-        }
-
-        let x = plant.step(u);
+        let m = match dev.read(n + 1) {
+            Ok(m) => m,
+            Err(e) => {
+                end = End::Failed(device(e));
+                break;
+            }
+        };
+        x = m.x;
+        let m_tick = m.tick;
         n += 1;
         let started = watch.observe(n, x);
         if started != 0 {
@@ -386,8 +402,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 m.flags = msg::STATE_SAFE;
             }
             m.seq = seq;
-            m.step = n;
-            m.t = n as f64 * h;
+            m.step = m_tick;
+            m.t = m_tick as f64 * h;
             m.x = x;
             m.u_applied = u;
             m.u_k = u_k;
@@ -426,12 +442,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     }
     let end_ns = mono_ns();
     let wall = (end_ns - t0) as f64 * 1e-9;
-    if let Some(end) = mon.on_end(n, end_ns, plant.x()) {
+    if let Some(end) = mon.on_end(n, end_ns, x) {
         stats.add(&end.sample);
         rec_samples.push(SampleRow(end.sample, division(end.sample.x)));
         rec_timing.push(end.timing);
     }
-    if let Some(p) = dec.flush(n as f64 * h, plant.x(), u) {
+    if let Some(p) = dec.flush(n as f64 * h, x, u) {
         rec_traj.push(TrajectoryRow(p));
     }
 
@@ -445,7 +461,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         fin.seq = seq;
         fin.step = n;
         fin.t = n as f64 * h;
-        fin.x = plant.x();
+        fin.x = x;
         fin.mono_ns = mono_ns();
         fin.t0_ns = t0;
         let _ = link.send(fin);
@@ -476,7 +492,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ],
     )
     .map_err(io)?;
-    let summary = stats.summarize(&scn, "realtime", &watch, plant.x(), n, wall);
+    let summary = stats.summarize(scn, "realtime", &watch, x, n, wall);
     let sc = step_cost.percentiles();
     let tables = mon.tables();
     let (ended, interrupted, failure) = match &end {

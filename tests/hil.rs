@@ -10,3 +10,4 @@ mod invariance;
 mod lockstep;
 mod realtime;
 mod reliability;
+mod replay;

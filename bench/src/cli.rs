@@ -32,6 +32,8 @@ pub enum Command {
     Controller(controller_proc::Args),
     /// Print the tables of a finished run from its files (and --plot them).
     Report(ReportArgs),
+    /// Re-run a recorded realtime run in lockstep with exactly its measured timing.
+    Replay(ReplayArgs),
     /// Run a realtime scenario for minutes: memory growth, every anomaly, samples lost.
     Soak(SoakArgs),
     /// Benchmarks, printed as ratios against baselines measured in the same run.
@@ -77,6 +79,19 @@ pub struct RunArgs {
     /// Exit 1 when the verdict failed (the state left a set it had entered).
     #[arg(long)]
     pub check: bool,
+}
+
+/// `tauguard replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The realtime run folder to replay.
+    pub run_dir: PathBuf,
+    /// Where to write the replay (default: RUN_DIR/replay).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not draw the plots.
+    #[arg(long)]
+    pub no_plot: bool,
 }
 
 /// `tauguard soak`.

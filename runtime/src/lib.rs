@@ -18,6 +18,7 @@ pub mod monitor;
 pub mod plant;
 pub mod record;
 pub mod recorder;
+pub mod replay;
 pub mod scenario;
 pub mod stop;
 pub mod theory;

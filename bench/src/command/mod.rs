@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod sim;

@@ -105,6 +105,14 @@ impl PlantError for Never {
     }
 }
 
+/// The value of a result that cannot fail.
+pub fn infallible<T>(r: Result<T, Never>) -> T {
+    match r {
+        Ok(t) => t,
+        Err(e) => match e {},
+    }
+}
+
 /// Re-anchor the forcing every this many steps (six libm calls, kept off
 /// the command steps, which are the busiest).
 pub const REANCHOR_EVERY: u64 = 1 << 12;

@@ -36,6 +36,8 @@ fn loop_fields(v: &serde_json::Value) -> serde_json::Value {
             "plant",
             "controller",
             "verdict",
+            "interrupted",
+            "recorded",
         ]
         .contains(&k.as_str())
     });

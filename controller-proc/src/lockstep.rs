@@ -68,6 +68,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut log =
         CsvStream::create(&args.out.join("controller.csv"), CONTROLLER_HEADER).map_err(io)?;
     let mut law = Law(scn.law);
+    // Transport faults are the controller's to inject (the plant injects
+    // the timing ones): the same seeded plan on both sides.
+    let plan = scn.fault_plan();
+    // The last two commands sent: a reordered one is the older of them (the
+    // one before the last is a plain duplicate to the plant).
+    let mut previous: [Option<ControlCommand>; 2] = [None, None];
     let mut compute = NsHistogram::new();
     let mut expect = 0u64;
     let mut non_finite = 0u64;
@@ -132,10 +138,20 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         c.x_sampled = st.x;
         c.wake_ns = got;
         c.publish_ns = timing::mono_ns();
-        if let Err(e) = link.send(c) {
+        let f = plan.at(st.seq);
+        let mut sends = Vec::with_capacity(3);
+        if let (true, Some(p)) = (f.reorder, previous[0]) {
+            sends.push(p);
+        }
+        sends.push(c);
+        if f.duplicate {
+            sends.push(c);
+        }
+        if let Some(e) = sends.into_iter().find_map(|m| link.send(m).err()) {
             failure = Some(e.into());
             break;
         }
+        previous = [previous[1], Some(c)];
         let took = c.publish_ns.saturating_sub(got);
         compute.record(took);
         // The plant is integrating now: record the previous sample.

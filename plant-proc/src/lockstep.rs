@@ -40,6 +40,14 @@ pub struct PlantReport {
     pub non_finite_commands: u64,
     /// Commands with another sample index than the one awaited (dropped).
     pub unexpected_commands: u64,
+    /// Commands repeating the sample index just applied (dropped).
+    pub duplicate_commands: u64,
+    /// Commands older than the one applied before (dropped).
+    pub out_of_order_commands: u64,
+    /// Hold intervals against tau*, 1.1 tau and 2 tau.
+    pub monitor: tauguard::monitor::HoldTables,
+    /// Faults injected (`faults.csv` lists them).
+    pub faults_injected: usize,
     /// Stale iceoryx2 nodes removed at start.
     pub stale_nodes_removed: usize,
     /// Core pinning.
@@ -82,7 +90,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut rtt = NsHistogram::new();
     let mut pending: Option<SampleRecord> = None;
     let (mut last_u, mut last_k) = (scn.safe_command, msg::NO_COMMAND);
-    let (mut non_finite, mut unexpected) = (0u64, 0u64);
+    let (mut non_finite, mut unexpected, mut duplicates, mut out_of_order) =
+        (0u64, 0u64, 0u64, 0u64);
     let start = std::time::Instant::now();
     // The last sample taken, and the last one whose command was applied.
     let mut taken: Option<u64> = None;
@@ -125,7 +134,13 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         let cmd = match link.recv_until(timeout, |c| {
             let ok = c.k == k || c.flags & msg::CMD_FINAL != 0;
             if !ok {
-                unexpected += 1;
+                if Some(c.k) == applied {
+                    duplicates += 1;
+                } else if c.k < k {
+                    out_of_order += 1;
+                } else {
+                    unexpected += 1;
+                }
             }
             ok
         }) {
@@ -194,13 +209,28 @@ pub fn run(args: &Args) -> Result<(), Failure> {
 
     let final_x = lp.final_state();
     let steps = lp.steps();
+    let holds = lp.holds();
+    record::write_atomic(
+        &args.out.join("violations.csv"),
+        record::violations_csv(lp.violations()).as_bytes(),
+    )
+    .map_err(|e| io(e.into()))?;
+    let faults_injected = lp.faults().len();
+    if faults_injected > 0 {
+        record::write_atomic(
+            &args.out.join("faults.csv"),
+            record::faults_csv(lp.faults()).as_bytes(),
+        )
+        .map_err(|e| io(e.into()))?;
+    }
     let (watch, trajectory) = lp.finish();
     record::write_atomic(
         &args.out.join("trajectory.csv"),
         record::trajectory_csv(&trajectory).as_bytes(),
     )
     .map_err(|e| io(e.into()))?;
-    let summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
+    let mut summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
+    summary.holds = Some(holds.counts);
     let (ended, interrupted, failure) = match &end {
         End::Completed => ("completed", None, None),
         End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
@@ -225,6 +255,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         handshake_rtt_ns: rtt.percentiles(),
         non_finite_commands: non_finite,
         unexpected_commands: unexpected,
+        duplicate_commands: duplicates,
+        out_of_order_commands: out_of_order,
+        monitor: holds,
+        faults_injected,
         stale_nodes_removed: stale,
         pin,
         pid: std::process::id(),

@@ -7,7 +7,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlLaw, Law};
+use crate::faults::{FaultPlan, FaultRow};
 use crate::invariance::{InvarianceWatch, Level};
+use crate::monitor::{Effect, HoldCounts, HoldMonitor, HoldTables, ViolationRow};
 use crate::plant::SimPlant;
 use crate::scenario::Scenario;
 use crate::theory::Division;
@@ -135,6 +137,11 @@ pub struct LockstepPlant {
     pending: Option<PlantSample>,
     grid: Vec<(f64, f64)>,
     prepared: bool,
+    plan: FaultPlan,
+    mon: HoldMonitor,
+    prev_u: f64,
+    faults: Vec<FaultRow>,
+    violations: Vec<ViolationRow>,
 }
 
 impl LockstepPlant {
@@ -154,6 +161,32 @@ impl LockstepPlant {
             pending: None,
             grid: Vec::with_capacity(2 * scn.steps_per_sample as usize + 1),
             prepared: false,
+            plan: scn.fault_plan(),
+            mon: HoldMonitor::new(scn.plant.h, scn.tau, scn.tau_star()),
+            prev_u: scn.safe_command,
+            faults: Vec::new(),
+            violations: Vec::new(),
+        }
+    }
+
+    /// Plant steps sample `s` holds for: `tau/h`, plus an injected stretch,
+    /// fewer at the end of the run.
+    fn hold_len(&self, s: &PlantSample) -> u64 {
+        (self.steps_per_sample + self.plan.at(s.k).stretch_steps).min(self.total_steps - s.step)
+    }
+
+    /// Integrate grid steps `from..to` of the current hold with `u`,
+    /// watching every step.
+    #[inline(always)]
+    fn run(&mut self, from: u64, to: u64, u: f64) {
+        let h = self.h;
+        for j in from as usize..to as usize {
+            let x = self.plant.step_on(u, &self.grid, j);
+            let n = self.plant.steps();
+            self.watch.observe(n, x);
+            if let Some(p) = self.traj.push(|| n as f64 * h, x, u) {
+                self.points.push(p);
+            }
         }
     }
 
@@ -169,7 +202,7 @@ impl LockstepPlant {
             t: self.plant.time(),
             x: self.plant.x(),
         };
-        self.watch.on_sample(k, s.x);
+        self.watch.on_sample(k, s.t, s.x);
         self.pending = Some(s);
         Some(s)
     }
@@ -179,15 +212,17 @@ impl LockstepPlant {
     /// [`LockstepPlant::apply`] does it itself when it was not done.
     pub fn prepare(&mut self) {
         if let (Some(s), false) = (self.pending, self.prepared) {
-            let steps = self.steps_per_sample.min(self.total_steps - s.step);
+            let steps = self.hold_len(&s);
             self.plant.prepare_hold(s.x, steps, &mut self.grid);
             self.prepared = true;
         }
     }
 
-    /// Hold `u` for the current sample's interval (at most `tau/h` steps,
-    /// fewer at the end of the run), checking every step. Returns the
-    /// record of the sample.
+    /// Hold `u` for the current sample's interval (`tau/h` steps, fewer at
+    /// the end of the run), checking every step, with the scenario's
+    /// injected faults: a stretch lengthens the interval, a delay keeps the
+    /// previous command for its first steps, a drop keeps it all interval.
+    /// Returns the record of the sample (its `u` the command held).
     ///
     /// # Panics
     /// If called without a preceding [`LockstepPlant::sample`].
@@ -195,24 +230,68 @@ impl LockstepPlant {
         self.prepare();
         let s = self.pending.take().expect("apply() without sample()");
         self.prepared = false;
-        let steps = self.steps_per_sample.min(self.total_steps - s.step);
-        let h = self.h;
-        for j in 0..steps as usize {
-            let x = self.plant.step_on(u, &self.grid, j);
-            let n = self.plant.steps();
-            self.watch.observe(n, x);
-            if let Some(p) = self.traj.push(|| n as f64 * h, x, u) {
-                self.points.push(p);
-            }
+        let steps = self.hold_len(&s);
+        let f = self.plan.at(s.k);
+        let delay = if f.drop {
+            steps
+        } else {
+            f.delay_steps.min(steps)
+        };
+        if !f.is_none() {
+            self.faults.push(FaultRow {
+                k: s.k,
+                step: s.step,
+                faults: f,
+            });
         }
+        self.run(0, delay, self.prev_u);
+        if !f.drop {
+            let e = Effect {
+                k: s.k,
+                u,
+                x_sampled: s.x,
+                state_step: s.step,
+                effect_step: s.step + delay,
+                effect_ns: 0,
+                publish_ns: 0,
+            };
+            if let Some(v) = self
+                .mon
+                .on_effect(e, self.plant.x())
+                .and_then(|e| e.violation)
+            {
+                self.violations.push(v);
+            }
+            if let Some(v) = self.mon.initial_violation.take() {
+                self.violations.push(v);
+            }
+            self.prev_u = u;
+        }
+        let held = self.prev_u;
+        self.run(delay, steps, held);
         self.next_k += 1;
         SampleRecord {
             k: s.k,
             t: s.t,
             x: s.x,
-            u,
+            u: held,
             steps,
         }
+    }
+
+    /// The hold-interval counts and distribution so far.
+    pub fn holds(&self) -> HoldTables {
+        self.mon.tables()
+    }
+
+    /// The faults injected so far.
+    pub fn faults(&self) -> &[FaultRow] {
+        &self.faults
+    }
+
+    /// The holds above `tau*` so far.
+    pub fn violations(&self) -> &[ViolationRow] {
+        &self.violations
     }
 
     /// The final state after the last step.
@@ -296,6 +375,10 @@ pub struct Summary {
     pub left_barrier: Option<StepEvent>,
     /// Excursions (entries into the outside) per level after entry.
     pub excursions: Excursions,
+    /// Hold intervals against tau*, 1.1 tau and 2 tau (set by the loop
+    /// that measured them).
+    #[serde(default)]
+    pub holds: Option<HoldCounts>,
     /// Samples per division (Div 1..4), when the divisions are known.
     pub samples_per_division: Option<[u64; 4]>,
     /// Plant steps with a NaN or infinite state.
@@ -438,9 +521,11 @@ impl SampleStats {
         wall_seconds: f64,
     ) -> Summary {
         let steps = self.steps.max(1) as f64;
-        let at = |k: u64| SampleEvent {
-            k,
-            t: k as f64 * self.tau,
+        let at = |l: &crate::invariance::LevelWatch| {
+            l.entered_at_sample.map(|k| SampleEvent {
+                k,
+                t: l.entered_at_time.unwrap_or(k as f64 * self.tau),
+            })
         };
         let level = |l| watch.level(l);
         let tau_star = scn.tau_star();
@@ -459,9 +544,9 @@ impl SampleStats {
             mean_abs_u: self.sum_abs_u / steps,
             rms_u: (self.sum_u2 / steps).sqrt(),
             max_gain: self.max_gain,
-            first_entry_div34: level(Level::Div34).and_then(|l| l.entered_at_sample.map(at)),
+            first_entry_div34: level(Level::Div34).and_then(at),
             left_div34_after_entry: level(Level::Div34).is_some_and(|l| l.excursions > 0),
-            first_entry_final_set: level(Level::FinalSet).and_then(|l| l.entered_at_sample.map(at)),
+            first_entry_final_set: level(Level::FinalSet).and_then(at),
             left_final_set_after_entry: level(Level::FinalSet).is_some_and(|l| l.excursions > 0),
             left_barrier: level(Level::Barrier)
                 .and_then(|l| l.first_exit_step)
@@ -475,6 +560,7 @@ impl SampleStats {
                 final_set: level(Level::FinalSet).map(|l| l.excursions),
             },
             samples_per_division: self.divisions.map(|_| self.per_div),
+            holds: None,
             non_finite_steps: watch.non_finite_steps,
             final_x,
             samples: self.samples,
@@ -507,6 +593,10 @@ pub struct RunResult {
     pub samples: Vec<SampleRecord>,
     /// The decimated trajectory.
     pub trajectory: Vec<TrajectoryPoint>,
+    /// The faults injected.
+    pub faults: Vec<FaultRow>,
+    /// The holds above tau*.
+    pub violations: Vec<ViolationRow>,
 }
 
 /// Classify a sample for `samples.csv`.
@@ -536,11 +626,17 @@ pub fn run_in_process(scn: &Scenario, mut progress: impl FnMut(f64)) -> RunResul
     let wall = start.elapsed().as_secs_f64();
     let final_x = plant.final_state();
     let steps = plant.steps();
+    let holds = plant.holds();
+    let faults = plant.faults().to_vec();
+    let violations = plant.violations().to_vec();
     let (watch, trajectory) = plant.finish();
-    let summary = stats.summarize(scn, "in-process", &watch, final_x, steps, wall);
+    let mut summary = stats.summarize(scn, "in-process", &watch, final_x, steps, wall);
+    summary.holds = Some(holds.counts);
     RunResult {
         summary,
         samples,
         trajectory,
+        faults,
+        violations,
     }
 }

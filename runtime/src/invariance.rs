@@ -35,6 +35,8 @@ pub struct LevelWatch {
     pub bound: f64,
     /// First sample `k` inside the level, if any.
     pub entered_at_sample: Option<u64>,
+    /// Its time, seconds.
+    pub entered_at_time: Option<f64>,
     /// Number of excursions after entry.
     pub excursions: u64,
     /// Plant step of the first excursion.
@@ -47,6 +49,7 @@ impl LevelWatch {
         LevelWatch {
             bound,
             entered_at_sample: None,
+            entered_at_time: None,
             excursions: 0,
             first_exit_step: None,
             outside: true,
@@ -86,13 +89,15 @@ impl InvarianceWatch {
         self.levels.get(l as usize)
     }
 
-    /// Record sample `k` (arms the levels that `x_k` is inside).
-    pub fn on_sample(&mut self, k: u64, x_k: f64) {
+    /// Record sample `k`, taken at time `t` (arms the levels that `x_k`
+    /// is inside).
+    pub fn on_sample(&mut self, k: u64, t: f64, x_k: f64) {
         let a = x_k.abs();
         self.max_abs_x = self.max_abs_x.max(a);
         for l in &mut self.levels {
             if l.entered_at_sample.is_none() && a < l.bound {
                 l.entered_at_sample = Some(k);
+                l.entered_at_time = Some(t);
                 l.outside = false;
             }
         }
@@ -138,7 +143,7 @@ mod tests {
     #[test]
     fn excursion_between_samples_is_seen() {
         let mut w = watch();
-        w.on_sample(0, 0.005);
+        w.on_sample(0, 0.0, 0.005);
         assert_eq!(w.observe(1, 0.007), 0);
         assert_eq!(w.observe(2, 0.0083), 0b100); // leaves Div 4 (0.008148...)
         assert_eq!(w.observe(3, 0.0082), 0);
@@ -154,13 +159,13 @@ mod tests {
     #[test]
     fn start_outside_is_not_an_exit() {
         let mut w = watch();
-        w.on_sample(0, 201.0);
+        w.on_sample(0, 0.0, 201.0);
         for n in 0..10 {
             w.observe(n, 201.0 - n as f64);
         }
         assert!(w.levels.iter().all(|l| l.excursions == 0));
         assert!(w.levels.iter().all(|l| l.entered_at_sample.is_none()));
-        w.on_sample(7, 0.0082);
+        w.on_sample(7, 0.0, 0.0082);
         assert_eq!(w.level(Level::Div34).unwrap().entered_at_sample, Some(7));
         assert_eq!(w.level(Level::FinalSet).unwrap().entered_at_sample, None);
         assert_eq!(w.observe(11, 0.0095), 0b010);
@@ -171,7 +176,7 @@ mod tests {
     fn boundary_value_counts_as_outside_and_nan_is_flagged() {
         let mut w = InvarianceWatch::new(0.01, None);
         assert_eq!(w.levels.len(), 1);
-        w.on_sample(0, 0.0);
+        w.on_sample(0, 0.0, 0.0);
         assert_eq!(w.observe(1, 0.01), 1);
         assert_eq!(w.observe(2, f64::NAN), 0);
         assert_eq!(w.non_finite_steps, 1);

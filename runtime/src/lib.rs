@@ -10,6 +10,7 @@
 pub mod control;
 pub mod engine;
 pub mod exit;
+pub mod faults;
 pub mod hil;
 pub mod histo;
 pub mod invariance;

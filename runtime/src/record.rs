@@ -143,6 +143,29 @@ pub fn trajectory_row(out: &mut String, p: &TrajectoryPoint) {
     let _ = writeln!(out, "{},{},{},{},{}", p.t, p.x, p.x_min, p.x_max, p.u);
 }
 
+/// `violations.csv` content.
+pub fn violations_csv(rows: &[crate::monitor::ViolationRow]) -> String {
+    use crate::recorder::CsvRow;
+    let mut s = String::new();
+    s.push_str(crate::monitor::ViolationRow::HEADER);
+    s.push('\n');
+    for r in rows {
+        r.write_row(&mut s);
+    }
+    s
+}
+
+/// `faults.csv` content.
+pub fn faults_csv(rows: &[crate::faults::FaultRow]) -> String {
+    let mut s = String::new();
+    s.push_str(crate::faults::FAULTS_HEADER);
+    s.push('\n');
+    for r in rows {
+        r.write_row(&mut s);
+    }
+    s
+}
+
 /// A fresh run folder under `runs/`: `runs/<name>-<unix seconds>-<pid>`.
 pub fn default_run_dir(name: &str) -> PathBuf {
     let secs = std::time::SystemTime::now()
@@ -164,6 +187,13 @@ pub fn write_run(dir: &Path, scn: &Scenario, run: &RunResult) -> io::Result<()> 
         &dir.join("trajectory.csv"),
         trajectory_csv(&run.trajectory).as_bytes(),
     )?;
+    write_atomic(
+        &dir.join("violations.csv"),
+        violations_csv(&run.violations).as_bytes(),
+    )?;
+    if !run.faults.is_empty() {
+        write_atomic(&dir.join("faults.csv"), faults_csv(&run.faults).as_bytes())?;
+    }
     write_json(&dir.join("summary.json"), &run.summary)
 }
 

@@ -106,7 +106,7 @@ pub fn replay(scn: &Scenario, events: &[TimingEvent], total_steps: u64) -> RunRe
     infallible(dev.hold_safe(scn.safe_command, 0));
     let mut law = Law(scn.law);
     let mut watch = InvarianceWatch::new(scn.eps, scn.divisions());
-    watch.on_sample(0, x0);
+    watch.on_sample(0, 0.0, x0);
     let mut stats = SampleStats::new(scn);
     let mut dec = Decimator::new(total_steps, scn.trajectory_points);
     let mut trajectory: Vec<TrajectoryPoint> = vec![initial_point(x0)];
@@ -144,7 +144,7 @@ pub fn replay(scn: &Scenario, events: &[TimingEvent], total_steps: u64) -> RunRe
                     };
                     let uc = if uc.is_finite() { uc } else { scn.safe_command };
                     infallible(dev.write(uc, xs, n));
-                    watch.on_sample(k, xs);
+                    watch.on_sample(k, state_step as f64 * scn.plant.h, xs);
                     applied.push((k, state_step, effect_step, xs, uc));
                     u = uc;
                 }
@@ -194,5 +194,7 @@ pub fn replay(scn: &Scenario, events: &[TimingEvent], total_steps: u64) -> RunRe
         summary,
         samples,
         trajectory,
+        faults: Vec::new(),
+        violations: Vec::new(),
     }
 }

@@ -53,6 +53,9 @@ pub struct ScenarioFile {
     /// What the run writes.
     #[serde(default)]
     pub output: OutputSection,
+    /// Injected timing faults (lockstep), seeded.
+    #[serde(default)]
+    pub faults: crate::faults::FaultsSection,
 }
 
 /// Which control law.
@@ -290,6 +293,8 @@ pub struct Scenario {
     pub safe_command: f64,
     /// Realtime watchdog: periods without a command before the safe command.
     pub watchdog_periods: u64,
+    /// Injected timing faults.
+    pub faults: crate::faults::FaultsSection,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
     /// The file as given, for the run folder's copy.
@@ -340,6 +345,16 @@ impl Scenario {
     /// The scenario as TOML, for the run folder.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(&self.file).unwrap_or_default()
+    }
+
+    /// The seeded fault plan (sizes relative to `tau*`).
+    pub fn fault_plan(&self) -> crate::faults::FaultPlan {
+        match self.tau_star() {
+            Some(ts) if self.faults.any() => {
+                crate::faults::FaultPlan::new(self.faults, ts / self.plant.h)
+            }
+            _ => crate::faults::FaultPlan::none(),
+        }
     }
 
     /// The core for housekeeping threads (recorders) of both processes:
@@ -711,6 +726,17 @@ impl ScenarioFile {
         if watchdog_periods == 0 {
             c.fail("plant.watchdog_periods", 0, "must be >= 1", None);
         }
+        for (field, value, rule) in self.faults.check() {
+            c.fail(&field, value, &rule, None);
+        }
+        if self.faults.any() && ctl.c1.is_none() {
+            c.fail(
+                "faults",
+                "(set)",
+                "sizes are fractions of tau*, which needs controller.c1",
+                None,
+            );
+        }
         let publish_every = pl.publish_every.unwrap_or(1);
         if publish_every == 0 || (steps_per_sample > 0 && publish_every > steps_per_sample) {
             c.fail(
@@ -779,6 +805,7 @@ impl ScenarioFile {
             publish_every,
             safe_command,
             watchdog_periods,
+            faults: self.faults,
             warnings,
             file: self.clone(),
         })

@@ -201,7 +201,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
     let mut x = x0;
     let mut watch = InvarianceWatch::new(scn.eps, div);
     // The initial state arms the levels it is inside, as sample 0 does in lockstep.
-    watch.on_sample(0, x0);
+    watch.on_sample(0, 0.0, x0);
     let mut mon = HoldMonitor::new(h, scn.tau, scn.tau_star());
     let mut stats = SampleStats::new(scn);
     let mut dec = Decimator::new(total, scn.trajectory_points);
@@ -327,7 +327,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
                     rec_viol.push(v);
                 }
             }
-            watch.on_sample(c.k, c.x_sampled);
+            watch.on_sample(c.k, c.state_step as f64 * h, c.x_sampled);
             u = uc;
             u_k = c.k;
             last_cmd_ns = now;

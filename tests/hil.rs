@@ -6,6 +6,7 @@ mod util;
 mod access;
 mod bench;
 mod cli;
+mod faults;
 mod invariance;
 mod lockstep;
 mod realtime;

@@ -32,6 +32,8 @@ pub enum Command {
     Controller(controller_proc::Args),
     /// Print the tables of a finished run from its files (and --plot them).
     Report(ReportArgs),
+    /// Find the largest period stretch (as a fraction of tau*) that still keeps the state in Div 4, Div 3 u Div 4, the barrier.
+    Sweep(SweepArgs),
     /// Re-run a recorded realtime run in lockstep with exactly its measured timing.
     Replay(ReplayArgs),
     /// Run a realtime scenario for minutes: memory growth, every anomaly, samples lost.
@@ -79,6 +81,29 @@ pub struct RunArgs {
     /// Exit 1 when the verdict failed (the state left a set it had entered).
     #[arg(long)]
     pub check: bool,
+}
+
+/// `tauguard sweep`.
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// Scenario file or built-in name.
+    #[arg(default_value = "samg1")]
+    pub scenario: PathBuf,
+    /// Coarse scan step of the stretch, fraction of tau*.
+    #[arg(long, default_value_t = 0.1)]
+    pub step: f64,
+    /// Largest stretch scanned, fraction of tau*.
+    #[arg(long, default_value_t = 10.0)]
+    pub max: f64,
+    /// Bisection resolution, fraction of tau*.
+    #[arg(long, default_value_t = 0.002)]
+    pub resolution: f64,
+    /// Simulated seconds per probe (default: the scenario's duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Folder for sweep.json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `tauguard replay`.

@@ -6,6 +6,7 @@ mod util;
 mod access;
 mod bench;
 mod cli;
+mod driver;
 mod faults;
 mod invariance;
 mod lockstep;

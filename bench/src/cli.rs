@@ -81,6 +81,13 @@ pub struct RunArgs {
     /// Exit 1 when the verdict failed (the state left a set it had entered).
     #[arg(long)]
     pub check: bool,
+    /// Start this program as the plant side (a hardware driver) instead of
+    /// the built-in plant; overrides the scenario's [driver] command.
+    #[arg(long)]
+    pub plant_command: Option<PathBuf>,
+    /// An argument for --plant-command (repeat for several).
+    #[arg(long)]
+    pub plant_arg: Vec<String>,
 }
 
 /// `tauguard sweep`.

@@ -56,6 +56,11 @@ pub struct ScenarioFile {
     /// Injected timing faults (lockstep), seeded.
     #[serde(default)]
     pub faults: crate::faults::FaultsSection,
+    /// An external plant-side process (a hardware driver) and its own
+    /// settings: `command` (program) and `args`, the rest is the driver's
+    /// to read and validate.
+    #[serde(default)]
+    pub driver: Option<toml::Table>,
 }
 
 /// Which control law.
@@ -295,6 +300,8 @@ pub struct Scenario {
     pub watchdog_periods: u64,
     /// Injected timing faults.
     pub faults: crate::faults::FaultsSection,
+    /// The external driver's command line, when the scenario names one.
+    pub driver_command: Option<Vec<String>>,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
     /// The file as given, for the run folder's copy.
@@ -726,6 +733,36 @@ impl ScenarioFile {
         if watchdog_periods == 0 {
             c.fail("plant.watchdog_periods", 0, "must be >= 1", None);
         }
+        let mut driver_command = None;
+        if let Some(d) = &self.driver {
+            match d.get("command") {
+                Some(toml::Value::String(cmd)) if !cmd.trim().is_empty() => {
+                    let mut v = vec![cmd.clone()];
+                    match d.get("args") {
+                        None => {}
+                        Some(toml::Value::Array(a)) if a.iter().all(|x| x.is_str()) => {
+                            v.extend(a.iter().filter_map(|x| x.as_str().map(str::to_string)));
+                        }
+                        Some(other) => {
+                            c.fail("driver.args", other, "must be an array of strings", None)
+                        }
+                    }
+                    driver_command = Some(v);
+                }
+                Some(other) => c.fail(
+                    "driver.command",
+                    other,
+                    "must be a non-empty string (the driver's program)",
+                    None,
+                ),
+                None => c.fail(
+                    "driver.command",
+                    "(missing)",
+                    "is required in [driver]: the program that replaces the plant process",
+                    None,
+                ),
+            }
+        }
         for (field, value, rule) in self.faults.check() {
             c.fail(&field, value, &rule, None);
         }
@@ -774,6 +811,9 @@ impl ScenarioFile {
             );
         }
 
+        if driver_command.is_some() {
+            warnings.push("the plant side is an external driver ([driver]): `tauguard run` starts it; `tauguard sim` integrates the [plant] model instead, which stands for the device only in its bounds".to_string());
+        }
         let samples = total_steps.div_ceil(steps_per_sample);
         Ok(Scenario {
             name: self.name.clone(),
@@ -806,6 +846,7 @@ impl ScenarioFile {
             safe_command,
             watchdog_periods,
             faults: self.faults,
+            driver_command,
             warnings,
             file: self.clone(),
         })

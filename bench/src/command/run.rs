@@ -20,15 +20,56 @@ pub fn self_role(role: &str) -> Result<ProcessCommand> {
     })
 }
 
+/// Find a driver program: a path as given, else next to this executable or
+/// in its `examples/` folder (where cargo puts the example drivers), else
+/// the PATH.
+fn resolve(program: &std::path::Path) -> std::path::PathBuf {
+    if program.components().count() > 1 || program.exists() {
+        return program.to_path_buf();
+    }
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(|p| p.to_path_buf()))
+    {
+        for cand in [dir.join(program), dir.join("examples").join(program)] {
+            if cand.exists() {
+                return cand;
+            }
+        }
+    }
+    program.to_path_buf()
+}
+
+/// The plant side to start: --plant-command, the scenario's [driver], or
+/// this executable's built-in plant.
+fn plant_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
+    if let Some(p) = &a.plant_command {
+        return Ok(ProcessCommand {
+            program: resolve(p),
+            args: a.plant_arg.iter().map(Into::into).collect(),
+        });
+    }
+    if let Some(cmd) = &scn.driver_command {
+        return Ok(ProcessCommand {
+            program: resolve(std::path::Path::new(&cmd[0])),
+            args: cmd[1..].iter().map(Into::into).collect(),
+        });
+    }
+    self_role("plant")
+}
+
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
-    let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
+    let dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| record::default_run_dir(&scn.name));
     let spec = LaunchSpec {
         dir: dir.clone(),
         mode: a.mode,
-        plant: self_role("plant")?,
+        plant: plant_side(&a, &scn)?,
         controller: self_role("controller")?,
         peer_timeout: a.peer_timeout,
     };

@@ -1,6 +1,7 @@
 //! The plant-side loops of a run over shared memory, generic over the
 //! device (simulated plant or hardware driver), and their arguments.
 
+pub mod lockstep_device;
 pub mod realtime_plant;
 
 use std::path::PathBuf;

@@ -1,0 +1,93 @@
+//! The hardware swap: the example driver (an emulated DC motor, built only
+//! on the public contract) runs against the unchanged controller process,
+//! and the monitor measures it as it measures the built-in plant.
+
+use std::time::Duration;
+
+use crate::util::*;
+
+fn run(mode: &str) -> (serde_json::Value, std::path::PathBuf) {
+    let dir = fresh_dir(&format!("driver-{mode}"));
+    let scn = scenario_variant(
+        &dir,
+        "dc-motor",
+        "dc",
+        &[("duration = 2.0", "duration = 1.0")],
+    );
+    let out = dir.join("run");
+    let o = run_tauguard(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            mode,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(90),
+    );
+    assert_code(&o, 0);
+    (json(&out.join("summary.json")), out)
+}
+
+#[test]
+fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
+    let _g = process_lock();
+    let (s, out) = run("lockstep");
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["mode"], "lockstep");
+    // It is the driver that ran, not the built-in plant.
+    let log = std::fs::read_to_string(out.join("plant.log")).unwrap_or_default();
+    assert!(!log.contains("tauguard-plant"), "{log}");
+    let pid = s["processes"]["plant"]["pid"].as_u64().unwrap();
+    assert_eq!(s["plant"]["pid"].as_u64(), Some(pid));
+    assert_eq!(s["samples"].as_u64(), Some(500), "1 s at tau = 2 ms");
+    assert_eq!(s["controller"]["samples"], s["samples"]);
+    // The encoder quantizes the speed: the sampled x_k are multiples of 1e-3 rad/s.
+    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    assert!(
+        recs.iter()
+            .all(|r| ((r.x / 1e-3).round() * 1e-3 - r.x).abs() < 1e-9),
+        "encoder resolution"
+    );
+    // The PWM latency shows in the holds: every command takes effect 20 ticks late.
+    assert_eq!(
+        s["plant"]["monitor"]["actuation_ns"]["p50"]
+            .as_u64()
+            .map(|v| v / 1000),
+        Some(20)
+    );
+    assert!(
+        s["verdict"].as_str().unwrap().contains("Div 4"),
+        "{}",
+        s["verdict"]
+    );
+    assert!(out.join("x.svg").exists());
+}
+
+#[test]
+fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
+    let _g = process_lock();
+    let (s, out) = run("realtime");
+    assert_eq!(s["complete"], true);
+    let m = &s["plant"]["monitor"];
+    assert!(m["counts"]["holds"].as_u64().unwrap() > 100);
+    // sample-to-actuation includes the PWM stage's 20 us
+    assert!(
+        m["actuation_ns"]["p50"].as_u64().unwrap() >= 20_000,
+        "{}",
+        m["actuation_ns"]
+    );
+    for tag in ["hold_ns", "actuation_ns", "transport_ns", "step_cost_ns"] {
+        let h = tauguard::histo::read_interval_log(&out.join("plant.hlog")).unwrap();
+        assert!(h.iter().any(|(t, h)| t == tag && !h.is_empty()), "{tag}");
+    }
+    let v = s["verdict"].as_str().unwrap();
+    assert!(v.starts_with("HELD") || v.starts_with("VIOLATED"), "{v}");
+    let o = run_tauguard(
+        &["report", out.to_str().unwrap(), "--plot"],
+        Duration::from_secs(60),
+    );
+    assert_code(&o, 0);
+    assert!(out.join("hold-histogram.svg").exists());
+}

@@ -102,3 +102,45 @@ impl ControlCommand {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{offset_of, size_of};
+
+    /// docs/HARDWARE.md documents these offsets for drivers written outside
+    /// this repository: a change here must change the layout version.
+    #[test]
+    fn the_wire_layout_is_the_documented_one() {
+        assert_eq!(LAYOUT_VERSION, 1);
+        assert_eq!(size_of::<PlantState>(), 72);
+        assert_eq!(
+            [
+                offset_of!(PlantState, flags),
+                offset_of!(PlantState, seq),
+                offset_of!(PlantState, step),
+                offset_of!(PlantState, t),
+                offset_of!(PlantState, x),
+                offset_of!(PlantState, u_applied),
+                offset_of!(PlantState, u_k),
+                offset_of!(PlantState, mono_ns),
+                offset_of!(PlantState, t0_ns),
+            ],
+            [4, 8, 16, 24, 32, 40, 48, 56, 64]
+        );
+        assert_eq!(size_of::<ControlCommand>(), 64);
+        assert_eq!(
+            [
+                offset_of!(ControlCommand, flags),
+                offset_of!(ControlCommand, k),
+                offset_of!(ControlCommand, u),
+                offset_of!(ControlCommand, state_seq),
+                offset_of!(ControlCommand, state_step),
+                offset_of!(ControlCommand, x_sampled),
+                offset_of!(ControlCommand, wake_ns),
+                offset_of!(ControlCommand, publish_ns),
+            ],
+            [4, 8, 16, 24, 32, 40, 48, 56]
+        );
+    }
+}

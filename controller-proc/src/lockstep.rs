@@ -9,7 +9,7 @@ use tauguard::control::{ControlLaw, Law};
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo::{NsHistogram, Percentiles};
 use tauguard::record::{self, CsvStream};
-use tauguard::stop::{signal_name, Interrupted, StopFlag};
+use tauguard::stop::{End, Ending, StopFlag};
 use tauguard::timing::{self, PinOutcome};
 use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId, WaitError};
 use tauguard::Scenario;
@@ -28,10 +28,9 @@ pub struct ControllerReport {
     pub compute_ns: Percentiles,
     /// Whether the run ended by the plant's final message.
     pub completed: bool,
-    /// When interrupted: by what, and where.
-    pub interrupted: Option<Interrupted>,
-    /// When failed: why.
-    pub failure: Option<String>,
+    /// How the loop ended.
+    #[serde(flatten)]
+    pub ending: Ending,
     /// States that were not finite: the law was not evaluated; the safe
     /// command was sent.
     pub non_finite_states: u64,
@@ -79,31 +78,22 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut non_finite = 0u64;
     let mut pending: Option<(u64, f64, f64, f64, u64)> = None;
     let mut completed = false;
-    let mut interrupted = None;
-    let mut failure: Option<Failure> = None;
-    let interrupt = |by: String, expect: u64| Interrupted {
-        by,
-        at_sample: expect.checked_sub(1),
-        at_step: 0,
-    };
+    let mut end = End::Completed;
     loop {
         let st = match link.recv_until(timeout, |_| true) {
             Ok(s) => s,
             Err(WaitError::Stopped) => {
-                interrupted = Some(interrupt(
-                    stop.signal().map_or("signal".into(), signal_name),
-                    expect,
-                ));
+                end = End::interrupted(&stop, false, expect.checked_sub(1), 0);
                 break;
             }
             Err(e) => {
-                failure = Some(e.into());
+                end = End::Failed(e.into());
                 break;
             }
         };
         if st.flags & msg::STATE_FINAL != 0 {
             if st.flags & msg::STATE_STOP != 0 {
-                interrupted = Some(interrupt("peer".into(), expect));
+                end = End::interrupted(&stop, true, expect.checked_sub(1), 0);
             } else {
                 let mut ack = ControlCommand::new();
                 ack.flags = msg::CMD_FINAL;
@@ -115,7 +105,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
         let got = timing::mono_ns();
         if st.seq != expect {
-            failure = Some(Failure::new(
+            end = End::Failed(Failure::new(
                 exit::PROTOCOL,
                 format!(
                     "lockstep sample gap: expected k = {expect}, received k = {}",
@@ -148,7 +138,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             sends.push(c);
         }
         if let Some(e) = sends.into_iter().find_map(|m| link.send(m).err()) {
-            failure = Some(e.into());
+            end = End::Failed(e.into());
             break;
         }
         previous = [previous[1], Some(c)];
@@ -162,14 +152,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pending = Some((st.seq, st.t, st.x, u, took));
         expect += 1;
         if stop.requested() {
-            interrupted = Some(interrupt(
-                stop.signal().map_or("signal".into(), signal_name),
-                expect,
-            ));
+            end = End::interrupted(&stop, false, expect.checked_sub(1), 0);
             break;
         }
     }
-    if interrupted.as_ref().is_some_and(|i| i.by != "peer") {
+    if matches!(&end, End::Interrupted(i) if i.by != "peer") {
         // Tell the plant to stop the run too.
         let mut bye = ControlCommand::new();
         bye.flags = msg::CMD_FINAL | msg::CMD_STOP;
@@ -185,19 +172,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         samples: expect,
         compute_ns: compute.percentiles(),
         completed,
-        interrupted: interrupted.clone(),
-        failure: failure.as_ref().map(|f| f.to_string()),
+        ending: end.ending(),
         non_finite_states: non_finite,
         pin,
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("controller.json"), &report).map_err(io)?;
-    match (failure, interrupted) {
-        (Some(f), _) => Err(f),
-        (None, Some(i)) => Err(Failure::new(
-            exit::INTERRUPTED,
-            format!("interrupted by {} after sample {:?}", i.by, i.at_sample),
-        )),
-        (None, None) => Ok(()),
-    }
+    end.into_result()
 }

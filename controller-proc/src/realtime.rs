@@ -15,7 +15,7 @@ use tauguard::monitor::{TickMonitor, TickRow, TickTables};
 use tauguard::record;
 use tauguard::recorder::{Recorder, RecorderStats};
 use tauguard::scenario::OverrunPolicy;
-use tauguard::stop::{signal_name, Interrupted, StopFlag};
+use tauguard::stop::{End, Ending, StopFlag};
 use tauguard::timing::rt::{self, Certificate};
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::timing::{self, mono_ns};
@@ -43,10 +43,9 @@ pub struct RealtimeControllerReport {
     pub overrun: OverrunPolicy,
     /// Whether the run ended by the plant's final message.
     pub completed: bool,
-    /// When interrupted: by what, and where.
-    pub interrupted: Option<Interrupted>,
-    /// When failed: why.
-    pub failure: Option<String>,
+    /// How the loop ended.
+    #[serde(flatten)]
+    pub ending: Ending,
     /// Ticks that published nothing because the plant's state was stale.
     pub stale_skipped: u64,
     /// States that were not finite: the safe command was sent instead.
@@ -133,10 +132,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             break;
         }
         if stop.requested() {
-            end = End::Interrupted(interrupt(
-                stop.signal().map_or("signal".into(), signal_name),
-                k,
-            ));
+            end = End::interrupted(&stop, false, k.checked_sub(1), 0);
             break;
         }
         let wake = strategy.wait_until(deadline);
@@ -146,7 +142,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 Ok(Some(s)) => {
                     if s.flags & msg::STATE_FINAL != 0 {
                         if s.flags & msg::STATE_STOP != 0 {
-                            end = End::Interrupted(interrupt("peer".into(), k));
+                            end = End::interrupted(&stop, true, k.checked_sub(1), 0);
                         } else {
                             completed = true;
                         }
@@ -281,14 +277,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ],
     )
     .map_err(io)?;
-    let (interrupted, failure) = match &end {
-        End::Completed => (None, None),
-        End::Interrupted(i) => (Some(i.clone()), None),
-        End::Failed(f) => (None, Some(f.to_string())),
-    };
     let report = RealtimeControllerReport {
-        interrupted,
-        failure,
+        ending: end.ending(),
         stale_skipped,
         non_finite_states: non_finite,
         samples: mon.sent,
@@ -303,30 +293,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     };
     record::write_json(&args.out.join("controller.json"), &report).map_err(io)?;
     match end {
-        End::Failed(f) => Err(f),
-        End::Interrupted(i) => Err(Failure::new(
-            exit::INTERRUPTED,
-            format!("interrupted by {} at sample {:?}", i.by, i.at_sample),
-        )),
         End::Completed if !completed => Err(Failure::new(
             exit::PEER_LOST,
             "the plant never sent its end-of-run message",
         )),
-        End::Completed => Ok(()),
-    }
-}
-
-/// How the tick loop ended.
-enum End {
-    Completed,
-    Interrupted(Interrupted),
-    Failed(Failure),
-}
-
-fn interrupt(by: String, k: u64) -> Interrupted {
-    Interrupted {
-        by,
-        at_sample: k.checked_sub(1),
-        at_step: 0,
+        other => other.into_result(),
     }
 }

@@ -13,7 +13,7 @@ use tauguard::engine::{LockstepPlant, SampleRecord, SampleStats, Summary};
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo::{NsHistogram, Percentiles};
 use tauguard::record::{self, CsvStream};
-use tauguard::stop::{signal_name, Interrupted, StopFlag};
+use tauguard::stop::{End, Ending, StopFlag};
 use tauguard::timing::{self, PinOutcome};
 use tauguard::transport::{self, msg, PlantLink, PlantState, RunId, WaitError};
 use tauguard::Scenario;
@@ -28,12 +28,9 @@ pub struct PlantReport {
     pub summary: Summary,
     /// The summary's one-line verdict.
     pub verdict: String,
-    /// How the loop ended: `completed`, `interrupted` or `failed`.
-    pub ended: String,
-    /// When interrupted: by what, and where.
-    pub interrupted: Option<Interrupted>,
-    /// When failed: why.
-    pub failure: Option<String>,
+    /// How the loop ended.
+    #[serde(flatten)]
+    pub ending: Ending,
     /// Publish of `x_k` to receipt of `u_k`, per sample.
     pub handshake_rtt_ns: Percentiles,
     /// Commands that were not finite: never applied; the safe command was held instead.
@@ -58,13 +55,6 @@ pub struct PlantReport {
 
 fn io(e: anyhow::Error) -> Failure {
     Failure::new(exit::IO, format!("{e:#}"))
-}
-
-/// How the sample loop ended.
-enum End {
-    Completed,
-    Interrupted(Interrupted),
-    Failed(Failure),
 }
 
 /// Run the lockstep plant.
@@ -99,11 +89,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
 
     let end = loop {
         if stop.requested() {
-            break End::Interrupted(Interrupted {
-                by: stop.signal().map_or("signal".into(), signal_name),
-                at_sample: applied,
-                at_step: lp.steps(),
-            });
+            break End::interrupted(&stop, false, applied, lp.steps());
         }
         let Some(s) = lp.sample() else {
             break End::Completed;
@@ -145,22 +131,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             ok
         }) {
             Ok(c) => c,
-            Err(WaitError::Stopped) => {
-                break End::Interrupted(Interrupted {
-                    by: stop.signal().map_or("signal".into(), signal_name),
-                    at_sample: applied,
-                    at_step: lp.steps(),
-                })
-            }
+            Err(WaitError::Stopped) => break End::interrupted(&stop, false, applied, lp.steps()),
             Err(e) => break End::Failed(e.into()),
         };
         if cmd.flags & msg::CMD_FINAL != 0 {
             // The controller stopped before the run's end: it was interrupted.
-            break End::Interrupted(Interrupted {
-                by: "peer".into(),
-                at_sample: applied,
-                at_step: lp.steps(),
-            });
+            break End::interrupted(&stop, true, applied, lp.steps());
         }
         rtt.record(timing::mono_ns().saturating_sub(sent));
         let u = if cmd.u.is_finite() {
@@ -231,27 +207,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     .map_err(|e| io(e.into()))?;
     let mut summary = stats.summarize(&scn, "lockstep", &watch, final_x, steps, wall);
     summary.holds = Some(holds.counts);
-    let (ended, interrupted, failure) = match &end {
-        End::Completed => ("completed", None, None),
-        End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
-        End::Failed(f) => ("failed", None, Some(f.to_string())),
-    };
-    let verdict = match (&interrupted, &failure) {
-        (Some(i), _) => format!(
-            "INTERRUPTED ({}) at sample {}: {}",
-            i.by,
-            i.at_sample.map_or("-".into(), |k| k.to_string()),
-            summary.verdict()
-        ),
-        (_, Some(f)) => format!("INCOMPLETE ({f}): {}", summary.verdict()),
-        _ => summary.verdict(),
-    };
+    let verdict = end.verdict(summary.verdict());
     let report = PlantReport {
         verdict,
         summary,
-        ended: ended.into(),
-        interrupted,
-        failure,
+        ending: end.ending(),
         handshake_rtt_ns: rtt.percentiles(),
         non_finite_commands: non_finite,
         unexpected_commands: unexpected,
@@ -264,12 +224,5 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("plant.json"), &report).map_err(|e| io(e.into()))?;
-    match end {
-        End::Completed => Ok(()),
-        End::Interrupted(i) => Err(Failure::new(
-            exit::INTERRUPTED,
-            format!("interrupted by {} at sample {:?}", i.by, i.at_sample),
-        )),
-        End::Failed(f) => Err(f),
-    }
+    end.into_result()
 }

@@ -66,3 +66,100 @@ pub fn signal_name(sig: i32) -> String {
         .map(|s| s.as_str().to_string())
         .unwrap_or_else(|_| format!("signal {sig}"))
 }
+
+/// How a process's loop ended.
+#[derive(Debug)]
+pub enum End {
+    /// The run went to its end.
+    Completed,
+    /// A signal or the peer stopped it.
+    Interrupted(Interrupted),
+    /// It failed (peer lost, transport, device, i/o).
+    Failed(crate::exit::Failure),
+}
+
+/// An ending as the reports write it (flattened into them).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Ending {
+    /// `completed`, `interrupted` or `failed`.
+    pub ended: String,
+    /// When interrupted: by what, and where.
+    pub interrupted: Option<Interrupted>,
+    /// When failed: why.
+    pub failure: Option<String>,
+}
+
+impl End {
+    /// Interrupted by the signal `stop` holds (or by the peer, when `peer`).
+    pub fn interrupted(stop: &StopFlag, peer: bool, at_sample: Option<u64>, at_step: u64) -> End {
+        End::Interrupted(Interrupted {
+            by: if peer {
+                "peer".into()
+            } else {
+                stop.signal().map_or("signal".into(), signal_name)
+            },
+            at_sample,
+            at_step,
+        })
+    }
+
+    /// The run went to its end.
+    pub fn is_completed(&self) -> bool {
+        matches!(self, End::Completed)
+    }
+
+    /// The peer may still be listening (nothing failed).
+    pub fn peer_alive(&self) -> bool {
+        !matches!(self, End::Failed(_))
+    }
+
+    /// The report fields.
+    pub fn ending(&self) -> Ending {
+        match self {
+            End::Completed => Ending {
+                ended: "completed".into(),
+                interrupted: None,
+                failure: None,
+            },
+            End::Interrupted(i) => Ending {
+                ended: "interrupted".into(),
+                interrupted: Some(i.clone()),
+                failure: None,
+            },
+            End::Failed(f) => Ending {
+                ended: "failed".into(),
+                interrupted: None,
+                failure: Some(f.to_string()),
+            },
+        }
+    }
+
+    /// `verdict`, prefixed with how the run fell short of its end.
+    pub fn verdict(&self, verdict: String) -> String {
+        match self {
+            End::Completed => verdict,
+            End::Interrupted(i) => format!(
+                "INTERRUPTED ({}) at sample {} (step {}): {verdict}",
+                i.by,
+                i.at_sample.map_or("-".into(), |k| k.to_string()),
+                i.at_step
+            ),
+            End::Failed(f) => format!("INCOMPLETE ({f}): {verdict}"),
+        }
+    }
+
+    /// The process's result: interrupted exits 130.
+    pub fn into_result(self) -> Result<(), crate::exit::Failure> {
+        match self {
+            End::Completed => Ok(()),
+            End::Interrupted(i) => Err(crate::exit::Failure::new(
+                crate::exit::INTERRUPTED,
+                format!(
+                    "interrupted by {} after sample {:?} (step {})",
+                    i.by, i.at_sample, i.at_step
+                ),
+            )),
+            End::Failed(f) => Err(f),
+        }
+    }
+}

@@ -17,7 +17,7 @@ use crate::invariance::InvarianceWatch;
 use crate::monitor::{Effect, HoldMonitor, HoldTables};
 use crate::plant::{Actuator, Sensor};
 use crate::record::{self, CsvStream};
-use crate::stop::{signal_name, Interrupted, StopFlag};
+use crate::stop::{End, Ending, StopFlag};
 use crate::transport::{self, msg, PlantLink, PlantState, RunId, WaitError};
 
 /// What the lockstep device loop writes to `plant.json`.
@@ -27,12 +27,9 @@ pub struct DeviceReport {
     pub summary: Summary,
     /// The one-line verdict.
     pub verdict: String,
-    /// `completed`, `interrupted` or `failed`.
-    pub ended: String,
-    /// When interrupted: by what, and where.
-    pub interrupted: Option<Interrupted>,
-    /// When failed: why.
-    pub failure: Option<String>,
+    /// How the loop ended.
+    #[serde(flatten)]
+    pub ending: Ending,
     /// Hold intervals against tau*, 1.1 tau and 2 tau.
     pub monitor: HoldTables,
     /// Commands that were not finite (the safe command was applied).
@@ -49,12 +46,6 @@ fn io(e: std::io::Error) -> Failure {
 
 fn device<E: std::fmt::Display>(e: E) -> Failure {
     Failure::new(exit::DEVICE, format!("plant device: {e}"))
-}
-
-enum End {
-    Completed,
-    Interrupted(Interrupted),
-    Failed(Failure),
 }
 
 /// Run the lockstep loop over `dev`.
@@ -91,11 +82,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
             break End::Completed;
         }
         if stop.requested() {
-            break End::Interrupted(Interrupted {
-                by: stop.signal().map_or("signal".into(), signal_name),
-                at_sample: applied,
-                at_step: t,
-            });
+            break End::interrupted(&stop, false, applied, t);
         }
         let x_k = x;
         watch.on_sample(k, t as f64 * h, x_k);
@@ -114,21 +101,11 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
             ok
         }) {
             Ok(c) => c,
-            Err(WaitError::Stopped) => {
-                break End::Interrupted(Interrupted {
-                    by: stop.signal().map_or("signal".into(), signal_name),
-                    at_sample: applied,
-                    at_step: t,
-                })
-            }
+            Err(WaitError::Stopped) => break End::interrupted(&stop, false, applied, t),
             Err(e) => break End::Failed(e.into()),
         };
         if cmd.flags & msg::CMD_FINAL != 0 {
-            break End::Interrupted(Interrupted {
-                by: "peer".into(),
-                at_sample: applied,
-                at_step: t,
-            });
+            break End::interrupted(&stop, true, applied, t);
         }
         let u = if cmd.u.is_finite() {
             cmd.u
@@ -211,39 +188,16 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
     let tables = mon.tables();
     let mut summary = stats.summarize(scn, "lockstep", &watch, x, t, start.elapsed().as_secs_f64());
     summary.holds = Some(tables.counts);
-    let (ended, interrupted, failure) = match &end {
-        End::Completed => ("completed", None, None),
-        End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
-        End::Failed(f) => ("failed", None, Some(f.to_string())),
-    };
-    let verdict = match (&interrupted, &failure) {
-        (Some(i), _) => format!(
-            "INTERRUPTED ({}) at sample {:?}: {}",
-            i.by,
-            i.at_sample,
-            summary.verdict()
-        ),
-        (_, Some(f)) => format!("INCOMPLETE ({f}): {}", summary.verdict()),
-        _ => summary.verdict(),
-    };
+    let verdict = end.verdict(summary.verdict());
     let report = DeviceReport {
         summary,
         verdict,
-        ended: ended.into(),
-        interrupted,
-        failure,
+        ending: end.ending(),
         monitor: tables,
         non_finite_commands: non_finite,
         unexpected_commands: unexpected,
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("plant.json"), &report).map_err(io)?;
-    match end {
-        End::Completed => Ok(()),
-        End::Interrupted(i) => Err(Failure::new(
-            exit::INTERRUPTED,
-            format!("interrupted by {} at step {}", i.by, i.at_step),
-        )),
-        End::Failed(f) => Err(f),
-    }
+    end.into_result()
 }

@@ -28,7 +28,7 @@ use crate::monitor::{
 use crate::plant::{Actuator, Sensor};
 use crate::record;
 use crate::recorder::{Recorder, RecorderStats};
-use crate::stop::{signal_name, Interrupted, StopFlag};
+use crate::stop::{End, Ending, StopFlag};
 use crate::timing::rt::{self, Certificate};
 use crate::timing::{self, mono_ns};
 use crate::transport::{self, msg, PlantLink, PlantState, RunId};
@@ -86,12 +86,9 @@ pub struct RealtimeReport {
     pub summary: Summary,
     /// The one-line verdict.
     pub verdict: String,
-    /// How the loop ended: `completed`, `interrupted` or `failed`.
-    pub ended: String,
-    /// When interrupted: by what, and where.
-    pub interrupted: Option<Interrupted>,
-    /// When failed: why.
-    pub failure: Option<String>,
+    /// How the loop ended.
+    #[serde(flatten)]
+    pub ending: Ending,
     /// The watchdog.
     pub watchdog: Watchdog,
     /// Commands with the same k as the one before (dropped).
@@ -233,11 +230,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
 
     while n < total {
         if stop.requested() {
-            end = End::Interrupted(Interrupted {
-                by: stop.signal().map_or("signal".into(), signal_name),
-                at_sample: last_k,
-                at_step: n,
-            });
+            end = End::interrupted(&stop, false, last_k, n);
             break;
         }
         let due = t0 + (n + 1) * h_ns;
@@ -275,11 +268,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
             if c.flags & msg::CMD_FINAL != 0 {
                 controller_done = true;
                 if c.flags & msg::CMD_STOP != 0 {
-                    end = End::Interrupted(Interrupted {
-                        by: "peer".into(),
-                        at_sample: last_k,
-                        at_step: n,
-                    });
+                    end = End::interrupted(&stop, true, last_k, n);
                 }
                 continue;
             }
@@ -495,11 +484,6 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
     let summary = stats.summarize(scn, "realtime", &watch, x, n, wall);
     let sc = step_cost.percentiles();
     let tables = mon.tables();
-    let (ended, interrupted, failure) = match &end {
-        End::Completed => ("completed", None, None),
-        End::Interrupted(i) => ("interrupted", Some(i.clone()), None),
-        End::Failed(f) => ("failed", None, Some(f.to_string())),
-    };
     let mut verdict = realtime_verdict(&summary, &tables, exc.assumption_broken, exc.model_error);
     if dog.engaged > 0 {
         verdict = format!(
@@ -507,22 +491,10 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
             dog.engaged, dog.safe_command, dog.steps_in_safe_state
         );
     }
-    if let Some(i) = &interrupted {
-        verdict = format!(
-            "INTERRUPTED ({}) at sample {} (step {}): {verdict}",
-            i.by,
-            i.at_sample.map_or("-".into(), |k| k.to_string()),
-            i.at_step
-        );
-    }
-    if let Some(f) = &failure {
-        verdict = format!("INCOMPLETE ({f}): {verdict}");
-    }
+    let verdict = end.verdict(verdict);
     let report = RealtimeReport {
         verdict,
-        ended: ended.into(),
-        interrupted,
-        failure,
+        ending: end.ending(),
         watchdog: dog,
         duplicate_commands: duplicates,
         summary,
@@ -542,21 +514,7 @@ pub fn run<D: Sensor + Actuator>(mut dev: D, args: &ProcessArgs) -> Result<(), F
         pid: std::process::id(),
     };
     record::write_json(&out.join("plant.json"), &report).map_err(io)?;
-    match end {
-        End::Completed => Ok(()),
-        End::Interrupted(i) => Err(Failure::new(
-            exit::INTERRUPTED,
-            format!("interrupted by {} at step {}", i.by, i.at_step),
-        )),
-        End::Failed(f) => Err(f),
-    }
-}
-
-/// How the step loop ended.
-enum End {
-    Completed,
-    Interrupted(Interrupted),
-    Failed(Failure),
+    end.into_result()
 }
 
 fn effect(c: &msg::ControlCommand, n: u64, now: u64) -> Effect {

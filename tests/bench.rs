@@ -105,3 +105,39 @@ fn bench_wakeup_runs_and_writes_its_table_histograms_and_plot() {
         assert!(text.contains(s), "missing {s:?} in\n{text}");
     }
 }
+
+#[test]
+fn bench_transport_runs_every_transport_and_writes_its_table() {
+    let _g = process_lock();
+    let dir = fresh_dir("bench-transport");
+    let out = run_tauguard(
+        &[
+            "bench",
+            "transport",
+            "--round-trips",
+            "200",
+            "--rounds",
+            "1",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    let tags = hlog_tags(&dir.join("transport.hlog"));
+    for t in ["tauguard", "raw_iceoryx2", "unix_socket", "udp", "pipe"] {
+        assert!(tags.contains(&t.to_string()), "{tags:?}");
+    }
+    let t = json(&dir.join("transport.json"));
+    assert!(t.to_string().contains("raw_iceoryx2"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("goal <= 1.1x") && text.contains("goal >= 5x"),
+        "{text}"
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("transport-percentiles.svg"))
+            .unwrap()
+            .contains("<text")
+    );
+}

@@ -188,6 +188,11 @@ pub enum BenchCommand {
     /// Wake-up latency and period error: a bare wake-up loop per strategy (with and
     /// without SCHED_FIFO) beside the realtime controller, plus the machine's facts.
     Wakeup(BenchWakeupArgs),
+    /// One-way plant-state latency: tauguard's link vs raw iceoryx2, Unix socket, UDP, pipes.
+    Transport(crate::command::bench::transport::BenchTransportArgs),
+    /// (internal) The echoing peer process of `bench transport`.
+    #[command(hide = true)]
+    TransportPeer(crate::command::bench::transport::TransportPeerArgs),
 }
 
 /// `tauguard bench wakeup`.

@@ -2,6 +2,7 @@
 //! measured in the same run on the same machine. One file per bench.
 
 pub mod engine;
+pub mod transport;
 pub mod wakeup;
 
 use std::path::{Path, PathBuf};
@@ -14,6 +15,8 @@ pub fn run(b: BenchCommand) -> anyhow::Result<ExitCode> {
     match b {
         BenchCommand::Engine(a) => engine::run(a)?,
         BenchCommand::Wakeup(a) => wakeup::run(a)?,
+        BenchCommand::Transport(a) => transport::run(a)?,
+        BenchCommand::TransportPeer(a) => return transport::peer(a),
     }
     Ok(ExitCode::SUCCESS)
 }

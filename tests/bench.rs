@@ -88,7 +88,7 @@ fn bench_wakeup_runs_and_writes_its_table_histograms_and_plot() {
         "{tags:?}"
     );
     assert!(
-        tags.contains(&"sleep.bare_fifo.latency_ns".to_string()),
+        tags.contains(&"sleep.bare_rt.latency_ns".to_string()),
         "{tags:?}"
     );
     assert!(std::fs::read_to_string(dir.join("wakeup-percentiles.svg"))

@@ -31,8 +31,9 @@ pub struct WakeLoopSpec {
     pub iterations: u64,
     /// Core to pin to.
     pub core: Option<usize>,
-    /// SCHED_FIFO priority, if any.
-    pub fifo_priority: Option<u8>,
+    /// The real-time knobs of the loop's thread (`timer_slack_ns` defaults
+    /// to 1 ns when not given, as a wake-up loop should).
+    pub knobs: RtKnobs,
 }
 
 /// Run the loop in a fresh thread (so its pin and policy do not leak to
@@ -41,9 +42,8 @@ pub fn run(spec: WakeLoopSpec) -> WakeLoop {
     std::thread::spawn(move || {
         let pin = spec.core.map(pin_to_core);
         let knobs = RtKnobs {
-            fifo_priority: spec.fifo_priority,
-            timer_slack_ns: Some(1),
-            ..Default::default()
+            timer_slack_ns: spec.knobs.timer_slack_ns.or(Some(1)),
+            ..spec.knobs
         };
         let (certificate, _guard) = rt::apply(pin, &knobs);
         let mut latency = NsHistogram::new();

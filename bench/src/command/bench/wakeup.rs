@@ -1,7 +1,9 @@
 //! `tauguard bench wakeup`: a cyclictest-style wake-up loop per wait
-//! strategy, with and without SCHED_FIFO, as the physical floor of this
+//! strategy, bare and with the controller's real-time knobs (SCHED_FIFO,
+//! mlockall, timer slack, cpu_dma_latency), as the physical floor of this
 //! machine, beside the realtime controller's own wake-up latency and period
-//! error with the same strategy, measured in the same run, interleaved.
+//! error with the same strategy and knobs, measured in the same run,
+//! interleaved. The controller is compared with the loop that has its knobs.
 
 use std::collections::BTreeMap;
 
@@ -92,7 +94,12 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     let tau_ns = (scn.tau * 1e9).round() as u64;
     let iterations = ((a.seconds / scn.tau) as u64).max(10);
-    let prio = scn.controller_rt.fifo_priority.unwrap_or(80);
+    // The bare loop with the controller's own knobs is the fair floor.
+    let rt_knobs = tauguard::timing::rt::RtKnobs {
+        fifo_priority: scn.controller_rt.fifo_priority.or(Some(80)),
+        require: false,
+        ..scn.controller_rt
+    };
     let core = scn.controller_core;
     // One margin for both the bare loop and the controller, so the hybrid
     // strategy is the same strategy on both sides.
@@ -111,13 +118,13 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
                 kind,
                 margin_ns: margin,
             };
-            for (label, fifo) in [("bare", None), ("bare+fifo", Some(prio))] {
+            for (label, knobs) in [("bare", Default::default()), ("bare+rt", rt_knobs)] {
                 let w = wakeloop::run(wakeloop::WakeLoopSpec {
                     strategy,
                     period_ns: tau_ns,
                     iterations,
                     core,
-                    fifo_priority: fifo,
+                    knobs,
                 });
                 let e = results
                     .entry((kind_name(kind).to_string(), label))
@@ -202,7 +209,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
     let mut goals = Vec::new();
     for &kind in &strategies {
         let k = kind_name(kind);
-        for label in ["bare", "bare+fifo", "controller"] {
+        for label in ["bare", "bare+rt", "controller"] {
             if let Some(p) = results.get(&(k.to_string(), label)) {
                 row(&format!("{k} / {label}"), p);
                 table.push(json!({
@@ -214,14 +221,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
         }
         if let (Some(c), Some(b)) = (
             results.get(&(k.to_string(), "controller")),
-            results.get(&(
-                k.to_string(),
-                if facts.sched_fifo_available && scn.controller_rt.fifo_priority.is_some() {
-                    "bare+fifo"
-                } else {
-                    "bare"
-                },
-            )),
+            results.get(&(k.to_string(), "bare+rt")),
         ) {
             let (cp, bp): (Percentiles, Percentiles) =
                 (c.period_error.percentiles(), b.period_error.percentiles());

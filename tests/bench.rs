@@ -47,6 +47,13 @@ fn bench_engine_runs_and_writes_its_table() {
         assert!(t[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {}", t[k]);
     }
     assert!(t["lockstep_handshake_rtt_ns"]["count"].as_u64().unwrap() > 0);
+    assert_eq!(
+        hlog_tags(&dir.join("engine.hlog")),
+        vec!["lockstep_handshake_rtt_ns".to_string()]
+    );
+    assert!(std::fs::read_to_string(dir.join("engine-percentiles.svg"))
+        .unwrap()
+        .contains("<text"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("lockstep / in-process") && text.contains("goal >= 0.80x"),

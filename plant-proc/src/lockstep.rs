@@ -224,5 +224,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         pid: std::process::id(),
     };
     record::write_json(&args.out.join("plant.json"), &report).map_err(|e| io(e.into()))?;
+    tauguard::histo::write_interval_log(
+        &args.out.join("plant.hlog"),
+        std::time::SystemTime::now() - Duration::from_secs_f64(wall),
+        Duration::from_secs_f64(wall),
+        &[("handshake_rtt_ns", &rtt)],
+    )
+    .map_err(|e| io(e.into()))?;
     end.into_result()
 }

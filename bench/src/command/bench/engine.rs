@@ -69,6 +69,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
     let dir = super::out_dir("engine", a.out)?;
     let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
     let mut rtt = None;
+    let mut best_run = None;
     for rep in 0..a.reps {
         let t = Instant::now();
         let (n, _) = naive(&scn);
@@ -98,6 +99,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
             let steps = s["plant_steps"].as_u64().context("plant_steps")?;
             if wall < b_lock.wall {
                 rtt = s.pointer("/plant/handshake_rtt_ns").cloned();
+                best_run = Some(run_dir.clone());
             }
             b_lock.add(wall, steps);
         }
@@ -157,6 +159,24 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
         );
     }
     super::write_table(&dir, "engine", &table)?;
+    // The best lockstep run's handshake histogram, as a log and a plot.
+    if let Some(run) = best_run {
+        let log = tauguard::histo::read_interval_log(&run.join("plant.hlog"))?;
+        if let Some((_, h)) = log.iter().find(|(t, _)| t == "handshake_rtt_ns") {
+            let span = std::time::Duration::from_secs_f64(b_lock.wall);
+            tauguard::histo::write_interval_log(
+                &dir.join("engine.hlog"),
+                std::time::SystemTime::now() - span,
+                span,
+                &[("lockstep_handshake_rtt_ns", h)],
+            )?;
+            crate::plot::percentiles(
+                &dir.join("engine-percentiles.svg"),
+                &format!("{}: lockstep handshake round trip", scn.name),
+                &[("handshake round trip", h)],
+            )?;
+        }
+    }
     println!("bench folder  {}", dir.display());
     Ok(())
 }

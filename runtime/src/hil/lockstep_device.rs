@@ -10,9 +10,9 @@ use std::time::Duration;
 
 use serde::Serialize;
 
-use super::ProcessArgs;
+use super::{device, io, ProcessArgs};
 use crate::engine::{initial_point, Decimator, SampleRecord, SampleStats, Summary};
-use crate::exit::{self, secs, Failure};
+use crate::exit::{secs, Failure};
 use crate::invariance::InvarianceWatch;
 use crate::monitor::{Effect, HoldMonitor, HoldTables};
 use crate::plant::{Actuator, Sensor};
@@ -38,14 +38,6 @@ pub struct DeviceReport {
     pub unexpected_commands: u64,
     /// Process id.
     pub pid: u32,
-}
-
-fn io(e: std::io::Error) -> Failure {
-    Failure::new(exit::IO, e)
-}
-
-fn device<E: std::fmt::Display>(e: E) -> Failure {
-    Failure::new(exit::DEVICE, format!("plant device: {e}"))
 }
 
 /// Run the lockstep loop over `dev`.

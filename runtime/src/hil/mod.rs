@@ -6,7 +6,18 @@ pub mod realtime_plant;
 
 use std::path::PathBuf;
 
+use crate::exit::{self, Failure};
 use crate::Scenario;
+
+/// An i/o failure of a loop's records.
+pub(crate) fn io(e: std::io::Error) -> Failure {
+    Failure::new(exit::IO, e)
+}
+
+/// A failure the device reported.
+pub(crate) fn device<E: std::fmt::Display>(e: E) -> Failure {
+    Failure::new(exit::DEVICE, format!("plant device: {e}"))
+}
 
 /// What a plant-side process needs to run: the validated scenario and where
 /// to meet its controller and record (what the `--scenario --run-id --out

@@ -16,7 +16,7 @@
 use std::fs;
 use std::time::Duration;
 
-use super::ProcessArgs;
+use super::{device, io, ProcessArgs};
 use crate::engine::{initial_point, Decimator, SampleStats, Summary};
 use crate::exit::{self, secs, Failure};
 use crate::histo::{self, NsHistogram, Percentiles};
@@ -121,14 +121,6 @@ pub struct RealtimeReport {
     pub t0_ns: u64,
     /// Process id.
     pub pid: u32,
-}
-
-fn io(e: std::io::Error) -> Failure {
-    Failure::new(exit::IO, e)
-}
-
-fn device<E: std::fmt::Display>(e: E) -> Failure {
-    Failure::new(exit::DEVICE, format!("plant device: {e}"))
 }
 
 /// Run the realtime plant loop over `dev`.

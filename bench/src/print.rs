@@ -59,6 +59,12 @@ pub fn summary(s: &Summary) {
         s.steps_per_second / 1e6,
         s.realtime_factor
     );
+    if let (Some(h), false) = (s.holds, s.mode == "realtime") {
+        println!(
+            "holds         {} checked; above tau*: {}; above 1.1 tau: {}; above 2 tau: {}",
+            h.holds, h.over_tau_star, h.over_1_1_tau, h.over_2_tau
+        );
+    }
     println!("verdict       {}", s.verdict());
 }
 

@@ -413,6 +413,15 @@ impl Summary {
             ),
             None => "no c1, no tau*".to_string(),
         };
+        let timing = match self.holds {
+            Some(h) if h.over_tau_star > 0 && self.tau_over_tau_star.is_some_and(|r| r < 1.0) => {
+                format!(
+                    "{timing}, but {} of {} holds exceeded tau* (injected faults)",
+                    h.over_tau_star, h.holds
+                )
+            }
+            _ => timing,
+        };
         let state = if let Some(b) = self.left_barrier {
             format!(
                 "LEFT THE BARRIER |x| < eps at t = {:.6} s (step {})",

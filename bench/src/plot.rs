@@ -4,12 +4,55 @@
 use std::path::Path;
 
 use anyhow::{anyhow, Result};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 use tauguard::engine::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
+}
+
+/// The linear time-by-value chart of the run plots.
+type RunChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Dashed red lines at `+-level` over `[0, t_end]`, with one legend entry.
+fn limits(chart: &mut RunChart<'_, '_>, level: f64, t_end: f64, label: &str) -> Result<()> {
+    for y in [level, -level] {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.0, y), (t_end, y)],
+                8,
+                5,
+                RED.stroke_width(2),
+            ))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(vec![], RED)))
+        .map_err(err)?
+        .label(label)
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+    Ok(())
+}
+
+/// The legend box every plot draws.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(at)
+        .draw()
+        .map_err(err)
 }
 
 /// `x.svg`: the trajectory envelope with Div 4, Div 3, Div 2 shaded and the
@@ -90,21 +133,7 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool) 
                 });
         }
     }
-    for y in [scn.eps, -scn.eps] {
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(0.0, y), (t_end, y)],
-                8,
-                5,
-                RED.stroke_width(2),
-            ))
-            .map_err(err)?;
-    }
-    chart
-        .draw_series(std::iter::once(PathElement::new(vec![], RED)))
-        .map_err(err)?
-        .label("barrier +-eps")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+    limits(&mut chart, scn.eps, t_end, "barrier +-eps")?;
     let clip = |v: f64| v.clamp(ylo, yhi);
     chart
         .draw_series(LineSeries::new(
@@ -120,13 +149,7 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool) 
         .map_err(err)?
         .label("x(t) min/max")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(err)
 }
 
@@ -160,21 +183,7 @@ pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord]) -> Result<
         .draw()
         .map_err(err)?;
     if let Some(c1) = scn.c1 {
-        for y in [c1, -c1] {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(0.0, y), (t_end, y)],
-                    8,
-                    5,
-                    RED.stroke_width(2),
-                ))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(std::iter::once(PathElement::new(vec![], RED)))
-            .map_err(err)?
-            .label("+-c1")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+        limits(&mut chart, c1, t_end, "+-c1")?;
     }
     // Staircase of the held signal, thinned to ~4000 stairs so the SVG stays small.
     let stride = (samples.len() / 4000).max(1);
@@ -189,13 +198,7 @@ pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord]) -> Result<
         .map_err(err)?
         .label("u_k held")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(err)
 }
 
@@ -288,13 +291,7 @@ pub fn histogram(
             .label(m.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(err)
 }
 
@@ -367,12 +364,6 @@ pub fn percentiles(
             .label(name.to_string())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present().map_err(err)
 }

@@ -11,6 +11,23 @@ use std::process::ExitCode;
 
 pub use tauguard::Mode;
 
+/// `u_k` for the sampled state `x`: the law, or the safe command when `x`
+/// is not finite (counted in `non_finite`; the law is never evaluated on it).
+pub(crate) fn law_or_safe(
+    law: &mut tauguard::control::Law,
+    x: f64,
+    safe: f64,
+    non_finite: &mut u64,
+) -> f64 {
+    use tauguard::control::ControlLaw;
+    if x.is_finite() {
+        law.step(x)
+    } else {
+        *non_finite += 1;
+        safe
+    }
+}
+
 /// Arguments of the controller process.
 #[derive(Debug, Clone, clap::Parser)]
 #[command(

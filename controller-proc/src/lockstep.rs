@@ -5,7 +5,7 @@
 use std::fs;
 
 use serde::Serialize;
-use tauguard::control::{ControlLaw, Law};
+use tauguard::control::Law;
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo::{NsHistogram, Percentiles};
 use tauguard::record::{self, CsvStream};
@@ -14,7 +14,7 @@ use tauguard::timing::{self, PinOutcome};
 use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId, WaitError};
 use tauguard::Scenario;
 
-use crate::Args;
+use crate::{law_or_safe, Args};
 
 /// Header of `controller.csv`.
 pub const CONTROLLER_HEADER: &str = "k,t_k,x_k,u_k,compute_ns";
@@ -114,20 +114,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             ));
             break;
         }
-        let u = if st.x.is_finite() {
-            law.step(st.x)
-        } else {
-            non_finite += 1;
-            scn.safe_command
-        };
-        let mut c = ControlCommand::new();
-        c.k = st.seq;
-        c.u = u;
-        c.state_seq = st.seq;
-        c.state_step = st.step;
-        c.x_sampled = st.x;
-        c.wake_ns = got;
-        c.publish_ns = timing::mono_ns();
+        let u = law_or_safe(&mut law, st.x, scn.safe_command, &mut non_finite);
+        let c = ControlCommand::answering(st.seq, u, &st, got, timing::mono_ns());
         let f = plan.at(st.seq);
         let mut sends = Vec::with_capacity(3);
         if let (true, Some(p)) = (f.reorder, previous[0]) {

@@ -8,7 +8,7 @@ use std::fs;
 use std::time::Duration;
 
 use serde::Serialize;
-use tauguard::control::{ControlLaw, Law};
+use tauguard::control::Law;
 use tauguard::exit::{self, secs, Failure};
 use tauguard::histo;
 use tauguard::monitor::{TickMonitor, TickRow, TickTables};
@@ -26,7 +26,7 @@ use tauguard::Scenario;
 /// the controller then publishes nothing and checks the plant's liveness.
 const STALE_TICKS: u64 = 10;
 
-use crate::Args;
+use crate::{law_or_safe, Args};
 
 /// What the realtime controller writes to `controller.json`.
 #[derive(Debug, Serialize)]
@@ -188,20 +188,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             k += 1;
             continue;
         }
-        let u = if latest.x.is_finite() {
-            law.step(latest.x)
-        } else {
-            non_finite += 1;
-            scn.safe_command
-        };
-        let mut c = ControlCommand::new();
-        c.k = k;
-        c.u = u;
-        c.x_sampled = latest.x;
-        c.state_seq = latest.seq;
-        c.state_step = latest.step;
-        c.wake_ns = wake;
-        c.publish_ns = mono_ns();
+        let u = law_or_safe(&mut law, latest.x, scn.safe_command, &mut non_finite);
+        let c = ControlCommand::answering(k, u, &latest, wake, mono_ns());
         if let Err(e) = link.send(c) {
             end = End::Failed(e.into());
             break;

@@ -101,6 +101,21 @@ impl ControlCommand {
             ..Default::default()
         }
     }
+
+    /// Command `u` for sample `k`, computed from state `st` after a wake-up
+    /// at `wake_ns`, published at `publish_ns`.
+    pub fn answering(k: u64, u: f64, st: &PlantState, wake_ns: u64, publish_ns: u64) -> Self {
+        ControlCommand {
+            k,
+            u,
+            state_seq: st.seq,
+            state_step: st.step,
+            x_sampled: st.x,
+            wake_ns,
+            publish_ns,
+            ..ControlCommand::new()
+        }
+    }
 }
 
 #[cfg(test)]

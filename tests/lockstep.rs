@@ -59,18 +59,7 @@ fn sim(dir: &Path, name: &str) {
 }
 
 fn lockstep(dir: &Path, scn: &Path) -> std::process::Output {
-    run_tauguard(
-        &[
-            "run",
-            scn.to_str().unwrap(),
-            "--mode",
-            "lockstep",
-            "--out",
-            dir.to_str().unwrap(),
-            "--no-plot",
-        ],
-        Duration::from_secs(180),
-    )
+    run_mode(scn, "lockstep", dir)
 }
 
 #[test]

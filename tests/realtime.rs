@@ -4,7 +4,6 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::time::Duration;
 
 use tauguard::histo::read_interval_log;
 
@@ -33,18 +32,7 @@ fn rt_scenario(dir: &Path, name: &str, tau: &str, duration: &str) -> std::path::
 }
 
 fn realtime(dir: &Path, scn: &Path) -> std::process::Output {
-    let out = run_tauguard(
-        &[
-            "run",
-            scn.to_str().unwrap(),
-            "--mode",
-            "realtime",
-            "--out",
-            dir.to_str().unwrap(),
-            "--no-plot",
-        ],
-        Duration::from_secs(60),
-    );
+    let out = run_mode(scn, "realtime", dir);
     // 0: held; 1: the verdict failed (a VM stall can break the premise).
     assert!(
         matches!(out.status.code(), Some(0) | Some(1)),

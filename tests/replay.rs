@@ -11,18 +11,7 @@ fn replaying_a_realtime_run_reproduces_its_samples_bit_for_bit() {
     let dir = fresh_dir("replay");
     let scn = scenario_variant(&dir, "samg1", "rp", &[("duration = 5.0", "duration = 1.0")]);
     let run = dir.join("run");
-    let out = run_tauguard(
-        &[
-            "run",
-            scn.to_str().unwrap(),
-            "--mode",
-            "realtime",
-            "--out",
-            run.to_str().unwrap(),
-            "--no-plot",
-        ],
-        Duration::from_secs(60),
-    );
+    let out = run_mode(&scn, "realtime", &run);
     assert_code(&out, 0);
     let rep = dir.join("replay");
     let out = run_tauguard(

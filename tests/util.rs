@@ -131,3 +131,19 @@ pub fn scenario_variant(dir: &Path, base: &str, name: &str, replace: &[(&str, &s
     std::fs::write(&p, text).expect("write scenario");
     p
 }
+
+/// `tauguard run SCENARIO --mode MODE --out OUT --no-plot` under a watchdog.
+pub fn run_mode(scn: &Path, mode: &str, out: &Path) -> Output {
+    run_tauguard(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            mode,
+            "--out",
+            out.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(180),
+    )
+}

@@ -230,6 +230,35 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         s["verdict"].as_str().unwrap().starts_with("HELD")
             || s["verdict"].as_str().unwrap().starts_with("VIOLATED")
     );
+
+    // `tauguard report` reads the finished run back from its files and plots it.
+    let out = run_tauguard(
+        &["report", run.to_str().unwrap(), "--plot"],
+        std::time::Duration::from_secs(60),
+    );
+    assert_code(&out, 0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for line in [
+        "controller period",
+        "plant hold interval",
+        "sample-to-actuation",
+        "VERDICT",
+        "rt controller",
+    ] {
+        assert!(text.contains(line), "report lacks {line:?}:\n{text}");
+    }
+    for f in [
+        "hold-histogram.svg",
+        "period-histogram.svg",
+        "latency-percentiles.svg",
+        "x.svg",
+        "u.svg",
+    ] {
+        let svg = std::fs::read_to_string(run.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(svg.contains("<text"), "{f}");
+    }
+    let hold_svg = std::fs::read_to_string(run.join("hold-histogram.svg")).unwrap();
+    assert!(hold_svg.contains("tau* = 138.41 us") && hold_svg.contains("tau = 138.00 us"));
 }
 
 #[test]

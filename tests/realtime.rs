@@ -277,12 +277,27 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
         c["over_tau_star"].as_u64().unwrap(),
     );
     assert!(holds > 100);
+    // A VM stall can bunch two commands into a short hold, so "nearly every"
+    // is asserted as 90%; what must hold exactly is that the flags agree
+    // with the records.
     assert!(
-        over + 2 >= holds,
+        over * 10 >= holds * 9,
         "nearly every hold is above tau*: {over} of {holds}"
     );
     let (_, vrows) = csv(&run.join("violations.csv"));
     assert_eq!(vrows.len() as u64, over);
+    let tau_star_steps = s["tau_star"].as_f64().unwrap() / 1e-6;
+    let (th, trows) = csv(&run.join("timing.csv"));
+    let long_applied = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "applied")
+        .filter(|r| r[col(&th, "hold_steps")].parse::<f64>().unwrap() > tau_star_steps)
+        .count();
+    let flagged_commands = vrows.iter().filter(|r| !r[0].is_empty()).count();
+    assert_eq!(
+        flagged_commands, long_applied,
+        "every applied hold above tau* is flagged, and only those"
+    );
     // The state leaves (the barrier, within the first millisecond), and
     // every excursion is classified as the broken timing assumption.
     assert!(!s["left_barrier"].is_null(), "{}", s["verdict"]);

@@ -197,7 +197,8 @@ fn plant_step(c: &mut Criterion) {
             b.iter(|| {
                 let x_k = plant.x();
                 let u = bfa(x_k, EPS);
-                plant.prepare_hold(x_k, HOLD_STEPS, &mut grid);
+                grid.clear();
+                plant.prepare_hold(x_k, HOLD_STEPS, |p| grid.push(p));
                 for j in 0..HOLD_STEPS as usize {
                     plant.step_on(u, &grid, j);
                 }

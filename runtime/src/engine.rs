@@ -213,7 +213,9 @@ impl LockstepPlant {
     pub fn prepare(&mut self) {
         if let (Some(s), false) = (self.pending, self.prepared) {
             let steps = self.hold_len(&s);
-            self.plant.prepare_hold(s.x, steps, &mut self.grid);
+            let grid = &mut self.grid;
+            grid.clear();
+            self.plant.prepare_hold(s.x, steps, |p| grid.push(p));
             self.prepared = true;
         }
     }

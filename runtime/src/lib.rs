@@ -7,26 +7,23 @@
 //! validates scenario files; [`invariance`] and [`engine`] run and watch the
 //! loop; [`record`] writes a run folder.
 
-pub mod control;
 pub mod engine;
 pub mod exit;
 pub mod faults;
 pub mod hil;
 pub mod histo;
-pub mod invariance;
 pub mod launch;
 pub mod monitor;
-pub mod plant;
 pub mod record;
 pub mod recorder;
 pub mod replay;
 pub mod scenario;
 pub mod stop;
-pub mod theory;
 pub mod timing;
 pub mod transport;
 
 pub use scenario::Scenario;
+pub use tauguard_core::{control, invariance, plant, theory};
 
 /// Time mode of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

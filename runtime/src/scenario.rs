@@ -763,7 +763,7 @@ impl ScenarioFile {
                 ),
             }
         }
-        for (field, value, rule) in self.faults.check() {
+        for (field, value, rule) in crate::faults::check(&self.faults) {
             c.fail(&field, value, &rule, None);
         }
         if self.faults.any() && ctl.c1.is_none() {

@@ -45,7 +45,7 @@ pub enum PlantErrorKind {
 }
 
 /// The error type of a device.
-pub trait PlantError: std::error::Error {
+pub trait PlantError: core::error::Error {
     /// The kind of failure.
     fn kind(&self) -> PlantErrorKind;
 }
@@ -93,12 +93,12 @@ impl<T: Actuator + ?Sized> Actuator for &mut T {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Never {}
 
-impl std::fmt::Display for Never {
-    fn fmt(&self, _: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+impl core::fmt::Display for Never {
+    fn fmt(&self, _: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {}
     }
 }
-impl std::error::Error for Never {}
+impl core::error::Error for Never {}
 impl PlantError for Never {
     fn kind(&self) -> PlantErrorKind {
         match *self {}

@@ -1,8 +1,6 @@
 //! The paper's control laws (BFA, BFSAT, linear saturated), each evaluated
 //! once per sample. Pure maths: no allocation, no I/O, no clock.
 
-use serde::{Deserialize, Serialize};
-
 use crate::theory::sign;
 
 /// A sampled control law: `u_k = law(x_k)`, held by the caller until the next
@@ -20,8 +18,9 @@ pub trait ControlLaw {
 }
 
 /// Which law a scenario asks for, with its parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "law", rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "law", rename_all = "lowercase"))]
 pub enum LawConfig {
     /// BFA, eq. (BFA): `u = -x/(eps - |x|)`.
     Bfa {

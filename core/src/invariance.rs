@@ -2,13 +2,12 @@
 //! `eps`, the Div 3 u Div 4 bound and the final set bound, with the first
 //! crossing and the count of excursions for each. Pure, allocation-free.
 
-use serde::Serialize;
-
 use crate::theory::Divisions;
 
 /// The three levels the watch holds the state against.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Level {
     /// `|x| < eps` (the barrier set).
     Barrier,
@@ -29,7 +28,8 @@ impl Level {
 /// *excursion* is a plant step after that with `|x| >= bound` that follows a
 /// step inside. A state that starts outside (e.g. `x0 = 201`) has not left
 /// anything until it has entered.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct LevelWatch {
     /// The bound.
     pub bound: f64,
@@ -58,13 +58,16 @@ impl LevelWatch {
 }
 
 /// Per-step invariance watch.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct InvarianceWatch {
     /// Largest `|x|` over every observed plant step (and the initial state).
     pub max_abs_x: f64,
     /// Barrier, Div 3 u Div 4 and final set, in [`Level::ALL`] order; only
-    /// the barrier when the scenario has no `c1`.
-    pub levels: Vec<LevelWatch>,
+    /// the first [`InvarianceWatch::count`] are watched (just the barrier
+    /// when the scenario has no `c1`).
+    levels: [LevelWatch; 3],
+    count: usize,
     /// Steps whose state was NaN or infinite.
     pub non_finite_steps: u64,
 }
@@ -72,21 +75,33 @@ pub struct InvarianceWatch {
 impl InvarianceWatch {
     /// A watch for barrier `eps` and, when known, the divisions.
     pub fn new(eps: f64, divisions: Option<Divisions>) -> Self {
-        let mut levels = vec![LevelWatch::new(eps)];
-        if let Some(d) = divisions {
-            levels.push(LevelWatch::new(d.div34_bound));
-            levels.push(LevelWatch::new(d.final_set_bound));
-        }
+        let (levels, count) = match divisions {
+            Some(d) => (
+                [
+                    LevelWatch::new(eps),
+                    LevelWatch::new(d.div34_bound),
+                    LevelWatch::new(d.final_set_bound),
+                ],
+                3,
+            ),
+            None => ([LevelWatch::new(eps); 3], 1),
+        };
         InvarianceWatch {
             max_abs_x: 0.0,
             levels,
+            count,
             non_finite_steps: 0,
         }
     }
 
     /// The watch of one level, if the scenario defines it.
     pub fn level(&self, l: Level) -> Option<&LevelWatch> {
-        self.levels.get(l as usize)
+        self.levels().get(l as usize)
+    }
+
+    /// The watched levels, in [`Level::ALL`] order.
+    pub fn levels(&self) -> &[LevelWatch] {
+        &self.levels[..self.count]
     }
 
     /// Record sample `k`, taken at time `t` (arms the levels that `x_k`
@@ -94,7 +109,7 @@ impl InvarianceWatch {
     pub fn on_sample(&mut self, k: u64, t: f64, x_k: f64) {
         let a = x_k.abs();
         self.max_abs_x = self.max_abs_x.max(a);
-        for l in &mut self.levels {
+        for l in &mut self.levels[..self.count] {
             if l.entered_at_sample.is_none() && a < l.bound {
                 l.entered_at_sample = Some(k);
                 l.entered_at_time = Some(t);
@@ -116,7 +131,7 @@ impl InvarianceWatch {
             self.non_finite_steps += 1;
         }
         let mut started = 0u8;
-        for (i, l) in self.levels.iter_mut().enumerate() {
+        for (i, l) in self.levels[..self.count].iter_mut().enumerate() {
             // NaN compares false: `!(a < bound)` counts it as outside.
             let out = !(a < l.bound);
             if out != l.outside && l.entered_at_sample.is_some() {
@@ -163,8 +178,8 @@ mod tests {
         for n in 0..10 {
             w.observe(n, 201.0 - n as f64);
         }
-        assert!(w.levels.iter().all(|l| l.excursions == 0));
-        assert!(w.levels.iter().all(|l| l.entered_at_sample.is_none()));
+        assert!(w.levels().iter().all(|l| l.excursions == 0));
+        assert!(w.levels().iter().all(|l| l.entered_at_sample.is_none()));
         w.on_sample(7, 0.0, 0.0082);
         assert_eq!(w.level(Level::Div34).unwrap().entered_at_sample, Some(7));
         assert_eq!(w.level(Level::FinalSet).unwrap().entered_at_sample, None);
@@ -175,7 +190,7 @@ mod tests {
     #[test]
     fn boundary_value_counts_as_outside_and_nan_is_flagged() {
         let mut w = InvarianceWatch::new(0.01, None);
-        assert_eq!(w.levels.len(), 1);
+        assert_eq!(w.levels().len(), 1);
         w.on_sample(0, 0.0, 0.0);
         assert_eq!(w.observe(1, 0.01), 1);
         assert_eq!(w.observe(2, f64::NAN), 0);

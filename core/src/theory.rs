@@ -2,8 +2,6 @@
 //! divisions, the sampling bound `tau*` and its variants, the three tuning
 //! tasks and the checks of Assumption 3. Pure maths, no I/O.
 
-use serde::Serialize;
-
 /// The paper's sign function with `sign(0) = 0` (the mathematical signum).
 ///
 /// `f64::signum` returns `1.0` for `+0.0`, which would bias the paper's
@@ -22,7 +20,8 @@ pub fn sign(v: f64) -> f64 {
 }
 
 /// One of the paper's four divisions of the state space (Fig. "div").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub enum Division {
     /// `|x| > eps`: outside the barrier, where BFA changes sign.
     Div1,
@@ -54,7 +53,8 @@ impl Division {
 /// `|x| = c1/(c1+1) eps` is Div 2 (where BFA equals exactly `c1`, the
 /// saturated and unsaturated laws agree), and `|x| = dbar/(1+dbar) eps` is
 /// Div 3.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Divisions {
     /// Barrier half-width `eps`.
     pub eps: f64,
@@ -126,7 +126,8 @@ pub fn tau_proof_closing(eps: f64, c1: f64) -> f64 {
 }
 
 /// Every form of the sampling bound the paper writes, for comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct BoundForms {
     /// Theorem / Proposition statement `eps/(g2 c1+1)^2` (the one enforced).
     pub theorem: f64,
@@ -165,7 +166,8 @@ pub fn task_design(tau: f64, c1: f64, g2: f64) -> f64 {
 }
 
 /// Result of task 3 (feasibility).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Feasibility {
     /// Supremum of actuator capacities the relation allows:
     /// `c1 < (sqrt(eps/tau) - 1)/g2`. Non-positive means no `c1` works.
@@ -179,7 +181,7 @@ pub struct Feasibility {
 /// **above** (the paper says "minimal acceptable c1"; see docs/THEORY.md);
 /// Assumption 3 bounds it from below by `dbar`.
 pub fn task_feasibility(eps: f64, tau: f64, g2: f64, dbar: Option<f64>) -> Feasibility {
-    let c1_max = ((eps / tau).sqrt() - 1.0) / g2;
+    let c1_max = (crate::math::sqrt(eps / tau) - 1.0) / g2;
     let admissible = match dbar {
         Some(d) if d < c1_max => Some((d, c1_max)),
         Some(_) => None,

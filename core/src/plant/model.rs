@@ -2,13 +2,16 @@
 //! disturbances as plain configuration data, and the fast evaluation of them
 //! on a uniform time grid.
 
-use serde::{Deserialize, Serialize};
-
+use crate::math::{cos, sin};
 use crate::theory::sign;
 
 /// The input gain `g(t)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)
+)]
 pub enum GainModel {
     /// `g(t) = g`.
     Constant {
@@ -38,14 +41,18 @@ impl GainModel {
     pub fn eval(&self, t: f64) -> f64 {
         match *self {
             GainModel::Constant { g } => g,
-            GainModel::Switching { g1, g2 } => switching(g1, g2, (SWITCH_OMEGA * t).sin()),
+            GainModel::Switching { g1, g2 } => switching(g1, g2, sin(SWITCH_OMEGA * t)),
         }
     }
 }
 
 /// The disturbance `delta(t)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)
+)]
 pub enum DisturbanceModel {
     /// `delta = 0`.
     Zero,
@@ -61,7 +68,7 @@ pub enum DisturbanceModel {
         /// Angular frequency, rad/s.
         omega: f64,
         /// Phase, rad.
-        #[serde(default)]
+        #[cfg_attr(feature = "serde", serde(default))]
         phase: f64,
     },
     /// The paper's `dbar (0.7 cos(10 t) + 0.3 sign(cos(sqrt(2) t)))`.
@@ -99,17 +106,15 @@ impl DisturbanceModel {
                 amplitude,
                 omega,
                 phase,
-            } => amplitude * (omega * t + phase).sin(),
-            DisturbanceModel::Paper { dbar } => {
-                paper_delta(dbar, (10.0 * t).cos(), (SQRT2 * t).cos())
-            }
+            } => amplitude * sin(omega * t + phase),
+            DisturbanceModel::Paper { dbar } => paper_delta(dbar, cos(10.0 * t), cos(SQRT2 * t)),
             DisturbanceModel::Worst { varpi } => varpi * held_sign,
         }
     }
 }
 
-const SWITCH_OMEGA: f64 = 3.0 * std::f64::consts::PI;
-const SQRT2: f64 = std::f64::consts::SQRT_2;
+const SWITCH_OMEGA: f64 = 3.0 * core::f64::consts::PI;
+const SQRT2: f64 = core::f64::consts::SQRT_2;
 
 #[inline(always)]
 fn switching(g1: f64, g2: f64, sin3pit: f64) -> f64 {
@@ -144,8 +149,8 @@ impl Phasor {
             phase,
             cos: 1.0,
             sin: 0.0,
-            rot_cos: (omega * spacing).cos(),
-            rot_sin: (omega * spacing).sin(),
+            rot_cos: cos(omega * spacing),
+            rot_sin: sin(omega * spacing),
         };
         p.anchor(0.0);
         p
@@ -153,8 +158,8 @@ impl Phasor {
 
     fn anchor(&mut self, t: f64) {
         let a = self.omega * t + self.phase;
-        self.cos = a.cos();
-        self.sin = a.sin();
+        self.cos = cos(a);
+        self.sin = sin(a);
     }
 
     #[inline(always)]
@@ -265,7 +270,7 @@ mod tests {
         let d = DisturbanceModel::Paper { dbar: 4.4 };
         assert!((d.eval(0.0, 0.0) - 4.4).abs() < 1e-12);
         // t = pi/20: cos(10t) = 0, cos(sqrt2 t) > 0
-        let t = std::f64::consts::PI / 20.0;
+        let t = core::f64::consts::PI / 20.0;
         assert!((d.eval(t, 0.0) - 4.4 * 0.3).abs() < 1e-12);
         assert_eq!(d.sup(), 4.4);
         let w = DisturbanceModel::Worst { varpi: 1.5 };

@@ -1,13 +1,12 @@
 //! The simulated plant: state, step counter and a fixed-step integrator
 //! (explicit Euler as the paper uses, or RK4) over a [`Forcing`].
 
-use serde::{Deserialize, Serialize};
-
 use super::model::{DisturbanceModel, Forcing, GainModel};
 
 /// Fixed-step integration scheme.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum Integrator {
     /// Explicit Euler, the paper's scheme: `x += h g(t)(delta(t) + u)`.
     #[default]
@@ -17,7 +16,8 @@ pub enum Integrator {
 }
 
 /// Everything that defines a simulated plant.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PlantModel {
     /// Input gain `g(t)`.
     pub gain: GainModel,
@@ -101,18 +101,18 @@ impl SimPlant {
     }
 
     /// Start a hold interval of `steps` plant steps and evaluate its forcing
-    /// in advance into `grid`: the `(g, delta)` values [`SimPlant::step_on`]
-    /// consumes. The values do not depend on the command, so a plant process
-    /// can compute them while it waits for `u_k`.
-    pub fn prepare_hold(&mut self, x_k: f64, steps: u64, grid: &mut Vec<(f64, f64)>) {
+    /// in advance, handing each `(g, delta)` grid value to `push` in the
+    /// order [`SimPlant::step_on`] consumes them. The values do not depend
+    /// on the command, so a plant process can compute them while it waits
+    /// for `u_k`.
+    pub fn prepare_hold(&mut self, x_k: f64, steps: u64, mut push: impl FnMut((f64, f64))) {
         self.begin_hold(x_k);
         let points = match self.model.integrator {
             Integrator::Euler => steps,
             Integrator::Rk4 => 2 * steps + 1,
         };
-        grid.clear();
         for i in 0..points {
-            grid.push(self.forcing.current());
+            push(self.forcing.current());
             if i + 1 < points {
                 self.forcing.advance();
             }
@@ -244,7 +244,8 @@ mod tests {
                 for _ in 0..138 {
                     a.step(u);
                 }
-                b.prepare_hold(b.x(), 138, &mut grid);
+                grid.clear();
+                b.prepare_hold(b.x(), 138, |p| grid.push(p));
                 for j in 0..138 {
                     b.step_on(u, &grid, j);
                 }

@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 /// The `tauguard` binary: `CARGO_BIN_EXE_tauguard` when cargo set it,
@@ -47,12 +46,22 @@ pub fn fresh_dir(name: &str) -> PathBuf {
     d
 }
 
-static PROCESSES: Mutex<()> = Mutex::new(());
+/// The machine-wide lock file of [`process_lock`].
+pub const PROCESS_LOCK_FILE: &str = "/tmp/tauguard-tests.lock";
 
-/// Held by every test that starts processes: the machine has two cores and
-/// each run busy-polls two of them, so such tests run one at a time.
-pub fn process_lock() -> MutexGuard<'static, ()> {
-    PROCESSES.lock().unwrap_or_else(|e| e.into_inner())
+/// Held by every test that starts processes or runs the engine: the
+/// machine has two cores and each run busy-polls two of them, so such tests
+/// run one at a time, across test binaries and checkouts too (an `flock` on
+/// [`PROCESS_LOCK_FILE`], released when the guard drops).
+pub fn process_lock() -> nix::fcntl::Flock<std::fs::File> {
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(PROCESS_LOCK_FILE)
+        .expect("open the test lock file");
+    nix::fcntl::Flock::lock(f, nix::fcntl::FlockArg::LockExclusive)
+        .unwrap_or_else(|(_, e)| panic!("lock {PROCESS_LOCK_FILE}: {e}"))
 }
 
 /// Wait for `child` up to `limit`; kill it and panic past that (a hung

@@ -14,5 +14,6 @@ pub mod control;
 pub mod faults;
 pub mod invariance;
 pub mod math;
+pub mod monitor;
 pub mod plant;
 pub mod theory;

@@ -15,5 +15,6 @@ pub mod faults;
 pub mod invariance;
 pub mod math;
 pub mod monitor;
+pub mod observe;
 pub mod plant;
 pub mod theory;

@@ -16,7 +16,7 @@
 //! A new simulated model goes into [`super::model`]; [`SimDevice`] makes any
 //! [`SimPlant`] a device.
 
-use super::SimPlant;
+use crate::observe::StepObserver;
 
 /// Plant time: steps of `h` since step 0.
 pub type Tick = u64;
@@ -72,6 +72,56 @@ pub trait Actuator {
     fn hold_safe(&mut self, u_safe: f64, now: Tick) -> Result<Tick, Self::Error>;
 }
 
+/// A plant the loops can advance a block of steps at a time: the swap point
+/// between the simulated plant and a hardware driver, for the loop's side.
+///
+/// A driver implements [`Sensor`] and [`Actuator`] and opts in with an empty
+/// `impl Device for MyDriver {}`: the defaults read the device once per tick.
+/// The simulated plant overrides both methods with its fast path.
+pub trait Device: Sensor + Actuator {
+    /// A hold interval of `steps` ticks starts at tick `from`, with the
+    /// sample `x_k` taken there. A simulation may evaluate the interval's
+    /// forcing now, which does not depend on the command (the lockstep plant
+    /// calls this while it waits for `u_k`). Default: nothing.
+    fn prepare(&mut self, from: Tick, steps: u64, x_k: f64) {
+        let _ = (from, steps, x_k);
+    }
+
+    /// Advance from tick `from` towards `to`, handing the state at every
+    /// tick in `(from, to]` to `obs`, and stop right after a tick at which
+    /// `obs.observe` returned true. Returns the measurement of the last tick
+    /// reached. Default: [`Sensor::read`] once per tick.
+    fn advance(
+        &mut self,
+        from: Tick,
+        to: Tick,
+        obs: &mut StepObserver,
+    ) -> Result<Measurement, <Self as Sensor>::Error> {
+        let mut m = Measurement { tick: from, x: 0.0 };
+        for n in from..to {
+            m = self.read(n + 1)?;
+            if obs.observe(n + 1, m.x) {
+                break;
+            }
+        }
+        Ok(m)
+    }
+}
+
+impl<T: Device + ?Sized> Device for &mut T {
+    fn prepare(&mut self, from: Tick, steps: u64, x_k: f64) {
+        (**self).prepare(from, steps, x_k)
+    }
+    fn advance(
+        &mut self,
+        from: Tick,
+        to: Tick,
+        obs: &mut StepObserver,
+    ) -> Result<Measurement, <Self as Sensor>::Error> {
+        (**self).advance(from, to, obs)
+    }
+}
+
 impl<T: Sensor + ?Sized> Sensor for &mut T {
     type Error = T::Error;
     fn read(&mut self, now: Tick) -> Result<Measurement, Self::Error> {
@@ -110,72 +160,5 @@ pub fn infallible<T>(r: Result<T, Never>) -> T {
     match r {
         Ok(t) => t,
         Err(e) => match e {},
-    }
-}
-
-/// Re-anchor the forcing every this many steps (six libm calls, kept off
-/// the command steps, which are the busiest).
-pub const REANCHOR_EVERY: u64 = 1 << 12;
-
-/// The simulated plant as a device: reads integrate one step per tick with
-/// the held command; the forcing is re-anchored every [`REANCHOR_EVERY`]
-/// steps (not at commands, so a command step stays cheap).
-#[derive(Debug, Clone)]
-pub struct SimDevice {
-    plant: SimPlant,
-    u: f64,
-    last_anchor: Tick,
-}
-
-impl SimDevice {
-    /// A device at the model's `x0`, holding `u0` (the safe command).
-    pub fn new(plant: SimPlant, u0: f64) -> Self {
-        let mut plant = plant;
-        let x0 = plant.x();
-        plant.begin_hold(x0);
-        SimDevice {
-            plant,
-            u: u0,
-            last_anchor: 0,
-        }
-    }
-
-    /// The plant inside.
-    pub fn plant(&self) -> &SimPlant {
-        &self.plant
-    }
-}
-
-impl Sensor for SimDevice {
-    type Error = Never;
-    #[inline]
-    fn read(&mut self, now: Tick) -> Result<Measurement, Never> {
-        while self.plant.steps() < now {
-            if self.plant.steps() - self.last_anchor >= REANCHOR_EVERY {
-                self.plant.reanchor();
-                self.last_anchor = self.plant.steps();
-            }
-            self.plant.step(self.u);
-        }
-        Ok(Measurement {
-            tick: self.plant.steps(),
-            x: self.plant.x(),
-        })
-    }
-}
-
-impl Actuator for SimDevice {
-    type Error = Never;
-    #[inline]
-    fn write(&mut self, u: f64, x_sampled: f64, now: Tick) -> Result<Tick, Never> {
-        self.read(now)?;
-        self.u = u;
-        self.plant.hold_sample(x_sampled);
-        Ok(now)
-    }
-    fn hold_safe(&mut self, u_safe: f64, now: Tick) -> Result<Tick, Never> {
-        self.read(now)?;
-        self.u = u_safe;
-        Ok(now)
     }
 }

@@ -2,10 +2,12 @@
 //! plant that integrates them, and the traits a plant (simulated or real
 //! hardware) offers to tauguard's loops.
 
+pub mod device;
 pub mod io;
 pub mod model;
 pub mod sim;
 
-pub use io::{Actuator, Measurement, PlantError, PlantErrorKind, Sensor, SimDevice, Tick};
+pub use device::SimDevice;
+pub use io::{Actuator, Device, Measurement, PlantError, PlantErrorKind, Sensor, Tick};
 pub use model::{DisturbanceModel, Forcing, GainModel};
 pub use sim::{Integrator, PlantModel, SimPlant};

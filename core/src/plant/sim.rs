@@ -105,17 +105,29 @@ impl SimPlant {
     /// order [`SimPlant::step_on`] consumes them. The values do not depend
     /// on the command, so a plant process can compute them while it waits
     /// for `u_k`.
-    pub fn prepare_hold(&mut self, x_k: f64, steps: u64, mut push: impl FnMut((f64, f64))) {
+    pub fn prepare_hold(&mut self, x_k: f64, steps: u64, push: impl FnMut((f64, f64))) {
         self.begin_hold(x_k);
-        let points = match self.model.integrator {
-            Integrator::Euler => steps,
-            Integrator::Rk4 => 2 * steps + 1,
-        };
-        for i in 0..points {
-            push(self.forcing.current());
-            if i + 1 < points {
+        self.forcing_points(self.grid_points(steps), true, push);
+    }
+
+    /// Grid points a hold of `steps` steps consumes (`steps` for Euler,
+    /// `2 steps + 1` for RK4, whose steps share their end points).
+    pub fn grid_points(&self, steps: u64) -> usize {
+        match self.model.integrator {
+            Integrator::Euler => steps as usize,
+            Integrator::Rk4 => 2 * steps as usize + 1,
+        }
+    }
+
+    /// The next `count` forcing grid points of the current hold, continuing
+    /// where the last call stopped (`first`: the hold's first point, at the
+    /// anchor, with no advance before it).
+    pub fn forcing_points(&mut self, count: usize, first: bool, mut push: impl FnMut((f64, f64))) {
+        for i in 0..count {
+            if !(first && i == 0) {
                 self.forcing.advance();
             }
+            push(self.forcing.current());
         }
     }
 

@@ -44,7 +44,7 @@ fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
     assert_eq!(s["samples"].as_u64(), Some(500), "1 s at tau = 2 ms");
     assert_eq!(s["controller"]["samples"], s["samples"]);
     // The encoder quantizes the speed: the sampled x_k are multiples of 1e-3 rad/s.
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let recs = tauguard::rows::read_samples(&out.join("samples.csv")).unwrap();
     assert!(
         recs.iter()
             .all(|r| ((r.x / 1e-3).round() * 1e-3 - r.x).abs() < 1e-9),
@@ -52,15 +52,13 @@ fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
     );
     // The PWM latency shows in the holds: every command takes effect 20 ticks late.
     assert_eq!(
-        s["plant"]["monitor"]["actuation_ns"]["p50"]
-            .as_u64()
-            .map(|v| v / 1000),
+        s["timing"]["delay_ns"]["p50"].as_u64().map(|v| v / 1000),
         Some(20)
     );
     assert!(
-        s["verdict"].as_str().unwrap().contains("Div 4"),
+        s["verdict_line"].as_str().unwrap().contains("Div 4"),
         "{}",
-        s["verdict"]
+        s["verdict_line"]
     );
     assert!(out.join("x.svg").exists());
 }
@@ -70,19 +68,19 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
     let _g = process_lock();
     let (s, out) = run("realtime");
     assert_eq!(s["complete"], true);
-    let m = &s["plant"]["monitor"];
+    let m = &s["timing"];
     assert!(m["counts"]["holds"].as_u64().unwrap() > 100);
     // sample-to-actuation includes the PWM stage's 20 us
     assert!(
-        m["actuation_ns"]["p50"].as_u64().unwrap() >= 20_000,
+        m["delay_ns"]["p50"].as_u64().unwrap() >= 20_000,
         "{}",
-        m["actuation_ns"]
+        m["delay_ns"]
     );
-    for tag in ["hold_ns", "actuation_ns", "transport_ns", "step_cost_ns"] {
+    for tag in ["hold_ns", "delay_ns", "transport_ns", "step_cost_ns"] {
         let h = tauguard::histo::read_interval_log(&out.join("plant.hlog")).unwrap();
         assert!(h.iter().any(|(t, h)| t == tag && !h.is_empty()), "{tag}");
     }
-    let v = s["verdict"].as_str().unwrap();
+    let v = s["verdict_line"].as_str().unwrap();
     assert!(v.starts_with("HELD") || v.starts_with("VIOLATED"), "{v}");
     let o = run_tauguard(
         &["report", out.to_str().unwrap(), "--plot"],

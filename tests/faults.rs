@@ -56,7 +56,7 @@ fn stretched_periods_are_the_holds_flagged() {
     assert_eq!(stretched.len(), faults.len());
     assert!(stretched.iter().all(|k| (k + 1) % 50 == 0), "every 50th");
     // tau + 0.5 tau* = 138 + 69 steps, above tau* and 1.1 tau, below 2 tau
-    let samples = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let samples = tauguard::rows::read_samples(&out.join("samples.csv")).unwrap();
     for r in &samples {
         let want = if stretched.contains(&r.k) { 207 } else { 138 };
         if r.steps != want && r.k + 1 != samples.len() as u64 {
@@ -150,9 +150,12 @@ fn duplicated_and_reordered_commands_are_counted_and_never_applied() {
     let dups = ks(&faults, |r| r[5] == "true").len() as u64;
     let reorders = ks(&faults, |r| r[6] == "true").len() as u64;
     let p = json(&out.join("plant.json"));
-    assert_eq!(p["duplicate_commands"].as_u64(), Some(dups));
-    assert_eq!(p["out_of_order_commands"].as_u64(), Some(reorders));
-    assert_eq!(p["unexpected_commands"], 0);
+    assert_eq!(p["commands"]["duplicate_commands"].as_u64(), Some(dups));
+    assert_eq!(
+        p["commands"]["out_of_order_commands"].as_u64(),
+        Some(reorders)
+    );
+    assert_eq!(p["commands"]["unexpected_commands"], 0);
     // ... and the plant never applied them: the trajectory is the fault-free one.
     let clean = dir.join("clean");
     sim(

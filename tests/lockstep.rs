@@ -234,7 +234,7 @@ fn kill_mid_run(victim: &str) {
     assert_eq!(summary["processes"]["first_failure"], victim);
 
     // samples.csv holds complete, consecutive rows up to the crash.
-    let recs = tauguard::record::read_samples_csv(&samples).expect("parseable after a crash");
+    let recs = tauguard::rows::read_samples(&samples).expect("parseable after a crash");
     assert!(recs.len() > 1000);
     for (i, r) in recs.iter().enumerate() {
         assert_eq!(r.k, i as u64);

@@ -143,7 +143,7 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         .filter(|r| r[col(&th, "status")] == "superseded")
         .count() as u64;
     assert_eq!(finals, 1);
-    let pm = &s["plant"]["monitor"];
+    let pm = &s["timing"];
     assert_eq!(pm["superseded"].as_u64(), Some(superseded));
 
     // samples.csv: one row per applied command, consistent with the summary.
@@ -159,16 +159,22 @@ fn a_second_of_realtime_is_fully_accounted_for() {
 
     // Histograms: non-empty, and their counts and extremes agree with the CSV records.
     let holds = pm["counts"]["holds"].as_u64().unwrap();
+    let tau_star_steps = s["tau_star"].as_f64().unwrap() / 1e-6;
+    let final_over = trows
+        .iter()
+        .filter(|r| r[col(&th, "status")] == "final")
+        .filter(|r| r[col(&th, "hold_steps")].parse::<f64>().unwrap() > tau_star_steps)
+        .count() as u64;
     assert_eq!(
         holds,
-        applied + 1,
-        "every applied hold plus the initial one"
+        applied + 1 + final_over,
+        "every applied hold, the initial one, and the last one if it broke the premise"
     );
     let hold = hlog(&run.join("plant.hlog"), "hold_ns");
-    assert_eq!(hold.count, holds);
+    assert_eq!(hold.count, applied + finals, "every command's hold");
     let max_hold_csv = trows
         .iter()
-        .filter(|r| r[col(&th, "status")] == "applied")
+        .filter(|r| ["applied", "final"].contains(&r[col(&th, "status")].as_str()))
         .map(|r| r[col(&th, "hold_ns")].parse::<u64>().unwrap())
         .max()
         .unwrap();
@@ -178,7 +184,7 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         hold.max
     );
     assert_eq!(
-        hlog(&run.join("plant.hlog"), "actuation_ns").count,
+        hlog(&run.join("plant.hlog"), "delay_ns").count,
         applied + finals
     );
     let period = hlog(&run.join("controller.hlog"), "period_ns");
@@ -227,8 +233,8 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         assert_eq!(r[1]["dropped"], 0, "{r}");
     }
     assert!(
-        s["verdict"].as_str().unwrap().starts_with("HELD")
-            || s["verdict"].as_str().unwrap().starts_with("VIOLATED")
+        s["verdict_line"].as_str().unwrap().starts_with("HELD")
+            || s["verdict_line"].as_str().unwrap().starts_with("VIOLATED")
     );
 
     // `tauguard report` reads the finished run back from its files and plots it.
@@ -241,7 +247,7 @@ fn a_second_of_realtime_is_fully_accounted_for() {
     for line in [
         "controller period",
         "plant hold interval",
-        "sample-to-actuation",
+        "input delay",
         "VERDICT",
         "rt controller",
     ] {
@@ -271,7 +277,7 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
     let out = realtime(&run, &scn);
     assert!(String::from_utf8_lossy(&out.stderr).contains("GUARANTEE IS VOID"));
     let s = json(&run.join("summary.json"));
-    let c = &s["plant"]["monitor"]["counts"];
+    let c = &s["timing"]["counts"];
     let (holds, over) = (
         c["holds"].as_u64().unwrap(),
         c["over_tau_star"].as_u64().unwrap(),
@@ -290,13 +296,13 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
     let (th, trows) = csv(&run.join("timing.csv"));
     let long_applied = trows
         .iter()
-        .filter(|r| r[col(&th, "status")] == "applied")
+        .filter(|r| ["applied", "final"].contains(&r[col(&th, "status")].as_str()))
         .filter(|r| r[col(&th, "hold_steps")].parse::<f64>().unwrap() > tau_star_steps)
         .count();
     let flagged_commands = vrows.iter().filter(|r| !r[0].is_empty()).count();
     assert_eq!(
         flagged_commands, long_applied,
-        "every applied hold above tau* is flagged, and only those"
+        "every hold above tau* (the cut last one too) is flagged, and only those"
     );
     // The state leaves (the barrier, within the first millisecond), and
     // every excursion is classified as the broken timing assumption.
@@ -307,7 +313,7 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
         assert_eq!(r[col(&eh, "classification")], "assumption_broken", "{r:?}");
     }
     assert!(erows.iter().any(|r| r[col(&eh, "level")] == "barrier"));
-    assert_eq!(s["plant"]["excursions"]["model_error"], 0);
-    let v = s["verdict"].as_str().unwrap();
+    assert_eq!(s["excursion_classes"]["model_error"], 0);
+    let v = s["verdict_line"].as_str().unwrap();
     assert!(v.contains("assumption broken"), "{v}");
 }

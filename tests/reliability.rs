@@ -80,7 +80,7 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     assert_eq!(s["processes"]["plant"]["killed_by_launcher"], false);
     // The plant held its safe command from watchdog_periods * tau after the
     // last command it applied (the stated bound), and wrote its whole report.
-    let dog = &s["plant"]["watchdog"];
+    let dog = &s["watchdog"];
     assert!(dog["engaged"].as_u64().unwrap() >= 1, "{dog}");
     assert!(dog["steps_in_safe_state"].as_u64().unwrap() > 0);
     let (_, rows) = {
@@ -107,11 +107,12 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
         "{engaged_last} vs {last_effect}"
     );
     assert!(
-        s["plant"]["ended"] == "failed" && s["verdict"].as_str().unwrap().contains("WATCHDOG"),
+        s["ending"]["ended"] == "failed"
+            && s["verdict_line"].as_str().unwrap().contains("WATCHDOG"),
         "{}",
-        s["verdict"]
+        s["verdict_line"]
     );
-    tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    tauguard::rows::read_samples(&run.join("samples.csv")).expect("parseable");
 }
 
 #[test]
@@ -139,7 +140,7 @@ fn realtime_kill_9_of_the_plant_makes_the_controller_stop_publishing() {
         ctl["failure"]
     );
     // What the plant recorded before dying is parseable, and the launcher says so.
-    let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    let recs = tauguard::rows::read_samples(&run.join("samples.csv")).expect("parseable");
     assert_eq!(s["complete"], false);
     assert_eq!(s["recorded"]["samples"].as_u64(), Some(recs.len() as u64));
     // And the next run starts cleanly over the stale resources.
@@ -178,21 +179,26 @@ fn interrupt_run(mode: &str, target: &str, sig: Signal) {
             "{who} stopped in order: {}",
             s["processes"][who]
         );
+        let ending = if who == "plant" {
+            &s["ending"]
+        } else {
+            &s["controller"]
+        };
         assert!(
-            !s[who]["interrupted"].is_null(),
+            !ending["interrupted"].is_null(),
             "{who} says it was interrupted"
         );
     }
-    let at = s["plant"]["interrupted"]["at_sample"]
+    let at = s["ending"]["interrupted"]["at_sample"]
         .as_u64()
         .expect("at which sample");
-    let v = s["verdict"].as_str().unwrap();
+    let v = s["verdict_line"].as_str().unwrap();
     assert!(
         v.starts_with("INTERRUPTED") && v.contains(&format!("at sample {at}")),
         "{v}"
     );
     // Every recorder flushed: the files are whole and agree with the summary.
-    let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    let recs = tauguard::rows::read_samples(&run.join("samples.csv")).expect("parseable");
     assert_eq!(s["samples"].as_u64(), Some(recs.len() as u64));
     assert!(recs.len() > 100);
     if mode == "lockstep" {
@@ -201,7 +207,7 @@ fn interrupt_run(mode: &str, target: &str, sig: Signal) {
             at,
             "the last sample recorded is the last applied"
         );
-        let traj = tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+        let traj = tauguard::rows::read_trajectory(&run.join("trajectory.csv")).unwrap();
         assert!(traj.len() > 2);
     }
 }
@@ -235,7 +241,7 @@ fn the_watchdog_engages_while_the_controller_is_frozen_and_releases_after() {
     let st = wait_with_watchdog(&mut child, Duration::from_secs(30), "launcher");
     assert_eq!(st.code(), Some(0), "{}", stderr_of(&mut child));
     let s = json(&run.join("summary.json"));
-    let dog = &s["plant"]["watchdog"];
+    let dog = &s["watchdog"];
     assert!(
         dog["engaged"].as_u64().unwrap() >= 1 && dog["resumed"].as_u64().unwrap() >= 1,
         "{dog}"
@@ -245,7 +251,7 @@ fn the_watchdog_engages_while_the_controller_is_frozen_and_releases_after() {
         dog["steps_in_safe_state"].as_u64().unwrap() > 50_000,
         "{dog}"
     );
-    assert!(s["verdict"].as_str().unwrap().contains("WATCHDOG"));
+    assert!(s["verdict_line"].as_str().unwrap().contains("WATCHDOG"));
 }
 
 /// Play the controller in this test process (real shared memory, real plant
@@ -315,11 +321,11 @@ fn a_nan_command_is_never_applied() {
     });
     assert!(status.success(), "{err}");
     let p = json(&out.join("plant.json"));
-    assert_eq!(p["non_finite_commands"], 1);
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    assert_eq!(p["commands"]["non_finite_commands"], 1);
+    let recs = tauguard::rows::read_samples(&out.join("samples.csv")).unwrap();
     assert_eq!(recs[3].u, 0.0, "the safe command replaced the NaN");
     assert!(recs.iter().all(|r| r.x.is_finite() && r.u.is_finite()));
-    assert_eq!(p["summary"]["non_finite_steps"], 0);
+    assert_eq!(p["non_finite_steps"], 0);
 }
 
 #[test]

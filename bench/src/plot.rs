@@ -7,7 +7,7 @@ use anyhow::{anyhow, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
-use tauguard::engine::{SampleRecord, TrajectoryPoint};
+use tauguard::rows::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {

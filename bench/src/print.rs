@@ -1,6 +1,7 @@
 //! Human-readable tables of summaries and of a scenario's theory.
 
-use tauguard::engine::Summary;
+use tauguard::histo::Percentiles;
+use tauguard::report::RunReport;
 use tauguard::theory;
 use tauguard::Scenario;
 
@@ -15,9 +16,15 @@ fn opt(v: Option<f64>) -> String {
     v.map_or("-".to_string(), |v| format!("{v:.6e}"))
 }
 
-/// Print a summary table and the verdict.
-pub fn summary(s: &Summary) {
-    println!("scenario      {} ({}, law {})", s.scenario, s.mode, s.law);
+/// Print a summary table (the verdict is printed by [`verdict`]).
+pub fn summary(r: &RunReport) {
+    let s = &r.summary;
+    println!(
+        "scenario      {} ({}, law {})",
+        s.scenario,
+        s.mode,
+        law_name(s.law)
+    );
     println!(
         "tau           {:.6e} s   tau* {}   tau/tau* {}",
         s.tau,
@@ -59,21 +66,66 @@ pub fn summary(s: &Summary) {
         s.steps_per_second / 1e6,
         s.realtime_factor
     );
-    if let (Some(h), false) = (s.holds, s.mode == "realtime") {
+    let h = s.holds;
+    let tau_star = s
+        .tau_star
+        .map_or("-".into(), |t| format!("{:.2} us", t * 1e6));
+    println!(
+        "holds         {} checked; above tau* ({tau_star}): {} ({} while open); above 1.1 tau: {}; above 2 tau: {}",
+        h.holds, h.over_tau_star, h.open_over_tau_star, h.over_1_1_tau, h.over_2_tau
+    );
+    let t = &r.timing;
+    let us = |ns: u64| ns as f64 / 1e3;
+    println!(
+        "delay         {} of {} commands delayed; delay max {:.2} us, period max {:.2} us, age max {:.2} us",
+        h.delayed,
+        t.delay_ns.count,
+        us(t.delay_ns.max),
+        us(t.period_ns.max),
+        us(t.age_ns.max)
+    );
+    let c = &r.commands;
+    if c.faults_injected
+        + c.dropped_by_faults
+        + c.superseded
+        + c.late_commands
+        + c.non_finite_commands
+        > 0
+    {
         println!(
-            "holds         {} checked; above tau*: {}; above 1.1 tau: {}; above 2 tau: {}",
-            h.holds, h.over_tau_star, h.over_1_1_tau, h.over_2_tau
+            "commands      {} faults injected, {} dropped by faults, {} superseded, {} late, {} not finite, {} k gaps",
+            c.faults_injected, c.dropped_by_faults, c.superseded, c.late_commands, c.non_finite_commands, c.k_gaps
         );
     }
-    println!("verdict       {}", s.verdict());
+}
+
+/// Print the verdict line.
+pub fn verdict(r: &RunReport) {
+    println!("VERDICT       {}", r.verdict_line());
+}
+
+/// The law's name as scenarios write it.
+pub fn law_name(l: tauguard::scenario::LawKind) -> &'static str {
+    use tauguard::scenario::LawKind;
+    match l {
+        LawKind::Bfa => "bfa",
+        LawKind::Bfsat => "bfsat",
+        LawKind::Linear => "linear",
+    }
 }
 
 /// Print what the theory says of a scenario.
 pub fn theory_of(scn: &Scenario) {
     println!("scenario {}: {}", scn.name, scn.description);
     println!(
-        "  law {:?}, eps {}, tau {} ({} plant steps of h = {}), {} samples over {} s",
-        scn.law, scn.eps, scn.tau, scn.steps_per_sample, scn.plant.h, scn.samples, scn.duration
+        "  law {}, eps {}, tau {} ({} plant steps of h = {}), {} samples over {} s",
+        law_name(tauguard::report::law_kind(&scn.law)),
+        scn.eps,
+        scn.tau,
+        scn.steps_per_sample,
+        scn.plant.h,
+        scn.samples,
+        scn.duration
     );
     println!(
         "  bounds g1 {} g2 {} dbar {}",
@@ -98,112 +150,97 @@ pub fn theory_of(scn: &Scenario) {
     }
 }
 
-fn pct_row(label: &str, p: Option<&serde_json::Value>) {
+fn pct_row(label: &str, p: Option<&Percentiles>) {
     let Some(p) = p else { return };
-    let g = |k: &str| p.get(k).and_then(|v| v.as_u64()).unwrap_or(0) as f64 / 1e3;
-    let n = p.get("count").and_then(|v| v.as_u64()).unwrap_or(0);
+    let g = |v: u64| v as f64 / 1e3;
     println!(
-        "  {label:<26} {n:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
-        g("p50"),
-        g("p99"),
-        g("p999"),
-        g("p9999"),
-        g("max")
+        "  {label:<26} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
+        p.count,
+        g(p.p50),
+        g(p.p99),
+        g(p.p999),
+        g(p.p9999),
+        g(p.max)
     );
 }
 
-/// Print the timing tables of a realtime run's `summary.json`.
-pub fn timing_tables(s: &serde_json::Value) {
-    let plant = &s["plant"];
-    let ctl = &s["controller"];
+/// Print the timing tables of a realtime run.
+pub fn timing_tables(r: &RunReport) {
+    let t = &r.timing;
+    let ctl = r.controller.as_ref();
+    let m = ctl.and_then(|c| c.monitor.as_ref());
     println!(
         "timing (us)                     count        p50        p99      p99.9     p99.99          max"
     );
-    pct_row("controller period", ctl.pointer("/monitor/period_ns"));
-    pct_row(
-        "controller wake latency",
-        ctl.pointer("/monitor/wake_latency_ns"),
-    );
-    pct_row(
-        "sampled-state staleness",
-        ctl.pointer("/monitor/staleness_ns"),
-    );
-    pct_row("controller compute", ctl.pointer("/monitor/compute_ns"));
-    pct_row("plant hold interval", plant.pointer("/monitor/hold_ns"));
-    pct_row(
-        "hold interval (wall)",
-        plant.pointer("/monitor/hold_wall_ns"),
-    );
-    pct_row(
-        "sample-to-actuation",
-        plant.pointer("/monitor/actuation_ns"),
-    );
-    pct_row(
-        "transport (one way)",
-        plant.pointer("/monitor/transport_ns"),
-    );
-    pct_row("plant step cost", plant.get("step_cost_ns"));
-    let c = &plant["monitor"]["counts"];
-    let tau_star = s["tau_star"]
-        .as_f64()
-        .map_or("-".into(), |t| format!("{:.2} us", t * 1e6));
-    println!(
-        "holds         {} checked; above tau* ({tau_star}): {}; above 1.1 tau: {}; above 2 tau: {}; superseded commands: {}",
-        c["holds"], c["over_tau_star"], c["over_1_1_tau"], c["over_2_tau"], plant["monitor"]["superseded"]
-    );
-    let m = &ctl["monitor"];
-    println!(
-        "controller    {} sent, {} overruns, {} missed (policy {}), {} ticks without a new state; wait {} (margin {} us)",
-        m["sent"],
-        m["overruns"],
-        m["missed"],
-        ctl["overrun"].as_str().unwrap_or("-"),
-        m["no_new_state"],
-        ctl.pointer("/wait/kind").and_then(|v| v.as_str()).unwrap_or("-"),
-        ctl.pointer("/wait/margin_ns").and_then(|v| v.as_u64()).unwrap_or(0) as f64 / 1e3
-    );
-    let cu = &plant["catch_up"];
-    println!(
-        "plant         {} late steps in {} episodes (largest deficit {:.3} ms); step budget use p50 {:.0}% p99 {:.0}%",
-        cu["late_steps"],
-        cu["episodes"],
-        cu["max_deficit_ns"].as_u64().unwrap_or(0) as f64 / 1e6,
-        plant["step_budget_use"][0].as_f64().unwrap_or(0.0) * 100.0,
-        plant["step_budget_use"][1].as_f64().unwrap_or(0.0) * 100.0
-    );
-    let e = &plant["excursions"];
+    pct_row("controller period", m.map(|m| &m.period_ns));
+    pct_row("controller wake latency", m.map(|m| &m.wake_latency_ns));
+    pct_row("sampled-state staleness", m.map(|m| &m.staleness_ns));
+    pct_row("controller compute", m.map(|m| &m.compute_ns));
+    pct_row("plant period (samples)", Some(&t.period_ns));
+    pct_row("plant hold interval", Some(&t.hold_ns));
+    pct_row("hold interval (wall)", Some(&t.hold_wall_ns));
+    pct_row("input delay", Some(&t.delay_ns));
+    pct_row("age at replacement", Some(&t.age_ns));
+    pct_row("transport (one way)", Some(&t.transport_ns));
+    let costs = r.plant.as_ref().and_then(|p| p.costs.as_ref());
+    pct_row("plant step cost", costs.map(|c| &c.step_cost_ns));
+    if let (Some(c), Some(m)) = (ctl, m) {
+        println!(
+            "controller    {} sent, {} overruns, {} missed (policy {}), {} ticks without a new state; wait {} (margin {} us)",
+            m.sent,
+            m.overruns,
+            m.missed,
+            c.overrun.map_or("-", |o| match o {
+                tauguard::scenario::OverrunPolicy::Skip => "skip",
+                tauguard::scenario::OverrunPolicy::Catchup => "catchup",
+            }),
+            m.no_new_state,
+            c.wait.map_or("-".to_string(), |w| format!("{:?}", w.kind).to_lowercase()),
+            c.wait.map_or(0, |w| w.margin_ns) as f64 / 1e3
+        );
+    }
+    if let Some(cu) = costs {
+        println!(
+            "plant         {} late steps in {} episodes (largest deficit {:.3} ms); step budget use p50 {:.0}% p99 {:.0}%",
+            cu.catch_up.late_steps,
+            cu.catch_up.episodes,
+            cu.catch_up.max_deficit_ns as f64 / 1e6,
+            cu.step_budget_use.0 * 100.0,
+            cu.step_budget_use.1 * 100.0
+        );
+    }
     println!(
         "excursions    {} assumption broken, {} model error",
-        e["assumption_broken"], e["model_error"]
+        r.excursion_classes.assumption_broken, r.excursion_classes.model_error
     );
-    for (who, cert) in [
-        ("plant", &plant["certificate"]),
-        ("controller", &ctl["certificate"]),
-    ] {
-        let mut parts = Vec::new();
-        for k in cert["knobs"].as_array().into_iter().flatten() {
-            let req = k["requested"].as_str().unwrap_or("");
-            let name = k["knob"].as_str().unwrap_or("?");
-            if req == "not requested" {
-                parts.push(format!("{name}: -"));
-            } else if k["took_effect"].as_bool() == Some(true) {
-                parts.push(format!("{name}: ok"));
-            } else {
-                parts.push(format!(
-                    "{name}: REFUSED ({})",
-                    k["detail"].as_str().unwrap_or("")
-                ));
-            }
-        }
+    let certs = [
+        (
+            "plant",
+            r.plant.as_ref().and_then(|p| p.certificate.as_ref()),
+        ),
+        ("controller", ctl.and_then(|c| c.certificate.as_ref())),
+    ];
+    for (who, cert) in certs {
+        let Some(cert) = cert else { continue };
+        let parts: Vec<String> = cert
+            .knobs
+            .iter()
+            .map(|k| {
+                if k.requested == "not requested" {
+                    format!("{}: -", k.knob)
+                } else if k.took_effect {
+                    format!("{}: ok", k.knob)
+                } else {
+                    format!("{}: REFUSED ({})", k.knob, k.detail)
+                }
+            })
+            .collect();
         println!("rt {who:<10} {}", parts.join(", "));
     }
-    let mut dropped = 0;
-    for r in plant["recorders"].as_array().into_iter().flatten() {
-        dropped += r[1]["dropped"].as_u64().unwrap_or(0);
-    }
-    dropped += ctl
-        .pointer("/recorder/dropped")
-        .and_then(|v| v.as_u64())
-        .unwrap_or(0);
+    let mut dropped: u64 = r
+        .plant
+        .as_ref()
+        .map_or(0, |p| p.recorders.iter().map(|(_, s)| s.dropped).sum());
+    dropped += ctl.and_then(|c| c.recorder).map_or(0, |s| s.dropped);
     println!("records       {dropped} rows dropped by the recorders");
 }

@@ -11,20 +11,78 @@ use std::process::ExitCode;
 
 pub use tauguard::Mode;
 
-/// `u_k` for the sampled state `x`: the law, or the safe command when `x`
-/// is not finite (counted in `non_finite`; the law is never evaluated on it).
-pub(crate) fn law_or_safe(
-    law: &mut tauguard::control::Law,
-    x: f64,
+/// The scenario's control law as the controller evaluates it: never on a
+/// non-finite state (the safe command is sent instead, and counted).
+pub struct Law {
+    law: tauguard::control::Law,
     safe: f64,
-    non_finite: &mut u64,
-) -> f64 {
-    use tauguard::control::ControlLaw;
-    if x.is_finite() {
-        law.step(x)
-    } else {
-        *non_finite += 1;
-        safe
+    /// States that were not finite.
+    pub non_finite_states: u64,
+}
+
+impl Law {
+    /// The law of `scn`.
+    pub fn new(scn: &tauguard::Scenario) -> Self {
+        Law {
+            law: tauguard::control::Law(scn.law),
+            safe: scn.safe_command,
+            non_finite_states: 0,
+        }
+    }
+
+    /// `u_k` for the sampled state `x`.
+    #[inline]
+    pub fn compute(&mut self, x: f64) -> f64 {
+        use tauguard::control::ControlLaw;
+        if x.is_finite() {
+            self.law.step(x)
+        } else {
+            self.non_finite_states += 1;
+            self.safe
+        }
+    }
+}
+
+/// The transport faults of the scenario's plan, which are the
+/// controller's to inject (the plant injects delays and drops): a
+/// duplicated command is sent twice, a reordered one is preceded by a stale
+/// one. The same seeded plan on both sides.
+pub struct TransportFaults {
+    plan: tauguard::faults::FaultPlan,
+    /// The last two commands sent: a reordered one is the older of them.
+    previous: [Option<tauguard::transport::ControlCommand>; 2],
+}
+
+impl TransportFaults {
+    /// The faults of `scn`.
+    pub fn new(scn: &tauguard::Scenario) -> Self {
+        TransportFaults {
+            plan: scn.fault_plan(),
+            previous: [None, None],
+        }
+    }
+
+    /// The plan.
+    pub fn plan(&self) -> &tauguard::faults::FaultPlan {
+        &self.plan
+    }
+
+    /// Send `c` with the faults of its sample.
+    pub fn send(
+        &mut self,
+        link: &mut tauguard::transport::ControllerLink,
+        c: tauguard::transport::ControlCommand,
+    ) -> Result<(), tauguard::transport::ChannelError> {
+        let f = self.plan.at(c.k);
+        if let (true, Some(p)) = (f.reorder, self.previous[0]) {
+            link.send(p)?;
+        }
+        link.send(c)?;
+        if f.duplicate {
+            link.send(c)?;
+        }
+        self.previous = [self.previous[1], Some(c)];
+        Ok(())
     }
 }
 
@@ -56,12 +114,26 @@ pub struct Args {
     pub peer_timeout: f64,
 }
 
+/// The controller's arguments as the runtime's shell takes them.
+pub fn process_args(args: &Args) -> Result<tauguard::shell::ProcessArgs, tauguard::exit::Failure> {
+    use tauguard::exit;
+    let scenario = tauguard::Scenario::load(&args.scenario)
+        .map_err(|e| exit::Failure::new(exit::BAD_INPUT, e))?;
+    Ok(tauguard::shell::ProcessArgs {
+        scenario,
+        run_id: args.run_id.clone(),
+        out: args.out.clone(),
+        connect_timeout: args.connect_timeout,
+        peer_timeout: args.peer_timeout,
+    })
+}
+
 /// Run the controller process; returns its exit code (documented in README.md).
 pub fn main_with(args: Args) -> ExitCode {
-    let r = match args.mode {
-        Mode::Lockstep => lockstep::run(&args),
-        Mode::Realtime => realtime::run(&args),
-    };
+    let r = process_args(&args).and_then(|p| match args.mode {
+        Mode::Lockstep => lockstep::run(&p),
+        Mode::Realtime => realtime::run(&p),
+    });
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {

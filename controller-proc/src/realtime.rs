@@ -1,93 +1,46 @@
 //! Realtime controller: pinned to its core, wakes at absolute deadlines
 //! `t0 + k tau` (with the scenario's wait strategy), samples the newest
-//! plant state, computes `u_k`, publishes it; the plant holds it until
-//! `u_{k+1}` arrives. Records period, wake-up latency, staleness and
+//! plant state (with deadline actuation: waits for the plant's latched
+//! sample `k`), computes `u_k`, publishes it; the plant holds it until
+//! `u_{k+1}` takes effect. An injected stretch delays that one wake-up; the
+//! grid stays absolute. Records period, wake-up latency, staleness and
 //! compute time; rows go to a writer thread.
 
-use std::fs;
 use std::time::Duration;
 
-use serde::Serialize;
-use tauguard::control::Law;
-use tauguard::exit::{self, secs, Failure};
+use tauguard::exit::{secs, Failure};
 use tauguard::histo;
-use tauguard::monitor::{TickMonitor, TickRow, TickTables};
-use tauguard::record;
-use tauguard::recorder::{Recorder, RecorderStats};
-use tauguard::scenario::OverrunPolicy;
-use tauguard::stop::{End, Ending, StopFlag};
-use tauguard::timing::rt::{self, Certificate};
+use tauguard::monitor::TickMonitor;
+use tauguard::outcome::End;
+use tauguard::records::write_json;
+use tauguard::records::writer::{Overflow, Recorder};
+use tauguard::report::ControllerSide;
+use tauguard::rows::TickRow;
+use tauguard::scenario::{Actuation, OverrunPolicy};
+use tauguard::shell::{self, io, ProcessArgs};
+use tauguard::timing::mono_ns;
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
-use tauguard::timing::{self, mono_ns};
-use tauguard::transport::{self, msg, ControlCommand, ControllerLink, RunId, WaitError};
-use tauguard::Scenario;
+use tauguard::transport::{msg, ControlCommand, WaitError};
+
+use crate::{Law, TransportFaults};
 
 /// Ticks without a new plant state after which the state counts as stale:
 /// the controller then publishes nothing and checks the plant's liveness.
 const STALE_TICKS: u64 = 10;
 
-use crate::{law_or_safe, Args};
-
-/// What the realtime controller writes to `controller.json`.
-#[derive(Debug, Serialize)]
-pub struct RealtimeControllerReport {
-    /// Samples sent.
-    pub samples: u64,
-    /// Period, wake-up latency, staleness, compute; overruns and misses.
-    pub monitor: TickTables,
-    /// The wait strategy used (with the margin, calibrated or given).
-    pub wait: WaitStrategy,
-    /// Whether the margin was calibrated at start.
-    pub margin_calibrated: bool,
-    /// The overrun policy.
-    pub overrun: OverrunPolicy,
-    /// Whether the run ended by the plant's final message.
-    pub completed: bool,
-    /// How the loop ended.
-    #[serde(flatten)]
-    pub ending: Ending,
-    /// Ticks that published nothing because the plant's state was stale.
-    pub stale_skipped: u64,
-    /// States that were not finite: the safe command was sent instead.
-    pub non_finite_states: u64,
-    /// The controller.csv recorder.
-    pub recorder: RecorderStats,
-    /// The real-time setup certificate.
-    pub certificate: Certificate,
-    /// Process id.
-    pub pid: u32,
-}
-
-fn io(e: std::io::Error) -> Failure {
-    Failure::new(exit::IO, e)
-}
-
 /// Run the realtime controller.
-pub fn run(args: &Args) -> Result<(), Failure> {
-    let scn = Scenario::load(&args.scenario).map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
-    let run = RunId::new(&args.run_id)?;
-    fs::create_dir_all(&args.out).map_err(io)?;
-    let stop = StopFlag::install().map_err(io)?;
-    transport::quiet_logs();
-    transport::cleanup_dead_nodes();
+pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
+    let scn = &args.scenario;
+    std::fs::create_dir_all(&args.out).map_err(io)?;
     let mut rec = Recorder::<TickRow>::spawn(
         &args.out.join("controller.csv"),
         1 << 16,
         scn.housekeeping_core(),
+        Overflow::Drop,
     )
     .map_err(io)?;
-
-    let pin = scn.controller_core.map(timing::pin_to_core);
-    let (certificate, _rt_guard) = rt::apply(pin, &scn.controller_rt);
-    if scn.controller_rt.require && !certificate.refused().is_empty() {
-        return Err(Failure::new(
-            exit::RT_REFUSED,
-            format!(
-                "required real-time setup refused: {:?}",
-                certificate.refused()
-            ),
-        ));
-    }
+    let (pin, certificate, _rt_guard) =
+        shell::realtime_setup(scn.controller_core, &scn.controller_rt)?;
     let tau_ns = (scn.tau * 1e9).round() as u64;
     let h_ns = (scn.plant.h * 1e9).round() as u64;
     // Calibrate the hybrid margin pinned and with the knobs in force, and
@@ -105,17 +58,21 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         margin_ns,
     };
 
-    let mut link = ControllerLink::open_controller(&run)?;
-    link.set_stop(stop.clone());
-    link.wait_for_peer(secs(args.connect_timeout))?;
+    let mut sh = shell::open_controller(args)?;
+    let stop = sh.stop.clone();
     // The plant's first message carries t0, the CLOCK_MONOTONIC of step 0.
-    let first = link.recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
+    let first = sh
+        .link
+        .recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
+    let latched = matches!(scn.actuation, Actuation::Deadline { .. });
+    let mut faults = TransportFaults::new(scn);
+    let mut samples_missed = 0u64;
     let t0 = first.t0_ns;
     let end_ns = t0 + (scn.duration * 1e9).round() as u64;
     // Sample indices of the run: deadlines t0 + k tau before the end.
     let k_end = (end_ns - t0).div_ceil(tau_ns);
     let silence_ns = (args.peer_timeout * 1e9) as u64;
-    let mut law = Law(scn.law);
+    let mut law = Law::new(scn);
     let mut mon = TickMonitor::new(tau_ns);
     let mut latest = first;
     let mut k = 0u64;
@@ -123,7 +80,6 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let mut last_step = u64::MAX;
     let mut stale_ticks = 0u64;
     let mut stale_skipped = 0u64;
-    let mut non_finite = 0u64;
     let mut next_peer_check = 0u64;
     let mut end = End::Completed;
     loop {
@@ -135,10 +91,48 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             end = End::interrupted(&stop, false, k.checked_sub(1), 0);
             break;
         }
-        let wake = strategy.wait_until(deadline);
+        // An injected stretch delays this one wake-up.
+        let stretch = faults.plan().at(k).stretch_steps * h_ns;
+        let wake = strategy.wait_until(deadline + stretch);
         let mut fresh = false;
+        if latched {
+            // Deadline actuation: the plant latches sample k at this very
+            // instant; wait for it (up to one period), never act on an older one.
+            match sh.link.recv_until(Duration::from_nanos(tau_ns), |s| {
+                s.seq >= k || s.flags & msg::STATE_FINAL != 0
+            }) {
+                Ok(s) => {
+                    if s.flags & msg::STATE_FINAL != 0 {
+                        completed = s.flags & msg::STATE_STOP == 0;
+                        if !completed {
+                            end = End::interrupted(&stop, true, k.checked_sub(1), 0);
+                        }
+                        break;
+                    }
+                    latest = s;
+                    fresh = true;
+                    if s.seq > k {
+                        // Behind: the samples in between are gone.
+                        for m in k..s.seq {
+                            rec.push(mon.on_missed(m, t0 + m * tau_ns));
+                        }
+                        samples_missed += s.seq - k;
+                        k = s.seq;
+                    }
+                }
+                Err(WaitError::Timeout(_)) => {}
+                Err(WaitError::Stopped) => {
+                    end = End::interrupted(&stop, false, k.checked_sub(1), 0);
+                    break;
+                }
+                Err(e) => {
+                    end = End::Failed(e.into());
+                    break;
+                }
+            }
+        }
         loop {
-            match link.try_recv() {
+            match sh.link.try_recv() {
                 Ok(Some(s)) => {
                     if s.flags & msg::STATE_FINAL != 0 {
                         if s.flags & msg::STATE_STOP != 0 {
@@ -175,7 +169,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             stale_skipped += 1;
             if wake >= next_peer_check {
                 next_peer_check = wake + 20_000_000;
-                if let Err(e) = link.check_peer() {
+                if let Err(e) = sh.link.check_peer() {
                     end = End::Failed(e.into());
                     break;
                 }
@@ -188,9 +182,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             k += 1;
             continue;
         }
-        let u = law_or_safe(&mut law, latest.x, scn.safe_command, &mut non_finite);
+        let u = law.compute(latest.x);
         let c = ControlCommand::answering(k, u, &latest, wake, mono_ns());
-        if let Err(e) = link.send(c) {
+        if let Err(e) = faults.send(&mut sh.link, c) {
             end = End::Failed(e.into());
             break;
         }
@@ -224,31 +218,15 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             k += 1;
         }
     }
-    match &end {
-        End::Completed => {
-            // Wait for the plant's end of run (it integrates up to the duration).
-            if !completed {
-                let r = link.recv_until(
-                    Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
-                    |s| s.flags & msg::STATE_FINAL != 0,
-                );
-                completed = r.is_ok();
-            }
-            let mut ack = ControlCommand::new();
-            ack.flags = msg::CMD_FINAL;
-            ack.k = k;
-            let _ = link.send(ack);
-        }
-        End::Interrupted(i) if i.by != "peer" => {
-            let mut bye = ControlCommand::new();
-            bye.flags = msg::CMD_FINAL | msg::CMD_STOP;
-            bye.k = k;
-            let _ = link.send(bye);
-        }
-        _ => {}
+    if end.is_completed() && !completed {
+        // Wait for the plant's end of run (it integrates up to the duration).
+        let r = sh.link.recv_until(
+            Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
+            |s| s.flags & msg::STATE_FINAL != 0,
+        );
+        completed = r.is_ok();
     }
-    // Give the plant a moment to read it before the publisher goes away.
-    std::thread::sleep(Duration::from_millis(20));
+    sh.say_final(&end, k);
 
     let recorder = rec.finish().map_err(io)?;
     let wall = Duration::from_nanos(mono_ns().saturating_sub(t0));
@@ -265,24 +243,27 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ],
     )
     .map_err(io)?;
-    let report = RealtimeControllerReport {
-        ending: end.ending(),
-        stale_skipped,
-        non_finite_states: non_finite,
+    let report = ControllerSide {
         samples: mon.sent,
-        monitor: mon.tables(),
-        wait: strategy,
-        margin_calibrated: calibrated,
-        overrun: scn.overrun,
         completed,
-        recorder,
-        certificate,
+        ending: Some(end.ending()),
+        non_finite_states: law.non_finite_states,
+        monitor: Some(mon.tables()),
+        wait: Some(strategy),
+        margin_calibrated: calibrated,
+        overrun: Some(scn.overrun),
+        stale_skipped,
+        samples_missed,
+        recorder: Some(recorder),
+        certificate: Some(certificate),
+        pin,
         pid: std::process::id(),
+        ..ControllerSide::default()
     };
-    record::write_json(&args.out.join("controller.json"), &report).map_err(io)?;
+    write_json(&args.out.join("controller.json"), &report).map_err(io)?;
     match end {
         End::Completed if !completed => Err(Failure::new(
-            exit::PEER_LOST,
+            tauguard::exit::PEER_LOST,
             "the plant never sent its end-of-run message",
         )),
         other => other.into_result(),

@@ -6,7 +6,7 @@ use crate::theory::Divisions;
 
 /// The three levels the watch holds the state against.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Level {
     /// `|x| < eps` (the barrier set).

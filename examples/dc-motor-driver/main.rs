@@ -17,8 +17,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use tauguard::hil::{lockstep_device, realtime_plant, ProcessArgs};
-use tauguard::plant::{Actuator, Measurement, PlantError, PlantErrorKind, Sensor, Tick};
+use tauguard::plant::{Actuator, Device, Measurement, PlantError, PlantErrorKind, Sensor, Tick};
+use tauguard::plant_process;
+use tauguard::shell::ProcessArgs;
 use tauguard::{exit, Mode, Scenario};
 
 /// The arguments every plant-side process takes (the launcher passes them).
@@ -182,6 +183,9 @@ impl Sensor for DcMotor {
     }
 }
 
+/// Read once per tick: the loop's default.
+impl Device for DcMotor {}
+
 impl Actuator for DcMotor {
     type Error = MotorError;
     fn write(&mut self, u: f64, _x_sampled: f64, now: Tick) -> Result<Tick, MotorError> {
@@ -211,10 +215,7 @@ fn run(a: Args) -> Result<(), exit::Failure> {
         connect_timeout: a.connect_timeout,
         peer_timeout: a.peer_timeout,
     };
-    match a.mode {
-        Mode::Lockstep => lockstep_device::run(motor, &p),
-        Mode::Realtime => realtime_plant::run(motor, &p),
-    }
+    plant_process::run(motor, &p, a.mode)
 }
 
 fn main() -> ExitCode {

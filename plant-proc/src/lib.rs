@@ -1,14 +1,12 @@
-//! The plant process: the simulated plant on the run's shared-memory loop.
-//! In lockstep it is the time master; it records what it saw into the run
-//! folder (`samples.csv`, `trajectory.csv`, `plant.json`).
-
-mod lockstep;
+//! The plant process: the simulated plant on the run's shared-memory loop
+//! (the place a hardware driver replaces). The loop, its records and its
+//! report are the runtime's (`tauguard::plant_process`), over any device.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tauguard::exit;
-use tauguard::hil::{realtime_plant, ProcessArgs};
-use tauguard::plant::{SimDevice, SimPlant};
+use tauguard::plant_process;
+use tauguard::shell::ProcessArgs;
 pub use tauguard::Mode;
 use tauguard::Scenario;
 
@@ -49,18 +47,12 @@ pub fn process_args(args: &Args) -> Result<ProcessArgs, exit::Failure> {
     })
 }
 
-fn realtime(args: &Args) -> Result<(), exit::Failure> {
-    let p = process_args(args)?;
-    let dev = SimDevice::new(SimPlant::new(p.scenario.plant), p.scenario.safe_command);
-    realtime_plant::run(dev, &p)
-}
-
 /// Run the plant process; returns its exit code (documented in README.md).
 pub fn main_with(args: Args) -> ExitCode {
-    let r = match args.mode {
-        Mode::Lockstep => lockstep::run(&args),
-        Mode::Realtime => realtime(&args),
-    };
+    let r = process_args(&args).and_then(|p| {
+        let dev = tauguard::engine::sim_device(&p.scenario);
+        plant_process::run(dev, &p, args.mode)
+    });
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {

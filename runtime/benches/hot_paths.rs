@@ -13,11 +13,10 @@
 //! `h = 1e-6`, `tau = 1.38e-4` (138 plant steps per hold interval).
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{criterion_main, Criterion, Throughput};
 use tauguard::control::{bfa, bfsat, linear_sat, ControlLaw, Law, LawConfig};
-use tauguard::engine::LockstepPlant;
 use tauguard::plant::{DisturbanceModel, GainModel, Integrator, PlantModel, SimPlant};
 use tauguard::theory::sign;
 use tauguard::Scenario;
@@ -244,36 +243,24 @@ fn plant_step(c: &mut Criterion) {
     group.finish();
 }
 
-/// One hold interval of the whole lockstep loop: `LockstepPlant::sample`,
-/// `Law::step`, `LockstepPlant::apply` (forcing grid, 138 steps, invariance
-/// watch and trajectory decimation) on the samg1 scenario. A plant stops
-/// after the scenario's 5 s (36 232 intervals); a fresh one replaces it
-/// then, outside the timed section. Throughput counts 138 steps per
-/// interval (the run's last interval is 122 steps: 0.0003% off).
+/// The whole in-process loop (the one plant loop with the law called
+/// directly: forcing chunks, 138-step holds, invariance watch, timing
+/// monitor, trajectory decimation, records in memory) over 0.5 s of samg1.
+/// Throughput counts plant steps.
 fn lockstep_interval(c: &mut Criterion) {
-    let mut group = c.benchmark_group("lockstep_interval");
-    group.throughput(Throughput::Elements(HOLD_STEPS));
-
+    let mut group = c.benchmark_group("engine_run");
     for integrator in ["euler", "rk4"] {
-        let scn = samg1_scenario(integrator);
+        let mut scn = samg1_scenario(integrator);
+        scn.total_steps = 500_000;
+        scn.samples = scn.total_steps.div_ceil(scn.steps_per_sample);
+        group.throughput(Throughput::Elements(scn.total_steps));
         group.bench_function(integrator, |b| {
-            b.iter_custom(|iters| {
-                let mut timed = Duration::ZERO;
-                let mut done = 0u64;
-                while done < iters {
-                    let mut plant = LockstepPlant::new(&scn);
-                    let mut law = Law(scn.law);
-                    let start = Instant::now();
-                    while done < iters {
-                        let Some(s) = plant.sample() else { break };
-                        let u = law.step(s.x);
-                        black_box(plant.apply(u));
-                        done += 1;
-                    }
-                    timed += start.elapsed();
-                    black_box(plant.finish());
-                }
-                timed
+            b.iter(|| {
+                black_box(
+                    tauguard::engine::run_in_process(&scn, |_| {})
+                        .summary()
+                        .max_abs_x,
+                )
             })
         });
     }

@@ -164,7 +164,7 @@ pub fn write_interval_log(
                 .map_err(|e| std::io::Error::other(format!("{e:?}")))?;
         }
     }
-    crate::record::write_atomic(path, &out)
+    crate::records::write_atomic(path, &out)
 }
 
 /// Read every tagged histogram of an interval log written by

@@ -10,13 +10,15 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use serde_json::{json, Value};
+use serde_json::json;
+
+use crate::report::{ControllerSide, Processes, Recorded, RunReport};
 
 use crate::transport::RunId;
 use crate::{exit, Mode, Scenario};
 
 /// Which process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Role {
     /// The plant side (or the hardware driver that replaces it).
@@ -61,7 +63,7 @@ pub struct LaunchSpec {
 }
 
 /// How a process ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ProcessOutcome {
     /// Its role.
     pub role: Role,
@@ -196,7 +198,7 @@ pub fn launch_with_stop(
 ) -> io::Result<LaunchOutcome> {
     fs::create_dir_all(&spec.dir)?;
     let scenario = spec.dir.join("scenario.toml");
-    crate::record::write_atomic(&scenario, scn.to_toml().as_bytes())?;
+    crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
     let run = RunId::fresh(&scn.name);
     let start = Instant::now();
     let mut plant = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
@@ -208,7 +210,7 @@ pub fn launch_with_stop(
             return Err(e);
         }
     };
-    crate::record::write_json(
+    crate::records::write_json(
         &spec.dir.join("processes.json"),
         &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
     )?;
@@ -316,79 +318,112 @@ fn supervise(
     Ok((done.map(|d| d.expect("both ended")), first_failure))
 }
 
-fn read_json(path: &Path) -> Option<Value> {
-    fs::read_to_string(path)
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, String> {
+    match fs::read_to_string(path) {
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(format!("{}: {e}", path.display())),
+        Ok(s) => serde_json::from_str(&s)
+            .map(Some)
+            .map_err(|e| format!("{}: {e}", path.display())),
+    }
+}
+
+/// The report of a run whose plant died before it wrote its own: the
+/// summary of what `samples.csv` holds.
+fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
+    use crate::report::{RunMode, SampleStats, Verdict, VerdictInputs};
+    let samples = crate::rows::read_samples(&dir.join("samples.csv")).unwrap_or_default();
+    let mut stats = SampleStats::new(scn);
+    let mut watch = crate::invariance::InvarianceWatch::new(scn.eps, scn.divisions());
+    for r in &samples {
+        stats.add(r);
+        watch.on_sample(r.k, r.t, r.x);
+    }
+    let mode = match mode {
+        Mode::Lockstep => RunMode::Lockstep,
+        Mode::Realtime => RunMode::Realtime,
+    };
+    let steps = samples.iter().map(|r| r.steps).sum();
+    let summary = stats.summarize(scn, mode, &watch, Default::default(), f64::NAN, steps, 0.0);
+    let verdict = Verdict::judge(VerdictInputs {
+        summary: &summary,
+        first_exit: None,
+        first_exit_assumption_broken: false,
+        theorem: None,
+        verified_region: None,
+        region_known: false,
+        timing_box: None,
+        h: scn.plant.h,
+    });
+    let mut r = RunReport {
+        schema: crate::rows::RECORDS_SCHEMA,
+        verdict_line: String::new(),
+        recorded: Some(Recorded {
+            samples: samples.len() as u64,
+            last_k: samples.last().map(|r| r.k),
+            last_t: samples.last().map(|r| r.t),
+            max_abs_x_at_samples: samples.iter().map(|r| r.x.abs()).fold(0.0, f64::max),
+        }),
+        summary,
+        verdict,
+        ending: crate::outcome::Ending {
+            ended: crate::outcome::Ended::Failed,
+            interrupted: None,
+            failure: Some("the plant process wrote no report".into()),
+        },
+        complete: false,
+        interrupted: false,
+        timing: crate::monitor::TimingHistograms::default().tables(Default::default(), 0),
+        commands: Default::default(),
+        excursion_classes: Default::default(),
+        watchdog: Default::default(),
+        run_id: None,
+        processes: None,
+        plant: None,
+        controller: None,
+    };
+    r.compose_line();
+    r
 }
 
 /// Gather the processes' reports into the run's `summary.json` and return
-/// it. The plant's loop summary comes first (the same fields as
-/// `tauguard sim`), then `verdict`, `complete` (false when a process
-/// failed; the CSV files then hold the records up to the failure),
-/// `processes`, `plant` (the plant's monitor, certificate, costs) and
-/// `controller` (likewise).
-pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
-    let plant = read_json(&dir.join("plant.json"));
-    let controller = read_json(&dir.join("controller.json"));
-    let mut summary = plant
-        .as_ref()
-        .and_then(|p| p.get("summary").cloned())
-        .unwrap_or_else(|| json!({}));
-    let obj = summary
-        .as_object_mut()
-        .ok_or_else(|| io::Error::other("plant summary is not an object"))?;
-    let plant_verdict = plant
-        .as_ref()
-        .and_then(|p| p.get("verdict"))
-        .and_then(|v| v.as_str())
-        .map(str::to_string);
-    let verdict = match (plant_verdict, outcome.ok()) {
-        (Some(v), true) => v,
-        // The plant's own verdict already says INTERRUPTED / INCOMPLETE.
-        (Some(v), false) if v.starts_with("INTERRUPTED") || v.starts_with("INCOMPLETE") => v,
-        (Some(v), false) => format!("INCOMPLETE ({}): {v}", outcome.controller.how),
-        (None, _) => format!(
-            "INCOMPLETE: {}; {}",
-            outcome.plant.how, outcome.controller.how
-        ),
-    };
-    obj.insert("verdict".into(), json!(verdict));
-    obj.insert("complete".into(), json!(outcome.ok() && plant.is_some()));
-    obj.insert("interrupted".into(), json!(outcome.interrupted));
-    if plant.is_none() {
-        // The plant died before its report: say what its records hold.
-        if let Ok(recs) = crate::record::read_samples_csv(&dir.join("samples.csv")) {
-            obj.insert(
-                "recorded".into(),
-                json!({
-                    "samples": recs.len(),
-                    "last_k": recs.last().map(|r| r.k),
-                    "last_t": recs.last().map(|r| r.t),
-                    "max_abs_x_at_samples": recs.iter().map(|r| r.x.abs()).fold(0.0, f64::max),
-                }),
-            );
-        }
+/// it: the plant's report (the same fields as `tauguard sim`), completed by
+/// how the processes ended and the controller's report. When the plant died
+/// before its report, the summary says what its records hold.
+pub fn gather(
+    scn: &Scenario,
+    dir: &Path,
+    mode: Mode,
+    outcome: &LaunchOutcome,
+) -> io::Result<RunReport> {
+    let mut notes = Vec::new();
+    let plant: Option<RunReport> = read_json(&dir.join("plant.json")).unwrap_or_else(|e| {
+        notes.push(e);
+        None
+    });
+    let controller: Option<ControllerSide> = read_json(&dir.join("controller.json"))
+        .unwrap_or_else(|e| {
+            notes.push(e);
+            None
+        });
+    let had_plant = plant.is_some();
+    let mut r = plant.unwrap_or_else(|| partial_report(scn, dir, mode));
+    if !outcome.ok() && r.ending.failure.is_none() && r.ending.interrupted.is_none() {
+        r.ending.failure = Some(format!("{}; {}", outcome.plant.how, outcome.controller.how));
     }
-    obj.insert("run_id".into(), json!(outcome.run_id));
-    obj.insert(
-        "processes".into(),
-        json!({
-            "plant": outcome.plant,
-            "controller": outcome.controller,
-            "first_failure": outcome.first_failure,
-        }),
-    );
-    if let Some(mut p) = plant {
-        if let Some(o) = p.as_object_mut() {
-            o.remove("summary");
-            o.remove("verdict");
-        }
-        obj.insert("plant".into(), p);
+    for n in notes {
+        r.summary.warnings.push(format!("unreadable report: {n}"));
     }
-    if let Some(c) = controller {
-        obj.insert("controller".into(), c);
-    }
-    crate::record::write_json(&dir.join("summary.json"), &summary)?;
-    Ok(summary)
+    r.complete = outcome.ok() && had_plant && r.complete;
+    r.interrupted = r.interrupted || outcome.interrupted;
+    r.run_id = Some(outcome.run_id.clone());
+    r.processes = Some(Processes {
+        plant: outcome.plant.clone(),
+        controller: outcome.controller.clone(),
+        first_failure: outcome.first_failure,
+    });
+    r.controller = controller;
+    r.compose_line();
+    crate::records::write_json(&dir.join("summary.json"), &r)?;
+    Ok(r)
 }

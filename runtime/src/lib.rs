@@ -2,22 +2,30 @@
 //! built around the sampling bound `tau < tau* = eps/(g2 c1 + 1)^2` of
 //! barrier-function adaptive sliding-mode control under zero-order hold.
 //!
-//! Layers, depending downward only: [`theory`] and [`control`] are pure
-//! maths; [`plant`] models and integrates the plant; [`scenario`] reads and
-//! validates scenario files; [`invariance`] and [`engine`] run and watch the
-//! loop; [`record`] writes a run folder.
+//! Layers, depending downward only: the maths come from the no_std core
+//! (`tauguard-core`: [`theory`], [`control`], [`plant`], [`invariance`]);
+//! [`scenario`] reads and validates scenario files; [`rows`] and [`report`]
+//! are the run's vocabulary; [`plant_loop`] is the one plant loop, run by
+//! [`engine`] (in process), [`replay`] and [`plant_process`]; [`transport`]
+//! is the only module that names iceoryx2; [`records`] writes run folders;
+//! [`launch`] starts and watches the two processes.
 
 pub mod engine;
 pub mod exit;
 pub mod faults;
-pub mod hil;
 pub mod histo;
 pub mod launch;
 pub mod monitor;
-pub mod record;
-pub mod recorder;
+pub mod outcome;
+pub mod plant_loop;
+pub mod plant_process;
+pub mod premise;
+pub mod records;
 pub mod replay;
+pub mod report;
+pub mod rows;
 pub mod scenario;
+pub mod shell;
 pub mod stop;
 pub mod timing;
 pub mod transport;

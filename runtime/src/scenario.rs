@@ -153,9 +153,53 @@ pub struct PlantSection {
     /// command (default 10).
     #[serde(default)]
     pub watchdog_periods: Option<u64>,
+    /// When a command takes effect: on arrival (default), or at a fixed
+    /// offset after its sample (deadline actuation, logical execution time).
+    #[serde(default)]
+    pub actuation: Option<ActuationSpec>,
     /// Realtime setup knobs of the plant process.
     #[serde(default)]
     pub rt: RtKnobs,
+}
+
+/// `[plant] actuation`: when a command takes effect, as written.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "at", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ActuationSpec {
+    /// From the first plant step after it arrives.
+    Arrival,
+    /// Exactly `offset` seconds after its sample: the plant latches the
+    /// state of step `k tau/h` as sample `k` and applies `u_k` at step
+    /// `k tau/h + offset/h` (a rig whose ADC and DAC run on the sample clock).
+    Deadline {
+        /// Seconds from the sample to the effect: a whole number of plant
+        /// steps, at least one.
+        offset: f64,
+    },
+}
+
+/// When a command takes effect, validated.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(tag = "at", rename_all = "lowercase")]
+pub enum Actuation {
+    /// On arrival (lockstep: at its sample, plus any injected delay).
+    #[default]
+    Arrival,
+    /// At `offset_steps` plant steps after its sample.
+    Deadline {
+        /// The offset `D`, plant steps.
+        offset_steps: u64,
+    },
+}
+
+impl Actuation {
+    /// The fixed delay it adds to every command, plant steps.
+    pub fn offset_steps(&self) -> u64 {
+        match *self {
+            Actuation::Arrival => 0,
+            Actuation::Deadline { offset_steps } => offset_steps,
+        }
+    }
 }
 
 /// `[bounds]`: what the designer declares; the theory uses these.
@@ -298,6 +342,8 @@ pub struct Scenario {
     pub safe_command: f64,
     /// Realtime watchdog: periods without a command before the safe command.
     pub watchdog_periods: u64,
+    /// When commands take effect.
+    pub actuation: Actuation,
     /// Injected timing faults.
     pub faults: crate::faults::FaultsSection,
     /// The external driver's command line, when the scenario names one.
@@ -733,6 +779,37 @@ impl ScenarioFile {
         if watchdog_periods == 0 {
             c.fail("plant.watchdog_periods", 0, "must be >= 1", None);
         }
+        let actuation = match pl.actuation {
+            None | Some(ActuationSpec::Arrival) => Actuation::Arrival,
+            Some(ActuationSpec::Deadline { offset }) => {
+                let steps = offset / h;
+                let n = steps.round();
+                if !(offset.is_finite() && n >= 1.0) {
+                    c.fail(
+                        "plant.actuation.offset",
+                        offset,
+                        &format!("must be at least one plant step h = {h} (a command cannot act at the step it was sampled at)"),
+                        None,
+                    );
+                    Actuation::Arrival
+                } else if (steps - n).abs() > 1e-9 * n {
+                    c.fail(
+                        "plant.actuation.offset",
+                        offset,
+                        &format!(
+                            "must be a whole number of plant steps h = {h} (offset/h = {steps}; nearest: {})",
+                            n * h
+                        ),
+                        None,
+                    );
+                    Actuation::Arrival
+                } else {
+                    Actuation::Deadline {
+                        offset_steps: n as u64,
+                    }
+                }
+            }
+        };
         let mut driver_command = None;
         if let Some(d) = &self.driver {
             match d.get("command") {
@@ -845,6 +922,7 @@ impl ScenarioFile {
             publish_every,
             safe_command,
             watchdog_periods,
+            actuation,
             faults: self.faults,
             driver_command,
             warnings,

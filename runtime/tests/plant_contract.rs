@@ -3,7 +3,8 @@
 //! test double with an actuator latency and a lagging sensor, the traits'
 //! two shapes).
 
-use tauguard::plant::io::{Never, SimDevice};
+use tauguard::plant::io::Never;
+use tauguard::plant::SimDevice;
 use tauguard::plant::{Actuator, Measurement, Sensor, SimPlant, Tick};
 use tauguard::Scenario;
 

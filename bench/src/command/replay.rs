@@ -5,8 +5,9 @@
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use tauguard::engine::SampleRecord;
-use tauguard::{record, replay, Scenario};
+use tauguard::report::{RunMode, RunReport};
+use tauguard::rows::{self, SampleRecord};
+use tauguard::{engine, replay, Scenario};
 
 use crate::cli::ReplayArgs;
 use crate::{plot, print};
@@ -30,36 +31,37 @@ fn first_difference(a: &[SampleRecord], b: &[SampleRecord]) -> Option<usize> {
 pub fn run(a: ReplayArgs) -> Result<ExitCode> {
     let src = &a.run_dir;
     let scn = Scenario::load(&src.join("scenario.toml"))?;
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(src.join("summary.json")).context("reading summary.json")?,
-    )?;
+    let path = src.join("summary.json");
+    let recorded_report: RunReport = serde_json::from_str(
+        &std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("{} is not a tauguard run report", path.display()))?;
     anyhow::ensure!(
-        summary["mode"] == "realtime",
+        recorded_report.summary.mode == RunMode::Realtime,
         "{} is not a realtime run (mode {})",
         src.display(),
-        summary["mode"]
+        recorded_report.summary.mode
     );
-    let steps = summary["plant_steps"]
-        .as_u64()
-        .context("summary.json has no plant_steps")?;
-    let events = replay::read_timing(&src.join("timing.csv")).context("reading timing.csv")?;
-    let recorded =
-        record::read_samples_csv(&src.join("samples.csv")).context("reading samples.csv")?;
-    let result = replay::replay(&scn, &events, steps);
+    let steps = recorded_report.summary.plant_steps;
+    let timing = rows::read_timing(&src.join("timing.csv")).context("reading timing.csv")?;
+    let recorded = rows::read_samples(&src.join("samples.csv")).context("reading samples.csv")?;
+    let result = replay::replay(&scn, &timing, steps);
     let dir = a.out.unwrap_or_else(|| src.join("replay"));
-    record::write_run(&dir, &scn, &result)?;
+    let report = engine::write_run(&dir, &scn, &result)?;
+    let samples = result.samples();
     if !a.no_plot {
-        plot::run_plots(&dir, &scn, &result.samples, &result.trajectory)?;
+        plot::run_plots(&dir, &scn, &samples, &result.records().trajectory)?;
     }
-    print::summary(&result.summary);
+    print::summary(&report);
+    print::verdict(&report);
     println!(
-        "replayed      {} commands over {} plant steps from {}",
-        events.len(),
+        "replayed      {} timing rows over {} plant steps from {}",
+        timing.len(),
         steps,
         src.join("timing.csv").display()
     );
     println!("run folder    {}", dir.display());
-    match first_difference(&recorded, &result.samples) {
+    match first_difference(&recorded, &samples) {
         None => {
             println!(
                 "REPRODUCED    all {} recorded samples, bit for bit",
@@ -68,10 +70,18 @@ pub fn run(a: ReplayArgs) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Some(i) => {
+            let show = |r: Option<&SampleRecord>| {
+                r.map_or("(none)".to_string(), |r| {
+                    format!(
+                        "k {} t_k {} x_k {} u_k {} steps {}",
+                        r.k, r.t, r.x, r.u, r.steps
+                    )
+                })
+            };
             println!(
-                "DIFFERS       at sample {i}: recorded {:?}, replayed {:?}",
-                recorded.get(i),
-                result.samples.get(i)
+                "DIFFERS       at sample {i}: recorded {}, replayed {}",
+                show(recorded.get(i)),
+                show(samples.get(i))
             );
             Ok(ExitCode::from(1))
         }

@@ -6,9 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use plotters::style::{RGBColor, RED};
-use tauguard::engine::Summary;
 use tauguard::histo::{read_interval_log, NsHistogram};
-use tauguard::{record, Scenario};
+use tauguard::report::RunReport;
+use tauguard::{rows, Scenario};
 
 use crate::cli::ReportArgs;
 use crate::plot::{self, Marker};
@@ -21,25 +21,21 @@ fn tag(log: &[(String, NsHistogram)], name: &str) -> Option<NsHistogram> {
 /// Print (and plot) a finished run.
 pub fn run(a: ReportArgs) -> Result<ExitCode> {
     let dir = &a.run_dir;
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("summary.json"))
-            .with_context(|| format!("reading {}/summary.json", dir.display()))?,
-    )
-    .context("summary.json is not JSON")?;
-    let s: Summary =
-        serde_json::from_value(summary.clone()).context("summary.json lacks the loop summary")?;
-    print::summary(&s);
-    let realtime = s.mode == "realtime";
+    let path = dir.join("summary.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let r: RunReport = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a tauguard run report", path.display()))?;
+    print::summary(&r);
+    let realtime = r.summary.mode == tauguard::report::RunMode::Realtime;
     if realtime {
-        print::timing_tables(&summary);
+        print::timing_tables(&r);
     }
-    if let Some(v) = summary["verdict"].as_str() {
-        println!("VERDICT       {v}");
-    }
+    print::verdict(&r);
     if a.plot {
         let scn = Scenario::load(&dir.join("scenario.toml"))?;
-        let samples = record::read_samples_csv(&dir.join("samples.csv"))?;
-        let traj = record::read_trajectory_csv(&dir.join("trajectory.csv"))?;
+        let samples = rows::read_samples(&dir.join("samples.csv"))?;
+        let traj = rows::read_trajectory(&dir.join("trajectory.csv"))?;
         plot::run_plots(dir, &scn, &samples, &traj)?;
         if realtime {
             let plant = read_interval_log(&dir.join("plant.hlog"))?;

@@ -4,9 +4,8 @@
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use tauguard::engine::Summary;
 use tauguard::launch::{self, LaunchSpec, ProcessCommand};
-use tauguard::record;
+use tauguard::{records, rows};
 
 use crate::cli::RunArgs;
 use crate::{plot, print};
@@ -65,7 +64,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     let dir = a
         .out
         .clone()
-        .unwrap_or_else(|| record::default_run_dir(&scn.name));
+        .unwrap_or_else(|| records::default_run_dir(&scn.name));
     let spec = LaunchSpec {
         dir: dir.clone(),
         mode: a.mode,
@@ -76,12 +75,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
     let outcome =
         launch::launch_with_stop(&scn, &spec, &stop).context("launching the processes")?;
-    let summary = launch::gather(&dir, &outcome).context("gathering the run folder")?;
+    let report =
+        launch::gather(&scn, &dir, a.mode, &outcome).context("gathering the run folder")?;
     if outcome.interrupted {
-        eprintln!(
-            "run INTERRUPTED: {}",
-            summary["verdict"].as_str().unwrap_or("")
-        );
+        eprintln!("run INTERRUPTED: {}", report.verdict_line());
         eprintln!("  {} / {}", outcome.plant.how, outcome.controller.how);
         eprintln!(
             "run folder    {} (records up to the interruption)",
@@ -112,32 +109,24 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             .unwrap_or(3);
         return Ok(ExitCode::from(code.clamp(1, 255) as u8));
     }
-    let s: Summary =
-        serde_json::from_value(summary.clone()).context("reading the plant's summary")?;
     if !a.no_plot {
-        let samples = record::read_samples_csv(&dir.join("samples.csv"))?;
-        let traj = record::read_trajectory_csv(&dir.join("trajectory.csv"))?;
+        let samples = rows::read_samples(&dir.join("samples.csv"))?;
+        let traj = rows::read_trajectory(&dir.join("trajectory.csv"))?;
         plot::run_plots(&dir, &scn, &samples, &traj)?;
     }
-    print::summary(&s);
+    print::summary(&report);
     if a.mode == tauguard::Mode::Realtime {
-        print::timing_tables(&summary);
-        if let Some(v) = summary["verdict"].as_str() {
-            println!("VERDICT       {v}");
-        }
+        print::timing_tables(&report);
     }
-    if let Some(rtt) = summary.pointer("/plant/handshake_rtt_ns") {
-        let g = |k: &str| rtt.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+    if let Some(rtt) = report.plant.as_ref().and_then(|p| p.handshake_rtt_ns) {
         println!(
             "handshake     round trip p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
-            g("p50"),
-            g("p99"),
-            g("p999"),
-            g("max")
+            rtt.p50, rtt.p99, rtt.p999, rtt.max
         );
     }
+    print::verdict(&report);
     println!("run folder    {}", dir.display());
-    Ok(if s.held() || !a.check {
+    Ok(if report.passes() || !a.check {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use tauguard::{engine, record};
+use tauguard::{engine, records};
 
 use crate::cli::SimArgs;
 use crate::{plot, print};
@@ -49,22 +49,29 @@ impl LateBar {
     }
 }
 
-/// Simulate, write the run folder, print the summary.
+/// Simulate, write the run folder, print the summary and the verdict.
 pub fn run(a: SimArgs) -> Result<ExitCode> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
-    let dir = a.out.unwrap_or_else(|| record::default_run_dir(&scn.name));
+    let dir = a.out.unwrap_or_else(|| records::default_run_dir(&scn.name));
     let mut bar = LateBar::new(&scn.name);
-    let result = engine::run_in_process(&scn, |f| bar.set(f));
+    let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
+    let verifier = tauguard::premise::verifier(&scn);
+    let result = engine::run_with(&scn, &stop, verifier.as_deref(), |f| bar.set(f));
     bar.finish();
-    record::write_run(&dir, &scn, &result)
+    let report = engine::write_run(&dir, &scn, &result)
         .with_context(|| format!("writing run folder {}", dir.display()))?;
     if !a.no_plot {
-        plot::run_plots(&dir, &scn, &result.samples, &result.trajectory)?;
+        let samples = result.samples();
+        plot::run_plots(&dir, &scn, &samples, &result.records().trajectory)?;
     }
-    print::summary(&result.summary);
+    print::summary(&report);
+    print::verdict(&report);
     println!("run folder    {}", dir.display());
-    Ok(if result.summary.held() || !a.check {
+    if report.interrupted {
+        return Ok(ExitCode::from(tauguard::exit::INTERRUPTED));
+    }
+    Ok(if report.passes() || !a.check {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use serde_json::{json, Value};
 use tauguard::launch::{self, LaunchSpec};
-use tauguard::{record, Mode};
+use tauguard::{records as record, Mode};
 
 use crate::cli::SoakArgs;
 use crate::command::run::self_role;
@@ -99,7 +99,7 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     let outcome = handle
         .join()
         .map_err(|_| anyhow::anyhow!("launcher thread panicked"))??;
-    let s = launch::gather(&dir, &outcome)?;
+    let s = launch::gather(&scn, &dir, tauguard::Mode::Realtime, &outcome)?;
 
     // Memory growth after the first 10% of the run (start-up allocations excluded).
     let warm = mem
@@ -137,43 +137,43 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
         .copied()
         .filter(|k| k + 3 < k_max)
         .collect();
-    let p = &s["plant"];
-    let c = &s["controller"];
-    let dropped: u64 = p["recorders"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .map(|r| r[1]["dropped"].as_u64().unwrap_or(0))
-        .sum::<u64>()
-        + c.pointer("/recorder/dropped")
-            .and_then(Value::as_u64)
-            .unwrap_or(0);
+    let dropped: u64 = s.plant.as_ref().map_or(0, |p| {
+        p.recorders.iter().map(|(_, r)| r.dropped).sum::<u64>()
+    }) + s
+        .controller
+        .as_ref()
+        .and_then(|c| c.recorder)
+        .map_or(0, |r| r.dropped);
+    let costs = s.plant.as_ref().and_then(|p| p.costs);
+    let cm = s.controller.as_ref().and_then(|c| c.monitor);
+    let counts = s.timing.counts;
     let anomalies = json!({
-        "holds": p.pointer("/monitor/counts/holds"),
-        "holds_over_tau_star": p.pointer("/monitor/counts/over_tau_star"),
-        "holds_over_1_1_tau": p.pointer("/monitor/counts/over_1_1_tau"),
-        "holds_over_2_tau": p.pointer("/monitor/counts/over_2_tau"),
-        "superseded_commands": p.pointer("/monitor/superseded"),
-        "duplicate_commands": p.get("duplicate_commands"),
-        "k_gaps_at_plant": p.get("k_gaps"),
-        "non_finite_commands": p.get("non_finite_commands"),
-        "late_plant_steps": p.pointer("/catch_up/late_steps"),
-        "catch_up_episodes": p.pointer("/catch_up/episodes"),
-        "max_plant_deficit_ns": p.pointer("/catch_up/max_deficit_ns"),
-        "watchdog_engaged": p.pointer("/watchdog/engaged"),
-        "excursions_assumption_broken": p.pointer("/excursions/assumption_broken"),
-        "excursions_model_error": p.pointer("/excursions/model_error"),
-        "controller_overruns": c.pointer("/monitor/overruns"),
-        "controller_missed_samples": c.pointer("/monitor/missed"),
-        "controller_stale_ticks": c.get("stale_skipped"),
-        "non_finite_states": c.get("non_finite_states"),
+        "holds": counts.holds,
+        "holds_over_tau_star": counts.over_tau_star,
+        "holds_over_1_1_tau": counts.over_1_1_tau,
+        "holds_over_2_tau": counts.over_2_tau,
+        "delayed_commands": counts.delayed,
+        "superseded_commands": s.commands.superseded,
+        "duplicate_commands": s.commands.duplicate_commands,
+        "k_gaps_at_plant": s.commands.k_gaps,
+        "non_finite_commands": s.commands.non_finite_commands,
+        "late_plant_steps": costs.map(|c| c.catch_up.late_steps),
+        "catch_up_episodes": costs.map(|c| c.catch_up.episodes),
+        "max_plant_deficit_ns": costs.map(|c| c.catch_up.max_deficit_ns),
+        "watchdog_engaged": s.watchdog.engaged,
+        "excursions_assumption_broken": s.excursion_classes.assumption_broken,
+        "excursions_model_error": s.excursion_classes.model_error,
+        "controller_overruns": cm.map(|m| m.overruns),
+        "controller_missed_samples": cm.map(|m| m.missed),
+        "controller_stale_ticks": s.controller.as_ref().map(|c| c.stale_skipped),
+        "non_finite_states": s.controller.as_ref().map(|c| c.non_finite_states),
         "records_dropped": dropped,
     });
     let report = json!({
         "scenario": scn.name,
         "minutes": a.minutes,
-        "complete": s["complete"],
-        "verdict": s["verdict"],
+        "complete": s.complete,
+        "verdict": s.verdict_line(),
         "memory": memory,
         "samples_sent": sent.len(),
         "samples_seen_by_plant": seen.len(),

@@ -48,7 +48,7 @@ fn probe(base: &Scenario, s: f64) -> Result<[bool; 3]> {
         .validate()
         .map_err(|e| anyhow::anyhow!("sweep scenario: {e:?}"))?;
     let r = run_in_process(&scn, |_| {});
-    Ok(LEVELS.map(|l| held(&r.summary, l)))
+    Ok(LEVELS.map(|l| held(r.summary(), l)))
 }
 
 /// The sweep's result for one level.
@@ -152,7 +152,7 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     out.insert("tau".into(), json!(scn.tau));
     if let Some(dir) = a.out {
         std::fs::create_dir_all(&dir)?;
-        tauguard::record::write_json(&dir.join("sweep.json"), &serde_json::Value::Object(out))?;
+        tauguard::records::write_json(&dir.join("sweep.json"), &serde_json::Value::Object(out))?;
         println!("sweep table   {}", dir.join("sweep.json").display());
     }
     Ok(ExitCode::SUCCESS)

@@ -151,7 +151,7 @@ impl Device for SimDevice {
         from: Tick,
         to: Tick,
         obs: &mut StepObserver,
-    ) -> Result<Measurement, Never> {
+    ) -> Result<(Tick, Measurement), Never> {
         debug_assert_eq!(from, self.plant.steps());
         let mut n = from;
         let mut x = self.plant.x();
@@ -162,7 +162,7 @@ impl Device for SimDevice {
                 break;
             }
         }
-        Ok(Measurement { tick: n, x })
+        Ok((n, Measurement { tick: n, x }))
     }
 }
 
@@ -204,7 +204,7 @@ mod tests {
                     dev.write(u, 0.0, from).unwrap();
                     let mut n = from;
                     while n < from + steps {
-                        n = dev.advance(n, from + steps, &mut obs).unwrap().tick;
+                        n = dev.advance(n, from + steps, &mut obs).unwrap().0;
                     }
                     assert_eq!(
                         a.x().to_bits(),

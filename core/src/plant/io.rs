@@ -89,22 +89,24 @@ pub trait Device: Sensor + Actuator {
 
     /// Advance from tick `from` towards `to`, handing the state at every
     /// tick in `(from, to]` to `obs`, and stop right after a tick at which
-    /// `obs.observe` returned true. Returns the measurement of the last tick
-    /// reached. Default: [`Sensor::read`] once per tick.
+    /// `obs.observe` returned true. Returns the tick reached and the
+    /// measurement read there (whose own tick may lag it: a sensor returns
+    /// when its value was taken). Default: [`Sensor::read`] once per tick.
     fn advance(
         &mut self,
         from: Tick,
         to: Tick,
         obs: &mut StepObserver,
-    ) -> Result<Measurement, <Self as Sensor>::Error> {
-        let mut m = Measurement { tick: from, x: 0.0 };
+    ) -> Result<(Tick, Measurement), <Self as Sensor>::Error> {
+        let mut reached = (from, Measurement { tick: from, x: 0.0 });
         for n in from..to {
-            m = self.read(n + 1)?;
+            let m = self.read(n + 1)?;
+            reached = (n + 1, m);
             if obs.observe(n + 1, m.x) {
                 break;
             }
         }
-        Ok(m)
+        Ok(reached)
     }
 }
 
@@ -117,7 +119,7 @@ impl<T: Device + ?Sized> Device for &mut T {
         from: Tick,
         to: Tick,
         obs: &mut StepObserver,
-    ) -> Result<Measurement, <Self as Sensor>::Error> {
+    ) -> Result<(Tick, Measurement), <Self as Sensor>::Error> {
         (**self).advance(from, to, obs)
     }
 }

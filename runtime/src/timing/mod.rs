@@ -20,8 +20,53 @@ pub fn mono_ns() -> u64 {
     }
 }
 
+/// A clock the realtime plant paces itself against.
+pub trait Clock {
+    /// Now, ns.
+    fn now_ns(&self) -> u64;
+    /// Wait until `deadline_ns`; returns the time it returned at.
+    fn wait_until(&mut self, deadline_ns: u64) -> u64;
+}
+
+/// CLOCK_MONOTONIC, waited on by spinning (the plant owns its core).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Monotonic;
+
+impl Clock for Monotonic {
+    #[inline]
+    fn now_ns(&self) -> u64 {
+        mono_ns()
+    }
+    #[inline]
+    fn wait_until(&mut self, deadline_ns: u64) -> u64 {
+        let mut now = mono_ns();
+        while now < deadline_ns {
+            std::hint::spin_loop();
+            now = mono_ns();
+        }
+        now
+    }
+}
+
+/// Simulated time: every wait returns at once, exactly at its deadline (a
+/// realtime schedule run as fast as the machine goes, for tests).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Simulated {
+    now: u64,
+}
+
+impl Clock for Simulated {
+    fn now_ns(&self) -> u64 {
+        self.now
+    }
+    fn wait_until(&mut self, deadline_ns: u64) -> u64 {
+        self.now = self.now.max(deadline_ns);
+        self.now
+    }
+}
+
 /// Outcome of pinning to a core.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PinOutcome {
     /// The core asked for.
     pub core: usize,

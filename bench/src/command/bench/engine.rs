@@ -6,7 +6,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::json;
 use tauguard::control::{ControlLaw, Law};
 use tauguard::engine;
@@ -76,7 +76,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
         b_naive.add(t.elapsed().as_secs_f64(), n);
 
         let r = engine::run_in_process(&scn, |_| {});
-        b_engine.add(r.summary.wall_seconds, r.summary.plant_steps);
+        b_engine.add(r.summary().wall_seconds, r.summary().plant_steps);
 
         if !a.no_lockstep {
             let run_dir = dir.join(format!("lockstep-{rep}"));
@@ -94,11 +94,15 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
                 out.plant.how,
                 out.controller.how
             );
-            let s = launch::gather(&run_dir, &out)?;
-            let wall = s["wall_seconds"].as_f64().context("wall_seconds")?;
-            let steps = s["plant_steps"].as_u64().context("plant_steps")?;
+            let s = launch::gather(&scn, &run_dir, Mode::Lockstep, &out)?;
+            let wall = s.summary.wall_seconds;
+            let steps = s.summary.plant_steps;
             if wall < b_lock.wall {
-                rtt = s.pointer("/plant/handshake_rtt_ns").cloned();
+                rtt = s
+                    .plant
+                    .as_ref()
+                    .and_then(|p| p.handshake_rtt_ns)
+                    .map(|p| serde_json::to_value(p).unwrap_or_default());
                 best_run = Some(run_dir.clone());
             }
             b_lock.add(wall, steps);

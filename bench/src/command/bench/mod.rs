@@ -36,5 +36,5 @@ pub fn out_dir(name: &str, given: Option<PathBuf>) -> std::io::Result<PathBuf> {
 
 /// Write the bench's table as JSON.
 pub fn write_table(dir: &Path, name: &str, value: &serde_json::Value) -> std::io::Result<()> {
-    tauguard::record::write_json(&dir.join(format!("{name}.json")), value)
+    tauguard::records::write_json(&dir.join(format!("{name}.json")), value)
 }

@@ -158,7 +158,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
                 out.plant.how,
                 out.controller.how
             );
-            let s = launch::gather(&run_dir, &out)?;
+            let s = launch::gather(&variant, &run_dir, Mode::Realtime, &out)?;
             let log =
                 read_interval_log(&run_dir.join("controller.hlog")).context("controller.hlog")?;
             let get = |t: &str| {
@@ -173,19 +173,20 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
             e.latency.add(&get("wake_latency_ns"));
             e.period_error.add(&get("period_error_ns"));
             let fifo_ok = s
-                .pointer("/controller/certificate/knobs")
-                .and_then(|k| k.as_array())
-                .and_then(|k| k.iter().find(|k| k["knob"] == "sched_fifo"))
-                .map(|k| k["took_effect"] == true)
-                .unwrap_or(false);
+                .controller
+                .as_ref()
+                .and_then(|c| c.certificate.as_ref())
+                .and_then(|c| c.knobs.iter().find(|k| k.knob == "sched_fifo"))
+                .is_some_and(|k| k.took_effect);
+            let costs = s.plant.as_ref().and_then(|p| p.costs);
             budget.push(json!({
                 "strategy": kind_name(kind),
                 "round": round,
                 "controller_fifo": fifo_ok,
-                "plant_step_budget_use_p50_p99": s.pointer("/plant/step_budget_use"),
-                "plant_step_cost_ns": s.pointer("/plant/step_cost_ns"),
-                "plant_publish_cost_ns": s.pointer("/plant/publish_cost_ns"),
-                "plant_late_steps": s.pointer("/plant/catch_up/late_steps"),
+                "plant_step_budget_use_p50_p99": costs.map(|c| c.step_budget_use),
+                "plant_step_cost_ns": costs.map(|c| c.step_cost_ns),
+                "plant_publish_cost_ns": costs.map(|c| c.publish_cost_ns),
+                "plant_late_steps": costs.map(|c| c.catch_up.late_steps),
             }));
         }
     }

@@ -1,6 +1,7 @@
 //! Recording off the hot path: a loop hands rows to a writer thread through
-//! a bounded lock-free queue and never blocks on I/O; a row that could not
-//! be queued is counted and reported, never silently lost. The writer polls
+//! a bounded lock-free queue. A realtime loop never blocks on it: a row that
+//! could not be queued is counted and reported, never silently lost; a
+//! lockstep loop, which has no deadline, waits for room instead. The writer polls
 //! the queue every 10 ms rather than blocking on it, so a push never has a
 //! sleeping thread to wake (no futex syscall in the loop, no wake-up on the
 //! loop's core). It writes whole lines, so a crash leaves a file that ends
@@ -14,12 +15,15 @@ use std::time::Duration;
 
 use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError};
 
-/// A record that is one CSV row.
-pub trait CsvRow: Send + 'static {
-    /// The file's header line (no newline).
-    const HEADER: &'static str;
-    /// Append the row, with its newline, to `out`.
-    fn write_row(&self, out: &mut String);
+pub use crate::rows::CsvRow;
+
+/// What a full queue does to a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overflow {
+    /// Drop it and count it (realtime: the loop must not wait).
+    Drop,
+    /// Wait for room (lockstep: every row must be kept).
+    Block,
 }
 
 /// What a recorder did.
@@ -34,6 +38,7 @@ pub struct RecorderStats {
 /// A CSV file written by its own thread.
 pub struct Recorder<T: CsvRow> {
     tx: Option<Sender<T>>,
+    overflow: Overflow,
     dropped: u64,
     handle: Option<JoinHandle<io::Result<u64>>>,
     path: PathBuf,
@@ -42,7 +47,11 @@ pub struct Recorder<T: CsvRow> {
 /// How often the writer looks at its queue.
 pub const POLL: Duration = Duration::from_millis(10);
 
-fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64> {
+fn writer<T: CsvRow>(
+    mut file: std::fs::File,
+    rx: Receiver<T>,
+    overflow: Overflow,
+) -> io::Result<u64> {
     let mut buf = String::with_capacity(1 << 17);
     let mut written = 0u64;
     let _ = writeln!(buf, "{}", T::HEADER);
@@ -72,7 +81,19 @@ fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64
         if closed {
             break;
         }
-        std::thread::sleep(POLL);
+        match overflow {
+            // Nothing waits on a realtime loop's queue: poll it.
+            Overflow::Drop => std::thread::sleep(POLL),
+            // A blocked lockstep loop waits for room: wake on the next row.
+            Overflow::Block => match rx.recv_timeout(POLL) {
+                Ok(r) => {
+                    r.write_row(&mut buf);
+                    written += 1;
+                }
+                Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+                Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
+            },
+        }
     }
     file.sync_all()?;
     Ok(written)
@@ -83,7 +104,12 @@ impl<T: CsvRow> Recorder<T> {
     /// `capacity` rows, pinned to `core` when given (keep it off the
     /// plant's core: the plant spins there and every preemption is a late
     /// step).
-    pub fn spawn(path: &Path, capacity: usize, core: Option<usize>) -> io::Result<Self> {
+    pub fn spawn(
+        path: &Path,
+        capacity: usize,
+        core: Option<usize>,
+        overflow: Overflow,
+    ) -> io::Result<Self> {
         let file = std::fs::File::create(path)?;
         let (tx, rx) = bounded::<T>(capacity.max(16));
         let handle = std::thread::Builder::new()
@@ -92,21 +118,27 @@ impl<T: CsvRow> Recorder<T> {
                 if let Some(core) = core {
                     crate::timing::pin_to_core(core);
                 }
-                writer(file, rx)
+                writer(file, rx, overflow)
             })?;
         Ok(Recorder {
             tx: Some(tx),
+            overflow,
             dropped: 0,
             handle: Some(handle),
             path: path.to_path_buf(),
         })
     }
 
-    /// Queue a row; never blocks. A full queue counts the row as dropped.
+    /// Queue a row. With [`Overflow::Drop`] it never blocks and a full
+    /// queue counts the row as dropped; with [`Overflow::Block`] it waits.
     #[inline]
     pub fn push(&mut self, r: T) {
         if let Some(tx) = &self.tx {
-            if tx.try_send(r).is_err() {
+            let sent = match self.overflow {
+                Overflow::Drop => tx.try_send(r).is_ok(),
+                Overflow::Block => tx.send(r).is_ok(),
+            };
+            if !sent {
                 self.dropped += 1;
             }
         }
@@ -160,7 +192,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("r.csv");
         // A tiny queue and a burst: some rows must be dropped, all are accounted for.
-        let mut r = Recorder::spawn(&p, 16, None).unwrap();
+        let mut r = Recorder::spawn(&p, 16, None, Overflow::Drop).unwrap();
         for i in 0..100_000 {
             r.push(Row(i));
         }
@@ -171,6 +203,13 @@ mod tests {
         // Rows that made it are in order.
         let v: Vec<u64> = text.lines().skip(1).map(|l| l.parse().unwrap()).collect();
         assert!(v.windows(2).all(|w| w[0] < w[1]));
+        // Blocking: nothing is dropped.
+        let mut r = Recorder::spawn(&p, 16, None, Overflow::Block).unwrap();
+        for i in 0..100_000 {
+            r.push(Row(i));
+        }
+        let st = r.finish().unwrap();
+        assert_eq!((st.written, st.dropped), (100_000, 0));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,0 +1,114 @@
+//! The lockstep plant's side of the wire: publish `x_k`, wait for the
+//! command with the same `k` (counting and dropping the others), with the
+//! peer's liveness watched and the stop flag honoured while waiting.
+
+use std::time::Duration;
+
+use super::sampled::CommandSource;
+use crate::histo::NsHistogram;
+use crate::outcome::End;
+use crate::plant::Tick;
+use crate::stop::StopFlag;
+use crate::timing::mono_ns;
+use crate::transport::{msg, PlantLink, PlantState, WaitError};
+
+/// Commands the lockstep plant dropped, by why.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Dropped {
+    /// Repeating the sample index just received.
+    pub duplicate: u64,
+    /// Older than the one awaited.
+    pub out_of_order: u64,
+    /// Newer than the one awaited.
+    pub unexpected: u64,
+}
+
+/// `u_k` from the controller process over the run's link.
+pub struct LinkSource<'a> {
+    link: &'a mut PlantLink,
+    stop: StopFlag,
+    timeout: Duration,
+    h: f64,
+    sent_ns: u64,
+    step: Tick,
+    /// The last command received and its k (published with each state).
+    last_u: f64,
+    last_k: Option<u64>,
+    /// Publish of `x_k` to receipt of `u_k`.
+    pub rtt: NsHistogram,
+    /// Commands dropped.
+    pub dropped: Dropped,
+}
+
+impl<'a> LinkSource<'a> {
+    /// A source over `link`; a silent peer is hung after `timeout`.
+    pub fn new(
+        link: &'a mut PlantLink,
+        stop: StopFlag,
+        timeout: Duration,
+        h: f64,
+        safe: f64,
+    ) -> Self {
+        LinkSource {
+            link,
+            stop,
+            timeout,
+            h,
+            sent_ns: 0,
+            step: 0,
+            last_u: safe,
+            last_k: None,
+            rtt: NsHistogram::new(),
+            dropped: Dropped::default(),
+        }
+    }
+}
+
+impl CommandSource for LinkSource<'_> {
+    fn request(&mut self, k: u64, step: Tick, x: f64) -> Result<(), End> {
+        let mut m = PlantState::new();
+        m.seq = k;
+        m.step = step;
+        m.t = step as f64 * self.h;
+        m.x = x;
+        m.u_applied = self.last_u;
+        m.u_k = self.last_k.unwrap_or(msg::NO_COMMAND);
+        self.sent_ns = mono_ns();
+        m.mono_ns = self.sent_ns;
+        self.step = step;
+        self.link.send(m).map_err(|e| End::Failed(e.into()))
+    }
+
+    fn receive(&mut self, k: u64) -> Result<f64, End> {
+        let last = self.last_k;
+        let d = &mut self.dropped;
+        let got = self.link.recv_until(self.timeout, |c| {
+            let ok = c.k == k || c.flags & msg::CMD_FINAL != 0;
+            if !ok {
+                if Some(c.k) == last {
+                    d.duplicate += 1;
+                } else if c.k < k {
+                    d.out_of_order += 1;
+                } else {
+                    d.unexpected += 1;
+                }
+            }
+            ok
+        });
+        let c = match got {
+            Ok(c) => c,
+            Err(WaitError::Stopped) => {
+                return Err(End::interrupted(&self.stop, false, self.last_k, self.step))
+            }
+            Err(e) => return Err(End::Failed(e.into())),
+        };
+        if c.flags & msg::CMD_FINAL != 0 {
+            // The controller stopped before the run's end: it was interrupted.
+            return Err(End::interrupted(&self.stop, true, self.last_k, self.step));
+        }
+        self.rtt.record(mono_ns().saturating_sub(self.sent_ns));
+        self.last_u = c.u;
+        self.last_k = Some(k);
+        Ok(c.u)
+    }
+}

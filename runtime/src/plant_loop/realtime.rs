@@ -1,0 +1,297 @@
+//! The realtime schedule: the plant ticks at `h` against a clock on its own
+//! core and nobody waits for anybody. Each tick it takes the commands that
+//! arrived (effective on arrival, or at their deadline with deadline
+//! actuation), applies what is due, runs the watchdog, advances one step and
+//! publishes its state.
+//!
+//! Catch-up policy: a step is due at `t0 + (n+1) h`. When the plant is
+//! behind (the VM stalled it), it runs the overdue steps back to back, each
+//! with the command current when that step runs, until it is on time again;
+//! every step that ran more than one h late is counted, with the largest
+//! deficit. Simulated time never skips. While behind, the state is
+//! published every 32 steps instead of every step.
+//!
+//! Deadline actuation (logical execution time): the plant latches the state
+//! of step `k m` as sample `k` and publishes only those; it applies `u_k`
+//! exactly at step `k m + D`. A command that arrives after that is applied
+//! on arrival and counted late.
+
+use std::time::Duration;
+
+use super::{Pending, PlantLoop};
+use crate::histo::NsHistogram;
+use crate::outcome::End;
+use crate::plant::{Device, Tick};
+use crate::records::Records;
+use crate::report::{CatchUp, CostTables};
+use crate::scenario::Actuation;
+use crate::stop::StopFlag;
+use crate::timing::Clock;
+use crate::transport::{self, msg, PlantLink, PlantState};
+
+/// Delay between the handshake and plant step 0, so the controller can
+/// read the start time and sleep until it.
+pub const START_DELAY_NS: u64 = 50_000_000;
+/// While catching up, publish the state every this many steps.
+const CATCH_UP_PUBLISH: u64 = 32;
+/// Measure the cost of one publication every this many steps.
+const PUBLISH_COST_EVERY: u64 = 256;
+/// Look at a silent controller's liveness every this many ns.
+const PEER_CHECK_NS: u64 = 20_000_000;
+
+/// What the realtime schedule measured of itself.
+#[derive(Debug, Clone, Default)]
+pub struct RealtimeCosts {
+    /// Catch-up accounting.
+    pub catch_up: CatchUp,
+    /// One plant step (command check, integration, watch, publish), ns.
+    pub step_cost_ns: NsHistogram,
+    /// The steps that applied a command, ns.
+    pub command_step_cost_ns: NsHistogram,
+    /// One publication of the state, ns (every 256 steps).
+    pub publish_cost_ns: NsHistogram,
+    /// The controller said it ended.
+    pub controller_done: bool,
+    /// CLOCK_MONOTONIC of step 0.
+    pub t0_ns: u64,
+    /// Publications.
+    pub published: u64,
+}
+
+impl RealtimeCosts {
+    /// The tables, for step `h_ns`.
+    pub fn tables(&self, h_ns: u64) -> CostTables {
+        let sc = self.step_cost_ns.percentiles();
+        CostTables {
+            catch_up: self.catch_up,
+            step_cost_ns: sc,
+            step_budget_use: (
+                sc.p50 as f64 / h_ns.max(1) as f64,
+                sc.p99 as f64 / h_ns.max(1) as f64,
+            ),
+            command_step_cost_ns: self.command_step_cost_ns.percentiles(),
+            publish_cost_ns: self.publish_cost_ns.percentiles(),
+        }
+    }
+}
+
+/// The plant's realtime schedule over its link.
+pub struct Realtime<'a, K: Clock> {
+    /// The link.
+    pub link: &'a mut PlantLink,
+    /// The clock (monotonic; a simulated one runs unpaced).
+    pub clock: K,
+    /// SIGINT/SIGTERM.
+    pub stop: StopFlag,
+    /// Seconds of controller silence before it is declared hung.
+    pub peer_timeout: f64,
+    /// Costs.
+    pub costs: RealtimeCosts,
+    /// Publication counter.
+    pub seq: u64,
+}
+
+impl<K: Clock> Realtime<'_, K> {
+    fn publish<D: Device, R: Records>(
+        &mut self,
+        lp: &PlantLoop<'_, D, R>,
+        seq: u64,
+        step: Tick,
+        x: f64,
+        now: u64,
+    ) -> Result<(), End> {
+        let (u, k) = lp.command();
+        let mut m = PlantState::new();
+        if lp.safe() {
+            m.flags = msg::STATE_SAFE;
+        }
+        m.seq = seq;
+        m.step = step;
+        m.t = step as f64 * lp.scn.plant.h;
+        m.x = x;
+        m.u_applied = u;
+        m.u_k = k.unwrap_or(msg::NO_COMMAND);
+        m.mono_ns = now;
+        m.t0_ns = self.costs.t0_ns;
+        self.costs.published += 1;
+        self.link.send(m).map_err(|e| End::Failed(e.into()))
+    }
+
+    /// Take the commands that arrived; returns whether one did.
+    fn receive<D: Device, R: Records>(
+        &mut self,
+        lp: &mut PlantLoop<'_, D, R>,
+        last_k: &mut Option<u64>,
+        now: u64,
+    ) -> Result<bool, End> {
+        let n = lp.n();
+        let mut got = false;
+        loop {
+            let c = match self.link.try_recv() {
+                Ok(Some(c)) => c,
+                Ok(None) => return Ok(got),
+                Err(e) => return Err(End::Failed(e.into())),
+            };
+            if c.flags & msg::CMD_FINAL != 0 {
+                self.costs.controller_done = true;
+                if c.flags & msg::CMD_STOP != 0 {
+                    return Err(End::interrupted(&self.stop, true, lp.command().1, n));
+                }
+                continue;
+            }
+            if last_k.is_some_and(|l| c.k <= l) {
+                if Some(c.k) == *last_k {
+                    lp.counters.duplicate_commands += 1;
+                } else {
+                    lp.counters.out_of_order_commands += 1;
+                }
+                continue;
+            }
+            *last_k = Some(c.k);
+            let f = lp.plan().at(c.k);
+            lp.note_faults(c.k, c.state_step, f);
+            if f.drop {
+                lp.counters.dropped_by_faults += 1;
+                continue;
+            }
+            let mut effect = n + f.delay_steps;
+            if let Actuation::Deadline { offset_steps } = lp.scn.actuation {
+                let due = c.state_step + offset_steps;
+                if due < n {
+                    lp.counters.late_commands += 1;
+                }
+                effect = effect.max(due);
+            }
+            lp.on_sample(c.k, c.state_step, c.x_sampled);
+            lp.queue(Pending {
+                k: c.k,
+                sample_step: c.state_step,
+                effect_step: effect,
+                u: c.u,
+                x_sampled: c.x_sampled,
+                pick_ns: now,
+                transport_ns: now.saturating_sub(c.publish_ns),
+            });
+            got = true;
+        }
+    }
+
+    /// Run the plant from the handshake to the scenario's end.
+    pub fn run<D: Device, R: Records>(&mut self, lp: &mut PlantLoop<'_, D, R>) -> End {
+        let scn = lp.scn;
+        let h_ns = (scn.plant.h * 1e9).round() as u64;
+        let total = scn.total_steps;
+        let m = scn.steps_per_sample;
+        let latch = matches!(scn.actuation, Actuation::Deadline { .. });
+        let watchdog_steps = scn.watchdog_periods * m;
+        let silence_ns = (self.peer_timeout * 1e9) as u64;
+        let t0 = self.clock.now_ns() + START_DELAY_NS;
+        self.costs.t0_ns = t0;
+        // The first state tells the controller when step 0 is.
+        if let Err(e) = self.publish(lp, 0, 0, lp.x(), t0) {
+            return e;
+        }
+        self.seq = 1;
+        self.clock.wait_until(t0);
+        let mut last_k = None;
+        let mut last_cmd_ns = t0;
+        let mut next_peer_check = t0;
+        let mut was_late = false;
+        while lp.n() < total {
+            let n = lp.n();
+            if self.stop.requested() {
+                return End::interrupted(&self.stop, false, lp.command().1, n);
+            }
+            let due = t0 + (n + 1) * h_ns;
+            let now = match self.clock.now_ns() {
+                t if t < due => {
+                    was_late = false;
+                    self.clock.wait_until(due)
+                }
+                t => {
+                    let deficit = t - due;
+                    let c = &mut self.costs.catch_up;
+                    if deficit > h_ns {
+                        c.late_steps += 1;
+                        if !was_late {
+                            c.episodes += 1;
+                            was_late = true;
+                        }
+                    }
+                    c.max_deficit_ns = c.max_deficit_ns.max(deficit);
+                    t
+                }
+            };
+            if latch && n.is_multiple_of(m) {
+                // Deadline actuation: sample k is the state of step k m.
+                let k = n / m;
+                if let Err(e) = self.publish(lp, k, n, lp.x(), now) {
+                    return e;
+                }
+            }
+            let got = match self.receive(lp, &mut last_k, now) {
+                Ok(g) => g,
+                Err(e) => return e,
+            };
+            let before = lp.monitor().commands();
+            if let Err(e) = lp.apply_due(now) {
+                return End::Failed(e);
+            }
+            let applied = lp.monitor().commands() > before;
+            if got {
+                last_cmd_ns = now;
+            }
+            let since = n.saturating_sub(lp.monitor().current().effect_step);
+            if !applied && !lp.safe() && lp.pending() == 0 && since >= watchdog_steps {
+                // The controller fell silent: hold the safe command until it is back.
+                if let Err(e) = lp.engage_safe(now) {
+                    return End::Failed(e);
+                }
+            }
+            if let Err(e) = lp.run_until(n + 1, now) {
+                return End::Failed(e);
+            }
+            let n = lp.n();
+            let every = if was_late {
+                CATCH_UP_PUBLISH.max(scn.publish_every)
+            } else {
+                scn.publish_every
+            };
+            if !latch && (n.is_multiple_of(every) || n == total) {
+                let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
+                let b = if measure { self.clock.now_ns() } else { 0 };
+                let seq = self.seq;
+                if let Err(e) = self.publish(lp, seq, lp.x_tick(), lp.x(), now) {
+                    return e;
+                }
+                self.seq += 1;
+                if measure {
+                    self.costs
+                        .publish_cost_ns
+                        .record(self.clock.now_ns().saturating_sub(b));
+                }
+            }
+            let done = self.clock.now_ns();
+            self.costs.step_cost_ns.record(done.saturating_sub(now));
+            if applied {
+                self.costs
+                    .command_step_cost_ns
+                    .record(done.saturating_sub(now));
+            }
+            // A silent controller (the watchdog holds the safe command by
+            // now): look at its liveness, which costs ~150 us, so only then.
+            if lp.safe() && done >= next_peer_check {
+                next_peer_check = done + PEER_CHECK_NS;
+                if let Err(e) = self.link.check_peer() {
+                    return End::Failed(e.into());
+                }
+                if done.saturating_sub(last_cmd_ns) > silence_ns && !self.costs.controller_done {
+                    return End::Failed(
+                        transport::WaitError::Timeout(Duration::from_nanos(silence_ns)).into(),
+                    );
+                }
+            }
+        }
+        End::Completed
+    }
+}

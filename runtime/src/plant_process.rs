@@ -1,0 +1,151 @@
+//! The plant process over any device (the simulated plant or a hardware
+//! driver): the shell, the one plant loop on the schedule of the run's mode,
+//! and the plant's report (`plant.json`, `plant.hlog`) however the run ends.
+
+use std::time::{Duration, Instant};
+
+use crate::exit::{self, secs, Failure};
+use crate::histo;
+use crate::outcome::End;
+use crate::plant::Device;
+use crate::plant_loop::lockstep::LinkSource;
+use crate::plant_loop::realtime::{Realtime, RealtimeCosts};
+use crate::plant_loop::sampled::run_periodic;
+use crate::plant_loop::{LoopResult, PlantLoop};
+use crate::records::writer::Overflow;
+use crate::records::{write_json, FileRecords};
+use crate::report::{PlantSide, RunMode, RunReport};
+use crate::shell::{self, io, ProcessArgs};
+use crate::timing::Monotonic;
+use crate::Mode;
+
+/// Run the plant side of a run over `dev`; returns the process's result
+/// (its exit code on failure).
+pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Failure> {
+    let scn = &args.scenario;
+    if mode == Mode::Realtime {
+        let h_ns_f = scn.plant.h * 1e9;
+        let h_ns = h_ns_f.round();
+        if h_ns < 100.0 || (h_ns_f - h_ns).abs() > 1e-6 {
+            return Err(Failure::new(
+                exit::BAD_INPUT,
+                format!(
+                    "plant.h = {}: realtime needs a whole number of nanoseconds >= 100",
+                    scn.plant.h
+                ),
+            ));
+        }
+    }
+    let mut sh = shell::open_plant(args)?;
+    // Writer threads first: they must not inherit SCHED_FIFO or the pin.
+    let overflow = match mode {
+        Mode::Lockstep => Overflow::Block,
+        Mode::Realtime => Overflow::Drop,
+    };
+    let rec = FileRecords::create(
+        &args.out,
+        scn.housekeeping_core(),
+        overflow,
+        scn.faults.any(),
+    )
+    .map_err(io)?;
+    let (pin, certificate, _rt_guard) = match mode {
+        Mode::Realtime => {
+            let (p, c, g) = shell::realtime_setup(scn.plant_core, &scn.plant_rt)?;
+            (p, Some(c), Some(g))
+        }
+        Mode::Lockstep => (scn.plant_core.map(crate::timing::pin_to_core), None, None),
+    };
+    let mut lp = PlantLoop::new(scn, dev, rec)?;
+    let start = Instant::now();
+    let mut side = PlantSide {
+        pin,
+        certificate,
+        stale_nodes_removed: sh.stale_nodes_removed,
+        pid: std::process::id(),
+        ..PlantSide::default()
+    };
+    let (end, seq, t0) = match mode {
+        Mode::Lockstep => {
+            let mut src = LinkSource::new(
+                &mut sh.link,
+                sh.stop.clone(),
+                secs(args.peer_timeout),
+                scn.plant.h,
+                scn.safe_command,
+            );
+            let end = run_periodic(&mut lp, &mut src, &sh.stop, |_| {});
+            side.handshake_rtt_ns = Some(src.rtt.percentiles());
+            lp.counters.duplicate_commands += src.dropped.duplicate;
+            lp.counters.out_of_order_commands += src.dropped.out_of_order;
+            lp.counters.unexpected_commands += src.dropped.unexpected;
+            let hist = src.rtt.clone();
+            side.hlog.push(("handshake_rtt_ns".into(), hist));
+            let seq = lp.command().1.map_or(0, |k| k + 1);
+            (end, seq, 0)
+        }
+        Mode::Realtime => {
+            let mut rt = Realtime {
+                link: &mut sh.link,
+                clock: Monotonic,
+                stop: sh.stop.clone(),
+                peer_timeout: args.peer_timeout,
+                costs: RealtimeCosts::default(),
+                seq: 0,
+            };
+            let end = rt.run(&mut lp);
+            let h_ns = (scn.plant.h * 1e9).round() as u64;
+            side.costs = Some(rt.costs.tables(h_ns));
+            side.hlog
+                .push(("step_cost_ns".into(), rt.costs.step_cost_ns.clone()));
+            side.t0_ns = rt.costs.t0_ns;
+            side.controller_done = rt.costs.controller_done;
+            (end, rt.seq, rt.costs.t0_ns)
+        }
+    };
+    let wall = start.elapsed().as_secs_f64();
+    let (n, x) = (lp.n(), lp.x());
+    let t = n as f64 * scn.plant.h;
+    let grace_done = side.controller_done;
+    if !grace_done {
+        sh.say_final(&end, seq, n, t, x, t0);
+    }
+    let run_mode = match mode {
+        Mode::Lockstep => RunMode::Lockstep,
+        Mode::Realtime => RunMode::Realtime,
+    };
+    let result = lp.finish(run_mode, wall, crate::premise::verifier(scn).as_deref());
+    write_report(args, result, side, &end, wall)?;
+    end.into_result()
+}
+
+/// Write `plant.json` and `plant.hlog` from a finished loop.
+fn write_report(
+    args: &ProcessArgs,
+    result: LoopResult<FileRecords>,
+    mut side: PlantSide,
+    end: &End,
+    wall: f64,
+) -> Result<(), Failure> {
+    let out = &args.out;
+    let (rec, result) = result.split();
+    side.recorders = rec.finish(out, &result.excursions).map_err(io)?;
+    let mut logs: Vec<(&str, &histo::NsHistogram)> = result
+        .hist
+        .named()
+        .into_iter()
+        .filter(|(_, h)| !h.is_empty())
+        .collect();
+    for (name, h) in &side.hlog {
+        logs.push((name.as_str(), h));
+    }
+    histo::write_interval_log(
+        &out.join("plant.hlog"),
+        std::time::SystemTime::now() - Duration::from_secs_f64(wall),
+        Duration::from_secs_f64(wall),
+        &logs,
+    )
+    .map_err(io)?;
+    let report = RunReport::from_loop(&args.scenario, &result, end, Some(side));
+    write_json(&out.join("plant.json"), &report).map_err(io)
+}

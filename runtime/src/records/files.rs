@@ -1,0 +1,106 @@
+//! Files of a run folder written whole: to a temporary name, synced, and
+//! renamed into place, so a crash never leaves a half-written file; and the
+//! CSV stream of a process that records while it runs.
+
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+/// Write `bytes` to `path` atomically (temporary file in the same folder,
+/// fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    {
+        use io::Write;
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    fs::rename(&tmp, path)
+}
+
+/// Write `value` as pretty JSON, atomically.
+pub fn write_json(path: &Path, value: &impl Serialize) -> io::Result<()> {
+    let mut s = serde_json::to_string_pretty(value).map_err(io::Error::other)?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
+
+/// A CSV file streamed while a run goes: rows are formatted into a buffer
+/// and written out in whole lines, so a crash leaves a file that ends at a
+/// row boundary (at worst missing the rows since the last write).
+#[derive(Debug)]
+pub struct CsvStream {
+    file: fs::File,
+    buf: String,
+    path: PathBuf,
+    rows: u64,
+}
+
+/// Bytes buffered before a write.
+const CSV_CHUNK: usize = 1 << 16;
+
+impl CsvStream {
+    /// Create `path` and write `header`.
+    pub fn create(path: &Path, header: &str) -> io::Result<CsvStream> {
+        let file = fs::File::create(path)?;
+        let mut s = CsvStream {
+            file,
+            buf: String::with_capacity(CSV_CHUNK * 2),
+            path: path.to_path_buf(),
+            rows: 0,
+        };
+        s.buf.push_str(header);
+        s.buf.push('\n');
+        s.write_out()?;
+        Ok(s)
+    }
+
+    /// The buffer to format one complete row (with its newline) into.
+    pub fn row(&mut self) -> &mut String {
+        self.rows += 1;
+        &mut self.buf
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Write the buffer out when it is large (call between rows).
+    pub fn maybe_flush(&mut self) -> io::Result<()> {
+        if self.buf.len() >= CSV_CHUNK {
+            self.write_out()?;
+        }
+        Ok(())
+    }
+
+    /// Write everything buffered now.
+    pub fn write_out(&mut self) -> io::Result<()> {
+        use io::Write;
+        self.file.write_all(self.buf.as_bytes())?;
+        self.buf.clear();
+        Ok(())
+    }
+
+    /// Write everything and sync to disk.
+    pub fn finish(mut self) -> io::Result<PathBuf> {
+        self.write_out()?;
+        self.file.sync_all()?;
+        Ok(self.path)
+    }
+}
+
+/// A fresh run folder under `runs/`: `runs/<name>-<unix seconds>-<pid>`.
+pub fn default_run_dir(name: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    PathBuf::from("runs").join(format!("{name}-{secs}-{}", std::process::id()))
+}

@@ -1,0 +1,184 @@
+//! Where a loop's records go: a [`Records`] sink takes every row as the loop
+//! produces it. [`MemoryRecords`] keeps them (the in-process engine, sweeps,
+//! replay); [`FileRecords`] streams them into the run folder through writer
+//! threads (the plant processes).
+
+pub mod files;
+pub mod writer;
+
+use std::io;
+use std::path::Path;
+
+use crate::rows::{
+    CsvRow, ExcursionRow, FaultRow, SampleRow, TimingRow, TrajectoryPoint, TrajectoryRow,
+    ViolationRow,
+};
+use writer::{Overflow, Recorder, RecorderStats};
+
+pub use files::{default_run_dir, write_atomic, write_json, CsvStream};
+
+/// A sink for the rows of one run.
+pub trait Records {
+    /// A command interval closed: its sample (`samples.csv`).
+    fn sample(&mut self, r: SampleRow);
+    /// The plant's view of one command (`timing.csv`).
+    fn timing(&mut self, r: TimingRow);
+    /// A hold above `tau*` (`violations.csv`).
+    fn violation(&mut self, r: ViolationRow);
+    /// A point of the decimated trajectory (`trajectory.csv`).
+    fn trajectory(&mut self, p: TrajectoryPoint);
+    /// A fault injected (`faults.csv`).
+    fn fault(&mut self, r: FaultRow);
+}
+
+/// Every row, kept in memory.
+#[derive(Debug, Clone, Default)]
+pub struct MemoryRecords {
+    /// `samples.csv`.
+    pub samples: Vec<SampleRow>,
+    /// `timing.csv`.
+    pub timing: Vec<TimingRow>,
+    /// `violations.csv`.
+    pub violations: Vec<ViolationRow>,
+    /// `trajectory.csv`.
+    pub trajectory: Vec<TrajectoryPoint>,
+    /// `faults.csv`.
+    pub faults: Vec<FaultRow>,
+}
+
+impl Records for MemoryRecords {
+    fn sample(&mut self, r: SampleRow) {
+        self.samples.push(r);
+    }
+    fn timing(&mut self, r: TimingRow) {
+        self.timing.push(r);
+    }
+    fn violation(&mut self, r: ViolationRow) {
+        self.violations.push(r);
+    }
+    fn trajectory(&mut self, p: TrajectoryPoint) {
+        self.trajectory.push(p);
+    }
+    fn fault(&mut self, r: FaultRow) {
+        self.faults.push(r);
+    }
+}
+
+impl MemoryRecords {
+    /// Write the files a [`FileRecords`] would have written, atomically.
+    pub fn write(&self, dir: &Path, excursions: &[ExcursionRow]) -> io::Result<()> {
+        use crate::rows::csv;
+        write_atomic(
+            &dir.join("samples.csv"),
+            csv(self.samples.iter().copied()).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join("timing.csv"),
+            csv(self.timing.iter().copied()).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join("violations.csv"),
+            csv(self.violations.iter().copied()).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join("trajectory.csv"),
+            csv(self.trajectory.iter().copied().map(TrajectoryRow)).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join("excursions.csv"),
+            csv(excursions.iter().copied()).as_bytes(),
+        )?;
+        if !self.faults.is_empty() {
+            write_atomic(
+                &dir.join("faults.csv"),
+                csv(self.faults.iter().copied()).as_bytes(),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Rows streamed into a run folder by writer threads.
+pub struct FileRecords {
+    samples: Recorder<SampleRow>,
+    timing: Recorder<TimingRow>,
+    violations: Recorder<ViolationRow>,
+    trajectory: Recorder<TrajectoryRow>,
+    faults: Option<Recorder<FaultRow>>,
+}
+
+/// What each file's writer did, by file name.
+pub type WriterStats = Vec<(String, RecorderStats)>;
+
+impl FileRecords {
+    /// Start the writers of `dir`, pinned to `core` (off the plant's core),
+    /// with `overflow` as the full-queue policy; `faults.csv` only when the
+    /// run injects faults.
+    pub fn create(
+        dir: &Path,
+        core: Option<usize>,
+        overflow: Overflow,
+        faults: bool,
+    ) -> io::Result<FileRecords> {
+        Ok(FileRecords {
+            samples: Recorder::spawn(&dir.join("samples.csv"), 1 << 16, core, overflow)?,
+            timing: Recorder::spawn(&dir.join("timing.csv"), 1 << 16, core, overflow)?,
+            violations: Recorder::spawn(&dir.join("violations.csv"), 1 << 14, core, overflow)?,
+            trajectory: Recorder::spawn(&dir.join("trajectory.csv"), 1 << 15, core, overflow)?,
+            faults: if faults {
+                Some(Recorder::spawn(
+                    &dir.join("faults.csv"),
+                    1 << 14,
+                    core,
+                    overflow,
+                )?)
+            } else {
+                None
+            },
+        })
+    }
+
+    /// Stop the writers, wait until every row is on disk, and write
+    /// `excursions.csv` (classified at the end of the run).
+    pub fn finish(self, dir: &Path, excursions: &[ExcursionRow]) -> io::Result<WriterStats> {
+        let mut stats = vec![
+            ("samples.csv".to_string(), self.samples.finish()?),
+            ("timing.csv".to_string(), self.timing.finish()?),
+            ("violations.csv".to_string(), self.violations.finish()?),
+            ("trajectory.csv".to_string(), self.trajectory.finish()?),
+        ];
+        if let Some(f) = self.faults {
+            stats.push(("faults.csv".to_string(), f.finish()?));
+        }
+        write_atomic(
+            &dir.join("excursions.csv"),
+            crate::rows::csv(excursions.iter().copied()).as_bytes(),
+        )?;
+        Ok(stats)
+    }
+}
+
+impl Records for FileRecords {
+    fn sample(&mut self, r: SampleRow) {
+        self.samples.push(r);
+    }
+    fn timing(&mut self, r: TimingRow) {
+        self.timing.push(r);
+    }
+    fn violation(&mut self, r: ViolationRow) {
+        self.violations.push(r);
+    }
+    fn trajectory(&mut self, p: TrajectoryPoint) {
+        self.trajectory.push(TrajectoryRow(p));
+    }
+    fn fault(&mut self, r: FaultRow) {
+        if let Some(f) = &mut self.faults {
+            f.push(r);
+        }
+    }
+}
+
+/// The rows of one file, written whole (header included).
+pub fn csv_file<T: CsvRow>(path: &Path, rows: impl IntoIterator<Item = T>) -> io::Result<()> {
+    write_atomic(path, crate::rows::csv(rows).as_bytes())
+}

@@ -1,0 +1,820 @@
+//! The run's report: the loop summary every mode computes the same way, the
+//! verdict in one vocabulary for every mode, and the typed `summary.json`
+//! ([`RunReport`]) that `report`, `replay`, `check --from` and the printer
+//! read back as structs.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::{ControlLaw, Law, LawConfig};
+use crate::invariance::{InvarianceWatch, Level};
+use crate::rows::{Component, SampleRecord};
+use crate::scenario::{LawKind, Scenario};
+use tauguard_core::monitor::{HoldCounts, TheoremBreak, TimingBox};
+
+/// How a run was executed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunMode {
+    /// The in-process engine (`tauguard sim`).
+    Sim,
+    /// Two processes, the plant as time master.
+    Lockstep,
+    /// Two free-running processes.
+    Realtime,
+    /// A realtime run's recorded timing re-run in process.
+    Replay,
+}
+
+impl RunMode {
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunMode::Sim => "sim",
+            RunMode::Lockstep => "lockstep",
+            RunMode::Realtime => "realtime",
+            RunMode::Replay => "replay",
+        }
+    }
+}
+
+impl std::fmt::Display for RunMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// `{k, t}` of an event at a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SampleEvent {
+    /// Sample index.
+    pub k: u64,
+    /// Time, seconds.
+    pub t: f64,
+}
+
+/// `{step, t}` of an event at a plant step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepEvent {
+    /// Plant step.
+    pub step: u64,
+    /// Time, seconds.
+    pub t: f64,
+}
+
+/// Excursion counts per level.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Excursions {
+    /// Out of the barrier.
+    pub barrier: u64,
+    /// Out of Div 3 u Div 4.
+    pub div34: Option<u64>,
+    /// Out of Div 4.
+    pub final_set: Option<u64>,
+}
+
+/// What the control loop did, the same fields in every mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// How the loop was run.
+    pub mode: RunMode,
+    /// Control law.
+    pub law: LawKind,
+    /// Barrier half-width.
+    pub eps: f64,
+    /// Sampling period.
+    pub tau: f64,
+    /// `tau*`, when `c1` is known.
+    pub tau_star: Option<f64>,
+    /// `tau / tau*`.
+    pub tau_over_tau_star: Option<f64>,
+    /// `c1/(c1+1) eps`.
+    pub div34_bound: Option<f64>,
+    /// `dbar/(1+dbar) eps`.
+    pub final_set_bound: Option<f64>,
+    /// Largest `|x|` over every plant step.
+    pub max_abs_x: f64,
+    /// Largest `|u_k|`.
+    pub max_abs_u: f64,
+    /// Time average of `|u(t)|` (the held signal).
+    pub mean_abs_u: f64,
+    /// Root mean square of `u(t)` (the held signal).
+    pub rms_u: f64,
+    /// Largest law gain `k(x_k)` (BFA: `1/(eps - |x_k|)`) over samples.
+    pub max_gain: Option<f64>,
+    /// First sample inside Div 3 u Div 4.
+    pub first_entry_div34: Option<SampleEvent>,
+    /// A plant step after that entry left Div 3 u Div 4.
+    pub left_div34_after_entry: bool,
+    /// First sample inside Div 4.
+    pub first_entry_final_set: Option<SampleEvent>,
+    /// A plant step after that entry left Div 4.
+    pub left_final_set_after_entry: bool,
+    /// First plant step with `|x| >= eps` after the state was inside.
+    pub left_barrier: Option<StepEvent>,
+    /// Excursions (entries into the outside) per level after entry.
+    pub excursions: Excursions,
+    /// Hold intervals against tau*, 1.1 tau and 2 tau, and the delays.
+    pub holds: HoldCounts,
+    /// Samples per division (Div 1..4), when the divisions are known.
+    pub samples_per_division: Option<[u64; 4]>,
+    /// Plant steps with a NaN or infinite state.
+    pub non_finite_steps: u64,
+    /// Final state.
+    pub final_x: f64,
+    /// Commands applied (rows of `samples.csv`).
+    pub samples: u64,
+    /// Plant steps integrated.
+    pub plant_steps: u64,
+    /// Wall-clock time of the loop, seconds.
+    pub wall_seconds: f64,
+    /// Plant steps per wall second.
+    pub steps_per_second: f64,
+    /// Simulated time covered, seconds.
+    pub simulated_seconds: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
+    /// The scenario's warnings.
+    pub warnings: Vec<String>,
+}
+
+impl Summary {
+    /// Whether no set the state had entered was left at any plant step.
+    pub fn sets_kept(&self) -> bool {
+        self.left_barrier.is_none()
+            && !self.left_div34_after_entry
+            && !self.left_final_set_after_entry
+    }
+}
+
+/// Sample statistics, fed in sample order.
+#[derive(Debug, Clone)]
+pub struct SampleStats {
+    law: Law,
+    divisions: Option<crate::theory::Divisions>,
+    tau: f64,
+    max_abs_u: f64,
+    sum_abs_u: f64,
+    sum_u2: f64,
+    steps: u64,
+    max_gain: Option<f64>,
+    per_div: [u64; 4],
+    samples: u64,
+}
+
+impl SampleStats {
+    /// Statistics for `scn`.
+    pub fn new(scn: &Scenario) -> Self {
+        SampleStats {
+            law: Law(scn.law),
+            divisions: scn.divisions(),
+            tau: scn.tau,
+            max_abs_u: 0.0,
+            sum_abs_u: 0.0,
+            sum_u2: 0.0,
+            steps: 0,
+            max_gain: None,
+            per_div: [0; 4],
+            samples: 0,
+        }
+    }
+
+    /// Add one sample.
+    pub fn add(&mut self, r: &SampleRecord) {
+        let w = r.steps as f64;
+        self.max_abs_u = self.max_abs_u.max(r.u.abs());
+        self.sum_abs_u += r.u.abs() * w;
+        self.sum_u2 += r.u * r.u * w;
+        self.steps += r.steps;
+        if let Some(g) = self.law.gain(r.x) {
+            self.max_gain = Some(self.max_gain.map_or(g, |m: f64| m.max(g)));
+        }
+        if let Some(d) = self.divisions {
+            self.per_div[d.classify(r.x).number() as usize - 1] += 1;
+        }
+        self.samples += 1;
+    }
+
+    /// Build the summary from these statistics and the per-step watch.
+    #[allow(clippy::too_many_arguments)]
+    pub fn summarize(
+        &self,
+        scn: &Scenario,
+        mode: RunMode,
+        watch: &InvarianceWatch,
+        holds: HoldCounts,
+        final_x: f64,
+        plant_steps: u64,
+        wall_seconds: f64,
+    ) -> Summary {
+        let steps = self.steps.max(1) as f64;
+        let at = |l: &crate::invariance::LevelWatch| {
+            l.entered_at_sample.map(|k| SampleEvent {
+                k,
+                t: l.entered_at_time.unwrap_or(k as f64 * self.tau),
+            })
+        };
+        let level = |l| watch.level(l);
+        let tau_star = scn.tau_star();
+        Summary {
+            scenario: scn.name.clone(),
+            mode,
+            law: law_kind(&self.law.0),
+            eps: scn.eps,
+            tau: scn.tau,
+            tau_star,
+            tau_over_tau_star: tau_star.map(|ts| scn.tau / ts),
+            div34_bound: self.divisions.map(|d| d.div34_bound),
+            final_set_bound: self.divisions.map(|d| d.final_set_bound),
+            max_abs_x: watch.max_abs_x,
+            max_abs_u: self.max_abs_u,
+            mean_abs_u: self.sum_abs_u / steps,
+            rms_u: (self.sum_u2 / steps).sqrt(),
+            max_gain: self.max_gain,
+            first_entry_div34: level(Level::Div34).and_then(at),
+            left_div34_after_entry: level(Level::Div34).is_some_and(|l| l.excursions > 0),
+            first_entry_final_set: level(Level::FinalSet).and_then(at),
+            left_final_set_after_entry: level(Level::FinalSet).is_some_and(|l| l.excursions > 0),
+            left_barrier: level(Level::Barrier)
+                .and_then(|l| l.first_exit_step)
+                .map(|n| StepEvent {
+                    step: n,
+                    t: n as f64 * scn.plant.h,
+                }),
+            excursions: Excursions {
+                barrier: level(Level::Barrier).map_or(0, |l| l.excursions),
+                div34: level(Level::Div34).map(|l| l.excursions),
+                final_set: level(Level::FinalSet).map(|l| l.excursions),
+            },
+            holds,
+            samples_per_division: self.divisions.map(|_| self.per_div),
+            non_finite_steps: watch.non_finite_steps,
+            final_x,
+            samples: self.samples,
+            plant_steps,
+            wall_seconds,
+            steps_per_second: plant_steps as f64 / wall_seconds.max(1e-9),
+            simulated_seconds: plant_steps as f64 * scn.plant.h,
+            realtime_factor: plant_steps as f64 * scn.plant.h / wall_seconds.max(1e-9),
+            warnings: scn.warnings.clone(),
+        }
+    }
+}
+
+/// The kind of a law's configuration.
+pub fn law_kind(law: &LawConfig) -> LawKind {
+    match law {
+        LawConfig::Bfa { .. } => LawKind::Bfa,
+        LawConfig::Bfsat { .. } => LawKind::Bfsat,
+        LawConfig::Linear { .. } => LawKind::Linear,
+    }
+}
+
+/// The five verdicts a run can get (see README, "What a run tells you").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VerdictKind {
+    /// Every set was kept, and the timing was inside the theorem (every
+    /// hold below `tau*`, no input delay).
+    Held,
+    /// The sets were kept; the timing was outside the theorem but inside
+    /// the region verified for every admissible plant.
+    HeldVerified,
+    /// The sets were kept, but the timing was outside both: no guarantee
+    /// covered the run.
+    HeldNoGuarantee,
+    /// A set was left after the timing had left the theorem and the
+    /// verified region: fix the timing.
+    ViolatedAssumptionBroken,
+    /// A set was left although the timing was inside the theorem or the
+    /// verified region: the plant breaks the scenario's bounds.
+    ViolatedModelError,
+}
+
+impl VerdictKind {
+    /// Its name as the verdict line starts.
+    pub fn label(self) -> &'static str {
+        match self {
+            VerdictKind::Held => "HELD",
+            VerdictKind::HeldVerified => "HELD (verified)",
+            VerdictKind::HeldNoGuarantee => "HELD (no guarantee)",
+            VerdictKind::ViolatedAssumptionBroken => "VIOLATED (assumption broken)",
+            VerdictKind::ViolatedModelError => "VIOLATED (model error)",
+        }
+    }
+
+    /// Whether `--check` passes it.
+    pub fn passes(self) -> bool {
+        matches!(self, VerdictKind::Held | VerdictKind::HeldVerified)
+    }
+
+    /// Every verdict, for the README's list and its test.
+    pub const ALL: [VerdictKind; 5] = [
+        VerdictKind::Held,
+        VerdictKind::HeldVerified,
+        VerdictKind::HeldNoGuarantee,
+        VerdictKind::ViolatedAssumptionBroken,
+        VerdictKind::ViolatedModelError,
+    ];
+}
+
+/// The first time the state left a set it had entered.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SetExit {
+    /// The set (the outermost one left).
+    pub level: Level,
+    /// Plant step.
+    pub step: u64,
+    /// Time, s.
+    pub t: f64,
+}
+
+/// Against what a premise broke.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Against {
+    /// The theorem: zero delay and every hold below `tau*`.
+    Theorem,
+    /// The region verified for every admissible plant.
+    VerifiedRegion,
+}
+
+/// A sample whose timing broke a premise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PremiseBreak {
+    /// Which premise.
+    pub against: Against,
+    /// Sample index (`None`: the safe command held from the start).
+    pub k: Option<u64>,
+    /// Period (hold, with zero delay) or delay.
+    pub component: Component,
+    /// Its value, plant steps.
+    pub steps: u64,
+    /// Its value, seconds.
+    pub seconds: f64,
+}
+
+impl PremiseBreak {
+    /// The theorem break the monitor found, in seconds of plant `h`.
+    pub fn theorem(b: TheoremBreak, h: f64) -> Self {
+        PremiseBreak {
+            against: Against::Theorem,
+            k: b.k,
+            component: b.component,
+            steps: b.steps,
+            seconds: b.steps as f64 * h,
+        }
+    }
+
+    fn describe(&self) -> String {
+        let who = self.k.map_or(
+            "the safe command before the first sample".to_string(),
+            |k| format!("sample {k}"),
+        );
+        let what = match self.component {
+            Component::Delay => "input delay",
+            Component::Period => match self.against {
+                Against::Theorem => "hold",
+                Against::VerifiedRegion => "period",
+            },
+        };
+        format!(
+            "{who}: {what} {} steps ({:.2} us)",
+            self.steps,
+            self.seconds * 1e6
+        )
+    }
+}
+
+/// The verdict of a run, the same vocabulary in every mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// Which of the five.
+    pub kind: VerdictKind,
+    /// The first exit from a set (for the VIOLATED kinds).
+    pub first_exit: Option<SetExit>,
+    /// The first sample that broke the theorem's premise, if any.
+    pub theorem: Option<PremiseBreak>,
+    /// The first sample that took the timing out of the verified region,
+    /// if a region was verified and the timing left it.
+    pub verified_region: Option<PremiseBreak>,
+    /// Whether a verified region was available to judge the timing.
+    pub region_known: bool,
+    /// The run's timing box, steps (periods and delays of every command).
+    pub timing_box: Option<TimingBox>,
+    /// The one line a user reads.
+    pub line: String,
+}
+
+/// What the verdict is made of.
+#[derive(Debug, Clone, Copy)]
+pub struct VerdictInputs<'a> {
+    /// The loop summary.
+    pub summary: &'a Summary,
+    /// The first exit from a set, if any.
+    pub first_exit: Option<SetExit>,
+    /// Whether the first exit came after the timing left both premises.
+    pub first_exit_assumption_broken: bool,
+    /// The first theorem break.
+    pub theorem: Option<PremiseBreak>,
+    /// The first verified-region break (when a region is known).
+    pub verified_region: Option<PremiseBreak>,
+    /// Whether a verified region is known.
+    pub region_known: bool,
+    /// The run's timing box.
+    pub timing_box: Option<TimingBox>,
+    /// Plant step `h`.
+    pub h: f64,
+}
+
+fn level_text(l: Level) -> &'static str {
+    match l {
+        Level::Barrier => "the barrier |x| < eps",
+        Level::Div34 => "Div 3 u Div 4",
+        Level::FinalSet => "the final set Div 4",
+    }
+}
+
+impl Verdict {
+    /// Judge a run.
+    pub fn judge(v: VerdictInputs<'_>) -> Verdict {
+        let s = v.summary;
+        let inside_theorem = v.theorem.is_none() && s.tau_star.is_some();
+        let inside_region = v.region_known && v.verified_region.is_none();
+        let kind = match (s.sets_kept(), v.first_exit_assumption_broken) {
+            (true, _) if inside_theorem => VerdictKind::Held,
+            (true, _) if inside_region => VerdictKind::HeldVerified,
+            (true, _) => VerdictKind::HeldNoGuarantee,
+            (false, true) => VerdictKind::ViolatedAssumptionBroken,
+            (false, false) => VerdictKind::ViolatedModelError,
+        };
+        let box_text = v.timing_box.map_or(String::new(), |b| {
+            let us = |steps: u64| steps as f64 * v.h * 1e6;
+            format!(
+                " (period {:.2}..{:.2} us, delay {:.2}..{:.2} us)",
+                us(b.period_min.min(b.period_max)),
+                us(b.period_max),
+                us(b.delay_min),
+                us(b.delay_max)
+            )
+        });
+        let theorem_text = match (&v.theorem, s.tau_star) {
+            (_, None) => "no tau* (no c1): no theorem to hold the timing against".to_string(),
+            (None, Some(ts)) => format!(
+                "timing inside the theorem: every hold below tau* = {:.2} us, no input delay",
+                ts * 1e6
+            ),
+            (Some(b), Some(ts)) => format!(
+                "timing outside the theorem (tau* = {:.2} us, zero delay) from {}",
+                ts * 1e6,
+                b.describe()
+            ),
+        };
+        let region_text = if !v.region_known {
+            "no verified region for this scenario".to_string()
+        } else if let Some(b) = &v.verified_region {
+            format!("outside the verified region from {}", b.describe())
+        } else {
+            format!("inside the verified region{box_text}")
+        };
+        let exit_text = v.first_exit.map(|e| {
+            let what = if e.level == Level::Barrier {
+                "LEFT THE BARRIER |x| < eps".to_string()
+            } else {
+                format!("left {}", level_text(e.level))
+            };
+            format!("the state {what} at t = {:.6} s (step {})", e.t, e.step)
+        });
+        let kept = match (s.first_entry_final_set, s.first_entry_div34) {
+            (Some(e), _) if e.k == 0 => {
+                "the state stayed in the final set (Div 4) at every plant step".to_string()
+            }
+            (Some(e), _) => format!(
+                "the state entered the final set (Div 4) at t = {:.6} s and stayed, at every plant step",
+                e.t
+            ),
+            (None, Some(e)) => format!(
+                "the state entered Div 3 u Div 4 at t = {:.6} s and stayed, at every plant step",
+                e.t
+            ),
+            (None, None) if s.div34_bound.is_some() => {
+                "the state never reached Div 3 u Div 4 and left no set it had entered".to_string()
+            }
+            (None, None) => "the state stayed inside the barrier at every plant step".to_string(),
+        };
+        let line = match kind {
+            VerdictKind::Held => format!("{}: {kept}; {theorem_text}", kind.label()),
+            VerdictKind::HeldVerified => format!(
+                "{}: {kept}; {theorem_text}, but {region_text}",
+                kind.label()
+            ),
+            VerdictKind::HeldNoGuarantee => format!(
+                "{}: {kept}, but no guarantee covered the run: {theorem_text}; {region_text}: cut the delay and jitter (rt knobs, cores, actuation) or tau",
+                kind.label()
+            ),
+            VerdictKind::ViolatedAssumptionBroken => format!(
+                "{}: {}; before it, {theorem_text}; {region_text}: fix the timing (tau, delay, rt setup), not the controller",
+                kind.label(),
+                exit_text.unwrap_or_default()
+            ),
+            VerdictKind::ViolatedModelError => format!(
+                "{}: {} although {}: the plant breaks the scenario's bounds (dbar, g1, g2)",
+                kind.label(),
+                exit_text.unwrap_or_default(),
+                if inside_theorem {
+                    theorem_text
+                } else {
+                    format!("the {region_text}")
+                }
+            ),
+        };
+        Verdict {
+            kind,
+            first_exit: v.first_exit,
+            theorem: v.theorem,
+            verified_region: v.verified_region,
+            region_known: v.region_known,
+            timing_box: v.timing_box,
+            line,
+        }
+    }
+}
+
+/// Counts of what the plant did with the commands it received.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Commands that were not finite: never applied; the safe command instead.
+    pub non_finite_commands: u64,
+    /// Commands repeating the sample index of one already received (dropped).
+    pub duplicate_commands: u64,
+    /// Commands older than one already received (dropped).
+    pub out_of_order_commands: u64,
+    /// Commands with a sample index the lockstep plant did not ask for.
+    pub unexpected_commands: u64,
+    /// Commands that arrived together with a newer one and never drove a step.
+    pub superseded: u64,
+    /// Commands whose k was not the previous one + 1.
+    pub k_gaps: u64,
+    /// Deadline actuation: commands that arrived after their effect step and
+    /// were applied on arrival.
+    pub late_commands: u64,
+    /// Commands discarded by an injected drop fault.
+    pub dropped_by_faults: u64,
+    /// Samples with an injected fault.
+    pub faults_injected: u64,
+}
+
+/// The watchdog's record (realtime).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Watchdog {
+    /// Periods without a command after which the safe command is applied.
+    pub periods: u64,
+    /// The safe command.
+    pub safe_command: f64,
+    /// Times it engaged.
+    pub engaged: u64,
+    /// Times a command arrived again after it had engaged.
+    pub resumed: u64,
+    /// Plant step of the first engagement.
+    pub first_engaged_step: Option<u64>,
+    /// Plant steps spent under the safe command.
+    pub steps_in_safe_state: u64,
+}
+
+/// Excursions by classification.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExcursionCounts {
+    /// After the timing had left the premises.
+    pub assumption_broken: u64,
+    /// With the timing inside a premise.
+    pub model_error: u64,
+}
+
+/// Catch-up accounting.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CatchUp {
+    /// Steps that ran more than one h after they were due.
+    pub late_steps: u64,
+    /// Largest lateness of a step, ns.
+    pub max_deficit_ns: u64,
+    /// Separate episodes of lateness.
+    pub episodes: u64,
+}
+
+/// The costs as percentile tables.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CostTables {
+    /// Catch-up accounting.
+    pub catch_up: CatchUp,
+    /// One plant step, ns.
+    pub step_cost_ns: crate::histo::Percentiles,
+    /// Share of the step budget h a median / p99 step used.
+    pub step_budget_use: (f64, f64),
+    /// The steps that applied a command, ns.
+    pub command_step_cost_ns: crate::histo::Percentiles,
+    /// One publication, ns.
+    pub publish_cost_ns: crate::histo::Percentiles,
+}
+
+/// What the plant process adds to its report: its costs, its real-time
+/// setup and how its records went.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct PlantSide {
+    /// Lockstep: publish of `x_k` to receipt of `u_k`.
+    pub handshake_rtt_ns: Option<crate::histo::Percentiles>,
+    /// Realtime: catch-up and the costs of a step.
+    pub costs: Option<CostTables>,
+    /// Realtime: the controller said it ended before the plant did.
+    #[serde(default)]
+    pub controller_done: bool,
+    /// Each record file's writer: rows written and dropped.
+    pub recorders: crate::records::WriterStats,
+    /// The real-time setup certificate (realtime).
+    pub certificate: Option<crate::timing::rt::Certificate>,
+    /// Core pinning.
+    pub pin: Option<crate::timing::PinOutcome>,
+    /// Stale iceoryx2 nodes removed at start.
+    pub stale_nodes_removed: usize,
+    /// CLOCK_MONOTONIC of step 0, ns (realtime).
+    pub t0_ns: u64,
+    /// Process id.
+    pub pid: u32,
+    /// Extra histograms for `plant.hlog` (not in the JSON).
+    #[serde(skip)]
+    pub hlog: Vec<(String, crate::histo::NsHistogram)>,
+}
+
+/// What the controller process reports (`controller.json`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct ControllerSide {
+    /// Samples answered (lockstep) or sent (realtime).
+    pub samples: u64,
+    /// Whether the run ended by the plant's final message.
+    pub completed: bool,
+    /// How its loop ended.
+    #[serde(flatten)]
+    pub ending: Option<crate::outcome::Ending>,
+    /// States that were not finite: the law was not evaluated; the safe
+    /// command was sent.
+    pub non_finite_states: u64,
+    /// Lockstep: receipt of `x_k` to publication of `u_k`.
+    pub compute_ns: Option<crate::histo::Percentiles>,
+    /// Realtime: period, wake-up latency, staleness, compute; overruns.
+    pub monitor: Option<crate::monitor::TickTables>,
+    /// Realtime: the wait strategy (with its margin).
+    pub wait: Option<crate::timing::wait::WaitStrategy>,
+    /// Realtime: whether the margin was calibrated at start.
+    #[serde(default)]
+    pub margin_calibrated: bool,
+    /// Realtime: the overrun policy.
+    pub overrun: Option<crate::scenario::OverrunPolicy>,
+    /// Realtime: ticks that published nothing (the plant's state was stale).
+    #[serde(default)]
+    pub stale_skipped: u64,
+    /// Realtime: deadline actuation samples that arrived too late to act on.
+    #[serde(default)]
+    pub samples_missed: u64,
+    /// Realtime: the `controller.csv` writer.
+    pub recorder: Option<crate::records::writer::RecorderStats>,
+    /// Realtime: the real-time setup certificate.
+    pub certificate: Option<crate::timing::rt::Certificate>,
+    /// Core pinning.
+    pub pin: Option<crate::timing::PinOutcome>,
+    /// Process id.
+    pub pid: u32,
+}
+
+/// How the two processes of a launched run ended (the launcher's view).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Processes {
+    /// The plant side.
+    pub plant: crate::launch::ProcessOutcome,
+    /// The controller side.
+    pub controller: crate::launch::ProcessOutcome,
+    /// The process that failed first, if one did.
+    pub first_failure: Option<crate::launch::Role>,
+}
+
+/// What the records of a run hold when its plant died before reporting.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Recorded {
+    /// Rows of `samples.csv`.
+    pub samples: u64,
+    /// The last sample index.
+    pub last_k: Option<u64>,
+    /// Its time.
+    pub last_t: Option<f64>,
+    /// Largest `|x_k|` at the samples.
+    pub max_abs_x_at_samples: f64,
+}
+
+/// `summary.json`: the same shape in every mode. `plant.json` is the plant
+/// process's own, without `processes` and `controller`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunReport {
+    /// Records schema ([`crate::rows::RECORDS_SCHEMA`]).
+    pub schema: u32,
+    /// The loop summary.
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The verdict line as printed: with how the run fell short of its end
+    /// and the watchdog's engagements ([`RunReport::compose_line`]).
+    #[serde(default)]
+    pub verdict_line: String,
+    /// How the plant's loop ended.
+    pub ending: crate::outcome::Ending,
+    /// Whether the run went to its end with every process and report.
+    pub complete: bool,
+    /// Whether the run was interrupted (a signal, or a peer that stopped it).
+    pub interrupted: bool,
+    /// The timing of every command (percentiles and counts).
+    pub timing: crate::monitor::TimingTables,
+    /// What the plant did with the commands.
+    pub commands: Counters,
+    /// Excursions by classification.
+    pub excursion_classes: ExcursionCounts,
+    /// The watchdog.
+    pub watchdog: Watchdog,
+    /// The run id of a launched run.
+    pub run_id: Option<String>,
+    /// How the processes ended.
+    pub processes: Option<Processes>,
+    /// The plant process's costs and setup.
+    pub plant: Option<PlantSide>,
+    /// The controller process's report.
+    pub controller: Option<ControllerSide>,
+    /// When the plant died before its report: what its records hold.
+    pub recorded: Option<Recorded>,
+}
+
+impl RunReport {
+    /// The report of a finished loop.
+    pub fn from_loop<R>(
+        _scn: &Scenario,
+        r: &crate::plant_loop::LoopResult<R>,
+        end: &crate::outcome::End,
+        plant: Option<PlantSide>,
+    ) -> RunReport {
+        let ending = end.ending();
+        let mut report = RunReport {
+            schema: crate::rows::RECORDS_SCHEMA,
+            summary: r.summary.clone(),
+            verdict: r.verdict.clone(),
+            verdict_line: String::new(),
+            complete: ending.ended == crate::outcome::Ended::Completed,
+            interrupted: ending.ended == crate::outcome::Ended::Interrupted,
+            ending,
+            timing: r.timing,
+            commands: r.counters,
+            excursion_classes: r.excursion_counts,
+            watchdog: r.watchdog,
+            run_id: None,
+            processes: None,
+            plant,
+            controller: None,
+            recorded: None,
+        };
+        report.compose_line();
+        report
+    }
+
+    /// The verdict line as printed.
+    pub fn verdict_line(&self) -> &str {
+        &self.verdict_line
+    }
+
+    /// Set [`RunReport::verdict_line`] from the verdict, the ending and the
+    /// watchdog (after any of them changed).
+    pub fn compose_line(&mut self) {
+        self.verdict_line = self.composed();
+    }
+
+    fn composed(&self) -> String {
+        let mut line = self.verdict.line.clone();
+        if self.watchdog.engaged > 0 {
+            line = format!(
+                "{line}; WATCHDOG engaged {} time(s): the safe command u = {} was held for {} steps",
+                self.watchdog.engaged, self.watchdog.safe_command, self.watchdog.steps_in_safe_state
+            );
+        }
+        match (&self.ending.interrupted, &self.ending.failure) {
+            (Some(i), _) => format!(
+                "INTERRUPTED ({}) at sample {} (step {}): {line}",
+                i.by.name(),
+                i.at_sample.map_or("-".into(), |k| k.to_string()),
+                i.at_step
+            ),
+            (None, Some(f)) => format!("INCOMPLETE ({f}): {line}"),
+            (None, None) if !self.complete => format!("INCOMPLETE: {line}"),
+            _ => line,
+        }
+    }
+
+    /// Whether `--check` passes the run: complete, and HELD or HELD (verified).
+    pub fn passes(&self) -> bool {
+        self.complete && self.verdict.kind.passes()
+    }
+}

@@ -47,6 +47,16 @@ pub struct ProcessCommand {
     pub args: Vec<OsString>,
 }
 
+/// This executable in a role: `tauguard plant ...` / `tauguard controller
+/// ...` (so one binary carries both processes of a run).
+pub fn this_executable(role: &str) -> io::Result<ProcessCommand> {
+    Ok(ProcessCommand {
+        program: std::env::current_exe()
+            .map_err(|e| io::Error::new(e.kind(), format!("locating this executable: {e}")))?,
+        args: vec![role.into()],
+    })
+}
+
 /// What to launch.
 #[derive(Debug, Clone)]
 pub struct LaunchSpec {

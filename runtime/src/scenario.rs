@@ -377,6 +377,32 @@ impl Scenario {
         })
     }
 
+    /// A scenario argument: a file, or the name of a shipped scenario
+    /// (`samg1`, `pert`, ...).
+    pub fn from_arg(arg: &Path) -> Result<Scenario, ScenarioError> {
+        if !arg.exists() {
+            if let Some(name) = arg.to_str() {
+                if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name) {
+                    return Scenario::parse(text, &format!("built-in {name}"));
+                }
+            }
+            if arg.extension().is_none() {
+                let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+                return Err(ScenarioError::Read {
+                    path: arg.display().to_string(),
+                    cause: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        format!(
+                            "no such file and no built-in scenario of that name (built in: {})",
+                            names.join(", ")
+                        ),
+                    ),
+                });
+            }
+        }
+        Scenario::load(arg)
+    }
+
     /// A scenario shipped in `scenarios/`, built into the binary.
     pub fn builtin(name: &str) -> Option<Scenario> {
         let text = BUILTIN.iter().find(|(n, _)| *n == name)?.1;

@@ -6,7 +6,6 @@
 //! runs and tests never collide. Stale resources of dead processes are
 //! removed when a side starts. Nothing here waits without a timeout.
 
-pub mod baseline;
 pub mod msg;
 
 use std::time::{Duration, Instant};

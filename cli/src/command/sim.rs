@@ -8,7 +8,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tauguard::{engine, records};
 
 use crate::cli::SimArgs;
-use crate::{plot, print};
+use crate::print;
+use tauguard_plot as plot;
 
 /// A progress bar that stays hidden for the first second, so short runs
 /// print nothing but their result.

@@ -14,11 +14,11 @@ use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime};
 
+use crate::baseline::{RawLink, RawPayload, RawRole, RAW_BYTES, RAW_FINAL};
 use anyhow::{anyhow, bail, ensure, Context, Result};
 use serde_json::json;
 use tauguard::histo::{write_interval_log, NsHistogram};
 use tauguard::timing::{available_cores, pin_to_core};
-use tauguard::transport::baseline::{RawLink, RawPayload, RawRole, RAW_BYTES, RAW_FINAL};
 use tauguard::transport::msg::STATE_FINAL;
 use tauguard::transport::{
     cleanup_dead_nodes, quiet_logs, ChannelError, ControlCommand, ControllerLink, PlantLink,
@@ -790,7 +790,7 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
     write_interval_log(&dir.join("transport.hlog"), start, elapsed, &series)?;
     let labelled: Vec<(&str, &NsHistogram)> =
         KINDS.iter().map(|k| k.label()).zip(hists.iter()).collect();
-    crate::plot::percentiles(
+    tauguard_plot::percentiles(
         &dir.join("transport-percentiles.svg"),
         "one-way latency of the plant state (round trip / 2)",
         &labelled,

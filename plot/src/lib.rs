@@ -1,5 +1,6 @@
-//! SVG plots of a run: x(t) over the division bands with the barrier, and
-//! u(t) with the actuator limits +-c1.
+//! SVG plots of a run: x(t) over the division bands with the barrier, u(t)
+//! with the actuator limits +-c1, the hold and period histograms with tau
+//! and tau*, and latency percentile curves.
 
 use std::path::Path;
 
@@ -9,6 +10,8 @@ use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 use tauguard::rows::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
+
+pub use plotters::style::{RGBColor, RED};
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")

@@ -15,8 +15,8 @@ use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::timing::{machine, wakeloop};
 use tauguard::Mode;
 
-use crate::cli::BenchWakeupArgs;
-use crate::command::run::self_role;
+use crate::BenchWakeupArgs;
+use tauguard::launch::this_executable as self_role;
 
 fn kind_name(k: WaitKind) -> &'static str {
     match k {
@@ -91,7 +91,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
         "rt            SCHED_FIFO available: {}; mlockall available: {}; sched_rt_runtime_us = {}",
         facts.sched_fifo_available, facts.mlockall_available, facts.rt_runtime_us
     );
-    let scn = crate::command::load_scenario(&a.scenario)?;
+    let scn = tauguard::Scenario::from_arg(&a.scenario)?;
     let tau_ns = (scn.tau * 1e9).round() as u64;
     let iterations = ((a.seconds / scn.tau) as u64).max(10);
     // The bare loop with the controller's own knobs is the fair floor.
@@ -281,7 +281,7 @@ pub fn run(a: BenchWakeupArgs) -> Result<()> {
         .filter(|(t, _)| t.ends_with("latency_ns"))
         .map(|(t, h)| (t.as_str(), *h))
         .collect();
-    crate::plot::percentiles(
+    tauguard_plot::percentiles(
         &dir.join("wakeup-percentiles.svg"),
         "wake-up latency by strategy",
         &lat,

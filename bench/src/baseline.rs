@@ -13,7 +13,7 @@ use iceoryx2::prelude::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
-use super::{ChannelError, PlantState, RunId, WaitError};
+use tauguard::transport::{ChannelError, PlantState, RunId, WaitError};
 
 /// Bytes of the raw payload: exactly those of a [`PlantState`].
 pub const RAW_BYTES: usize = std::mem::size_of::<PlantState>();

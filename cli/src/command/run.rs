@@ -8,15 +8,12 @@ use tauguard::launch::{self, LaunchSpec, ProcessCommand};
 use tauguard::{records, rows};
 
 use crate::cli::RunArgs;
-use crate::{plot, print};
+use crate::print;
+use tauguard_plot as plot;
 
-/// This executable in a role: `tauguard plant ...` / `tauguard controller ...`
-/// (so a fresh `cargo run --bin tauguard` has everything it starts).
+/// This executable in a role (`tauguard plant` / `tauguard controller`).
 pub fn self_role(role: &str) -> Result<ProcessCommand> {
-    Ok(ProcessCommand {
-        program: std::env::current_exe().context("locating the tauguard executable")?,
-        args: vec![role.into()],
-    })
+    Ok(launch::this_executable(role)?)
 }
 
 /// Find a driver program: a path as given, else next to this executable or

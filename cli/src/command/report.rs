@@ -5,14 +5,13 @@
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use plotters::style::{RGBColor, RED};
 use tauguard::histo::{read_interval_log, NsHistogram};
 use tauguard::report::RunReport;
 use tauguard::{rows, Scenario};
 
 use crate::cli::ReportArgs;
-use crate::plot::{self, Marker};
 use crate::print;
+use tauguard_plot::{self as plot, Marker, RGBColor, RED};
 
 fn tag(log: &[(String, NsHistogram)], name: &str) -> Option<NsHistogram> {
     log.iter().find(|(t, _)| t == name).map(|(_, h)| h.clone())

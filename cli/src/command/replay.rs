@@ -10,7 +10,8 @@ use tauguard::rows::{self, SampleRecord};
 use tauguard::{engine, replay, Scenario};
 
 use crate::cli::ReplayArgs;
-use crate::{plot, print};
+use crate::print;
+use tauguard_plot as plot;
 
 /// The first sample where two sequences differ (by bits), if any.
 fn first_difference(a: &[SampleRecord], b: &[SampleRecord]) -> Option<usize> {

@@ -40,7 +40,7 @@ pub enum Command {
     Soak(SoakArgs),
     /// Benchmarks, printed as ratios against baselines measured in the same run.
     #[command(subcommand)]
-    Bench(BenchCommand),
+    Bench(tauguard_bench::BenchCommand),
     /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
     Tune(TuneArgs),
 }
@@ -178,59 +178,4 @@ pub struct TuneArgs {
     /// Disturbance bound dbar (optional: gives the admissible c1 interval).
     #[arg(long)]
     pub dbar: Option<f64>,
-}
-
-/// `tauguard bench ...`.
-#[derive(Debug, Subcommand)]
-pub enum BenchCommand {
-    /// Plant steps/s: in-process engine and two-process lockstep vs a naive libm loop.
-    Engine(BenchEngineArgs),
-    /// Wake-up latency and period error: a bare wake-up loop per strategy (with and
-    /// without SCHED_FIFO) beside the realtime controller, plus the machine's facts.
-    Wakeup(BenchWakeupArgs),
-    /// One-way plant-state latency: tauguard's link vs raw iceoryx2, Unix socket, UDP, pipes.
-    Transport(crate::command::bench::transport::BenchTransportArgs),
-    /// (internal) The echoing peer process of `bench transport`.
-    #[command(hide = true)]
-    TransportPeer(crate::command::bench::transport::TransportPeerArgs),
-}
-
-/// `tauguard bench wakeup`.
-#[derive(Debug, clap::Args)]
-pub struct BenchWakeupArgs {
-    /// Scenario file or built-in name whose tau, controller core and rt knobs are used.
-    #[arg(long, default_value = "samg1")]
-    pub scenario: PathBuf,
-    /// Seconds per loop and per controller run.
-    #[arg(long, default_value_t = 2.0)]
-    pub seconds: f64,
-    /// Interleaved rounds.
-    #[arg(long, default_value_t = 1)]
-    pub rounds: u32,
-    /// Wait strategies, comma separated.
-    #[arg(long, default_value = "sleep,hybrid,spin")]
-    pub strategies: String,
-    /// Only the bare loops (no controller runs).
-    #[arg(long)]
-    pub no_controller: bool,
-    /// Bench folder (default: bench-out/wakeup-<time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
-
-/// `tauguard bench engine`.
-#[derive(Debug, clap::Args)]
-pub struct BenchEngineArgs {
-    /// Scenario file or built-in name (default: the built-in samg1).
-    #[arg(long, default_value = "samg1")]
-    pub scenario: PathBuf,
-    /// Interleaved rounds; the best of each loop is kept.
-    #[arg(long, default_value_t = 5)]
-    pub reps: u32,
-    /// Skip the two-process lockstep run.
-    #[arg(long)]
-    pub no_lockstep: bool,
-    /// Bench folder (default: bench-out/engine-<time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
 }

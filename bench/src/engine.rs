@@ -14,8 +14,8 @@ use tauguard::launch::{self, LaunchSpec};
 use tauguard::theory::sign;
 use tauguard::{Mode, Scenario};
 
-use crate::cli::BenchEngineArgs;
-use crate::command::run::self_role;
+use crate::BenchEngineArgs;
+use tauguard::launch::this_executable as self_role;
 
 /// The naive loop: the same sampled loop and per-step |x| check, with
 /// `g(t)` and `delta(t)` evaluated by libm at every step.
@@ -65,7 +65,7 @@ impl Best {
 
 /// Run the bench.
 pub fn run(a: BenchEngineArgs) -> Result<()> {
-    let scn = crate::command::load_scenario(&a.scenario)?;
+    let scn = tauguard::Scenario::from_arg(&a.scenario)?;
     let dir = super::out_dir("engine", a.out)?;
     let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
     let mut rtt = None;
@@ -174,7 +174,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
                 span,
                 &[("lockstep_handshake_rtt_ns", h)],
             )?;
-            crate::plot::percentiles(
+            tauguard_plot::percentiles(
                 &dir.join("engine-percentiles.svg"),
                 &format!("{}: lockstep handshake round trip", scn.name),
                 &[("handshake round trip", h)],

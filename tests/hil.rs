@@ -6,6 +6,7 @@ mod util;
 mod access;
 mod bench;
 mod cli;
+mod delay;
 mod driver;
 mod faults;
 mod invariance;

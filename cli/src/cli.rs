@@ -96,6 +96,10 @@ pub struct SweepArgs {
     /// Scenario file or built-in name.
     #[arg(default_value = "samg1")]
     pub scenario: PathBuf,
+    /// What to grow: `stretch` (every period lasts tau + s tau*) or `delay`
+    /// (every command takes effect s tau* after its sample).
+    #[arg(long, default_value = "stretch")]
+    pub axis: SweepAxis,
     /// Coarse scan step of the stretch, fraction of tau*.
     #[arg(long, default_value_t = 0.1)]
     pub step: f64,
@@ -153,11 +157,26 @@ pub struct ReportArgs {
     pub plot: bool,
 }
 
+/// The timing a sweep grows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepAxis {
+    /// Every period stretched by s tau*.
+    Stretch,
+    /// Every command delayed by s tau* after its sample.
+    Delay,
+}
+
 /// `tauguard check`.
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
     /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
     pub scenario: PathBuf,
+    /// A finished run: compare its measured maximum period and delay (from
+    /// its timing.csv) with the theorem and the verified region, and exit 1
+    /// when this machine did not hold the scenario's timing.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub from: Option<PathBuf>,
 }
 
 /// `tauguard tune`.

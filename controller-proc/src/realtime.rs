@@ -98,10 +98,12 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
         if latched {
             // Deadline actuation: the plant latches sample k at this very
             // instant; wait for it (up to one period), never act on an older one.
-            match sh.link.recv_until(Duration::from_nanos(tau_ns), |s| {
+            // Wait for it up to the next deadline: later, its command would be
+            // the next sample's business.
+            match sh.link.poll_until(deadline + tau_ns, |s| {
                 s.seq >= k || s.flags & msg::STATE_FINAL != 0
             }) {
-                Ok(s) => {
+                Ok(Some(s)) => {
                     if s.flags & msg::STATE_FINAL != 0 {
                         completed = s.flags & msg::STATE_STOP == 0;
                         if !completed {
@@ -120,10 +122,23 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
                         k = s.seq;
                     }
                 }
-                Err(WaitError::Timeout(_)) => {}
-                Err(WaitError::Stopped) => {
-                    end = End::interrupted(&stop, false, k.checked_sub(1), 0);
-                    break;
+                Ok(None) => {
+                    // Sample k never came: no command answers it.
+                    rec.push(mon.on_missed(k, deadline));
+                    samples_missed += 1;
+                    k += 1;
+                    if sh.stop.requested() {
+                        end = End::interrupted(&stop, false, k.checked_sub(1), 0);
+                        break;
+                    }
+                    if wake >= next_peer_check {
+                        next_peer_check = wake + 20_000_000;
+                        if let Err(e) = sh.link.check_peer() {
+                            end = End::Failed(e.into());
+                            break;
+                        }
+                    }
+                    continue;
                 }
                 Err(e) => {
                     end = End::Failed(e.into());

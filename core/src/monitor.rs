@@ -318,17 +318,17 @@ impl TimingMonitor {
                 self.counts.holds += 1;
                 self.counts.over_tau_star += 1;
                 self.counts.open_over_tau_star += 1;
-                self.note_theorem(Component::Period, self.open_hold(n), n);
+                self.note_theorem(self.current.k, Component::Period, self.open_hold(n), n);
                 true
             }
             _ => false,
         }
     }
 
-    fn note_theorem(&mut self, component: Component, steps: u64, at_step: Tick) {
+    fn note_theorem(&mut self, k: Option<u64>, component: Component, steps: u64, at_step: Tick) {
         if self.theorem.is_none() {
             self.theorem = Some(TheoremBreak {
-                k: self.current.k,
+                k,
                 component,
                 steps,
                 at_step,
@@ -348,7 +348,7 @@ impl TimingMonitor {
             self.counts.holds += 1;
             self.counts.over_tau_star += over_ts as u64;
             if over_ts {
-                self.note_theorem(Component::Period, hold, interval.end_step);
+                self.note_theorem(interval.cmd.k, Component::Period, hold, interval.end_step);
             }
         }
         if !interval.cut() || over_1_1 {
@@ -379,6 +379,12 @@ impl TimingMonitor {
     /// Command `k`, computed from the state at `sample_step`, takes effect
     /// at `effect_step`; the interval of the command before it ends there.
     pub fn on_effect(&mut self, k: u64, sample_step: Tick, effect_step: Tick) -> Closed {
+        // A delay is the cause of a long hold that ends with it: name it first.
+        let delay = effect_step.saturating_sub(sample_step);
+        if delay > 0 {
+            self.counts.delayed += 1;
+            self.note_theorem(Some(k), Component::Delay, delay, effect_step);
+        }
         let ended = Interval {
             cmd: self.current,
             end_step: effect_step,
@@ -392,11 +398,6 @@ impl TimingMonitor {
         };
         self.open_counted = false;
         self.commands += 1;
-        let delay = effect_step.saturating_sub(sample_step);
-        if delay > 0 {
-            self.counts.delayed += 1;
-            self.note_theorem(Component::Delay, delay, effect_step);
-        }
         closed
     }
 

@@ -1,17 +1,105 @@
-//! `tauguard check SCENARIO`: validate only.
+//! `tauguard check SCENARIO [--from RUN_DIR]`: validate a scenario and print
+//! its theory; with `--from`, hold a finished run's measured timing against
+//! the scenario's guarantee.
 
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
+use tauguard::premise::{self, Measured};
+use tauguard::{rows, Scenario};
 
 use crate::cli::CheckArgs;
 use crate::print;
 
-/// Validate the scenario and print its theory.
+/// Validate the scenario and print its theory (and judge a run's timing).
 pub fn run(a: CheckArgs) -> Result<ExitCode> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
     print::theory_of(&scn);
     println!("ok: {} is a valid scenario", a.scenario.display());
-    Ok(ExitCode::SUCCESS)
+    match &a.from {
+        None => Ok(ExitCode::SUCCESS),
+        Some(dir) => from_run(&scn, dir),
+    }
+}
+
+fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<ExitCode> {
+    let path = dir.join("timing.csv");
+    let timing = rows::read_timing(&path).with_context(|| format!("reading {}", path.display()))?;
+    let m = premise::measure(&timing);
+    let j = premise::judge(scn, &m);
+    let h = scn.plant.h;
+    let us = |steps: u64| steps as f64 * h * 1e6;
+    println!(
+        "run           {}: {} commands took effect",
+        dir.display(),
+        m.commands
+    );
+    let Some(b) = m.timing_box else {
+        println!("timing        no command took effect: nothing to judge");
+        return Ok(ExitCode::from(1));
+    };
+    let show = |what: &str, lo: u64, hi: u64, p: (u64, u64)| {
+        println!(
+            "{what:<13} max {hi} steps ({:.2} us), min {lo} steps ({:.2} us); p50 {} p99 {} steps (percentiles are information, maxima decide)",
+            us(hi),
+            us(lo.min(hi)),
+            p.0,
+            p.1
+        );
+    };
+    show(
+        "period",
+        b.period_min.min(b.period_max),
+        b.period_max,
+        m.period_p50_p99,
+    );
+    show("delay", b.delay_min, b.delay_max, m.delay_p50_p99);
+    println!(
+        "hold          max {} steps ({:.2} us)",
+        m.hold_max,
+        us(m.hold_max)
+    );
+    match j.tau_star {
+        None => println!("theorem       no tau* (no c1): no theorem to hold the timing against"),
+        Some(ts) => println!(
+            "theorem       needs every hold < tau* = {:.2} us and zero delay: {}",
+            ts * 1e6,
+            if j.inside_theorem {
+                "HELD".to_string()
+            } else if b.delay_max > 0 {
+                format!("NOT HELD (delays up to {:.2} us)", us(b.delay_max))
+            } else {
+                format!("NOT HELD (holds up to {:.2} us)", us(m.hold_max))
+            }
+        ),
+    }
+    match j.inside_verified {
+        None => println!("verified      no verified region for this scenario's law and bounds"),
+        Some(v) => println!(
+            "verified      the box period {:.2}..{:.2} us x delay {:.2}..{:.2} us is {} the region verified for every admissible plant",
+            us(b.period_min.min(b.period_max)),
+            us(b.period_max),
+            us(b.delay_min),
+            us(b.delay_max),
+            if v { "INSIDE" } else { "OUTSIDE" }
+        ),
+    }
+    print_can_hold(&m);
+    if j.held() {
+        println!("this machine  HELD the scenario's timing");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("this machine  did NOT hold the scenario's timing");
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn print_can_hold(m: &Measured) {
+    if let Some(b) = m.timing_box {
+        println!(
+            "can hold      periods up to {} steps with delays up to {} steps, as measured here",
+            b.period_max, b.delay_max
+        );
+    }
 }

@@ -1,8 +1,10 @@
-//! `tauguard sweep SCENARIO`: how much timing error the guarantee really
-//! tolerates. Every period is stretched by `s tau*` (lockstep, in-process,
-//! deterministic); the sweep finds, for the final set Div 4, for Div 3 u
-//! Div 4 and for the barrier, the largest stretch that still keeps the state
-//! inside at every plant step, and prints the resulting hold next to tau*.
+//! `tauguard sweep SCENARIO [--axis stretch|delay]`: how much timing error
+//! the scenario's own disturbance tolerates. Every period is stretched by
+//! `s tau*`, or every command delayed by `s tau*` after its sample
+//! (lockstep, in-process, deterministic); the sweep finds, for the final set
+//! Div 4, for Div 3 u Div 4 and for the barrier, the largest `s` that still
+//! keeps the state inside at every plant step. Empirical, for this
+//! disturbance; `tauguard verify` gives the limits for every admissible one.
 
 use std::process::ExitCode;
 
@@ -12,7 +14,7 @@ use tauguard::engine::{run_in_process, Summary};
 use tauguard::faults::{FaultRule, FaultsSection};
 use tauguard::Scenario;
 
-use crate::cli::SweepArgs;
+use crate::cli::{SweepArgs, SweepAxis};
 
 /// The levels a sweep holds the state in.
 const LEVELS: [&str; 3] = ["div4", "div34", "barrier"];
@@ -32,17 +34,26 @@ fn held(s: &Summary, level: &str) -> bool {
     }
 }
 
-/// Which levels hold with every period stretched by `s tau*`.
-fn probe(base: &Scenario, s: f64) -> Result<[bool; 3]> {
+/// Which levels hold with every period stretched, or every command
+/// delayed, by `s tau*`.
+fn probe(base: &Scenario, axis: SweepAxis, s: f64) -> Result<[bool; 3]> {
     let mut file = base.file.clone();
-    file.faults = FaultsSection {
-        seed: Some(1),
-        stretch: Some(FaultRule {
-            every: Some(1),
-            by: Some(s),
-            ..Default::default()
-        }),
+    let rule = Some(FaultRule {
+        every: Some(1),
+        by: Some(s),
         ..Default::default()
+    });
+    file.faults = match axis {
+        SweepAxis::Stretch => FaultsSection {
+            seed: Some(1),
+            stretch: rule,
+            ..Default::default()
+        },
+        SweepAxis::Delay => FaultsSection {
+            seed: Some(1),
+            delay: rule,
+            ..Default::default()
+        },
     };
     let scn = file
         .validate()
@@ -78,12 +89,12 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         .tau_star()
         .ok_or_else(|| anyhow::anyhow!("the sweep needs tau*: give controller.c1"))?;
     // Scan up in coarse steps until each level fails, then bisect.
-    let base = probe(&scn, 0.0)?;
+    let base = probe(&scn, a.axis, 0.0)?;
     let mut lo = [0.0f64; 3]; // largest stretch known to hold
     let mut hi = [f64::INFINITY; 3]; // smallest known to fail
     let mut s = a.step;
     while s <= a.max && hi.iter().any(|h| h.is_infinite()) {
-        let r = probe(&scn, s)?;
+        let r = probe(&scn, a.axis, s)?;
         for i in 0..3 {
             if hi[i].is_infinite() {
                 if r[i] {
@@ -101,24 +112,32 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         }
         while hi[i] - lo[i] > a.resolution {
             let mid = 0.5 * (lo[i] + hi[i]);
-            if probe(&scn, mid)?[i] {
+            if probe(&scn, a.axis, mid)?[i] {
                 lo[i] = mid;
             } else {
                 hi[i] = mid;
             }
         }
     }
+    let what = match a.axis {
+        SweepAxis::Stretch => "every period stretched by s tau*",
+        SweepAxis::Delay => "every command delayed by s tau* after its sample",
+    };
     println!(
-        "sweep of {}: every period stretched by s tau*; tau = {:.4e} s, tau* = {:.4e} s ({:.4} tau*), {} s simulated per probe",
+        "sweep of {}: {what}; tau = {:.4e} s, tau* = {:.4e} s ({:.4} tau*), {} s simulated per probe",
         scn.name,
         scn.tau,
         tau_star,
         scn.tau / tau_star,
         scn.duration
     );
+    let col = match a.axis {
+        SweepAxis::Stretch => ("hold (s)", "hold/tau*"),
+        SweepAxis::Delay => ("delay (s)", "delay/tau*"),
+    };
     println!(
         "{:<26} {:>14} {:>16} {:>12}",
-        "level kept at every step", "largest s", "hold (s)", "hold/tau*"
+        "level kept at every step", "largest s", col.0, col.1
     );
     let mut out = serde_json::Map::new();
     for (i, level) in LEVELS.iter().enumerate() {
@@ -127,27 +146,42 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             "div34" => "Div 3 u Div 4",
             _ => "barrier |x| < eps",
         };
-        let t = Tolerance {
-            stretch: lo[i],
-            hold: scn.tau + lo[i] * tau_star,
-            hold_over_tau_star: (scn.tau + lo[i] * tau_star) / tau_star,
-            failed_unstretched: !base[i],
+        // The timing the largest s stands for: a whole number of plant steps.
+        let steps = (lo[i] * tau_star / scn.plant.h).round();
+        let value = match a.axis {
+            SweepAxis::Stretch => scn.tau + steps * scn.plant.h,
+            SweepAxis::Delay => steps * scn.plant.h,
         };
+        let over = value / tau_star;
         if !base[i] {
             println!("{name:<26} {:>14} {:>16} {:>12}", "fails at s=0", "-", "-");
         } else if hi[i].is_infinite() {
             println!(
                 "{name:<26} {:>13.4}+ {:>16.4e} {:>11.3}+  (held up to --max)",
-                t.stretch, t.hold, t.hold_over_tau_star
+                lo[i], value, over
             );
         } else {
-            println!(
-                "{name:<26} {:>14.4} {:>16.4e} {:>12.3}",
-                t.stretch, t.hold, t.hold_over_tau_star
-            );
+            println!("{name:<26} {:>14.4} {:>16.4e} {:>12.3}", lo[i], value, over);
         }
-        out.insert(level.to_string(), json!(t));
+        let entry = match a.axis {
+            SweepAxis::Stretch => json!(Tolerance {
+                stretch: lo[i],
+                hold: value,
+                hold_over_tau_star: over,
+                failed_unstretched: !base[i],
+            }),
+            SweepAxis::Delay => json!({
+                "delay_fraction": lo[i],
+                "delay": value,
+                "delay_steps": steps as u64,
+                "delay_over_tau_star": over,
+                "held_to_max": hi[i].is_infinite(),
+                "failed_undelayed": !base[i],
+            }),
+        };
+        out.insert(level.to_string(), entry);
     }
+    out.insert("axis".into(), json!(a.axis));
     out.insert("tau_star".into(), json!(tau_star));
     out.insert("tau".into(), json!(scn.tau));
     if let Some(dir) = a.out {

@@ -423,6 +423,29 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
         }
     }
 
+    /// Busy-poll, until CLOCK_MONOTONIC reaches `deadline_ns`, for the next
+    /// message for which `accept` is true (the others are passed to it and
+    /// dropped). For waits shorter than a peer poll, inside a period: it
+    /// looks at neither the peer nor the stop flag.
+    #[inline]
+    pub fn poll_until(
+        &self,
+        deadline_ns: u64,
+        mut accept: impl FnMut(&In) -> bool,
+    ) -> Result<Option<In>, ChannelError> {
+        loop {
+            while let Some(m) = self.try_recv()? {
+                if accept(&m) {
+                    return Ok(Some(m));
+                }
+            }
+            if crate::timing::mono_ns() >= deadline_ns {
+                return Ok(None);
+            }
+            std::hint::spin_loop();
+        }
+    }
+
     /// Busy-poll for the next message for which `accept` is true, up to
     /// `timeout`, looking at the peer's liveness every [`PEER_POLL`].
     /// Messages `accept` rejects are passed to it and dropped.

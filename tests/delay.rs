@@ -20,7 +20,7 @@ fn samg1_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
         name,
         &[
             ("duration = 5.0", "duration = 1.0"),
-            (&format!("name = \"samg1\""), &format!("name = \"{name}\"")),
+            ("name = \"samg1\"", &format!("name = \"{name}\"")),
         ],
     );
     let text = std::fs::read_to_string(&p).unwrap() + "\n" + extra + "\n";

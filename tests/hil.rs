@@ -7,6 +7,7 @@ mod access;
 mod bench;
 mod cli;
 mod driver;
+mod fake;
 mod faults;
 mod invariance;
 mod lockstep;

@@ -234,15 +234,17 @@ fn kill_mid_run(victim: &str) {
     assert_eq!(summary["processes"]["first_failure"], victim);
 
     // samples.csv holds complete, consecutive rows up to the crash.
+    assert_csvs_end_at_a_row_boundary(&run_dir);
     let recs = tauguard::record::read_samples_csv(&samples).expect("parseable after a crash");
     assert!(recs.len() > 1000);
     for (i, r) in recs.iter().enumerate() {
         assert_eq!(r.k, i as u64);
     }
 
-    // The next run starts cleanly over the stale resources.
-    let out = lockstep(&dir.join("next"), &scenario("samg1"));
-    assert_code(&out, 0);
+    // A run on the very run id of the crash starts cleanly: the victim's
+    // ports (one publisher per service) are gone.
+    let run_id = procs["run_id"].as_str().unwrap().to_string();
+    rerun_on_run_id(&dir, &run_id);
 }
 
 #[test]

@@ -2,19 +2,14 @@
 //! reaches its safe state), SIGINT/SIGTERM (orderly stop, data flushed), the
 //! watchdog, a NaN command, a layout-version mismatch.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use nix::sys::signal::{kill, Signal};
-use nix::unistd::Pid;
-use tauguard::transport::{msg, ControlCommand, ControllerLink, RunId};
+use nix::sys::signal::Signal;
 
+use crate::fake;
 use crate::util::*;
-
-fn signal(pid: u64, s: Signal) {
-    kill(Pid::from_raw(pid as i32), s).expect("signal");
-}
 
 /// Start `tauguard run` in the background on `scn` and wait until its
 /// processes are up and samples are flowing.
@@ -65,6 +60,65 @@ fn stderr_of(child: &mut Child) -> String {
     s
 }
 
+/// The watchdog's records of a realtime run, checked against each other:
+/// every engagement is a `watchdog` row of timing.csv exactly
+/// `periods x tau/h` steps after the command before it took effect, and
+/// `steps_in_safe_state` is the sum of the safe intervals those rows and the
+/// next commands delimit. Returns the engagement steps.
+fn watchdog_rows_agree(run: &Path, s: &serde_json::Value, periods: u64) -> Vec<u64> {
+    let spp = 138;
+    let dog = &s["plant"]["watchdog"];
+    assert_eq!(dog["periods"].as_u64(), Some(periods), "{dog}");
+    for r in s["plant"]["recorders"].as_array().unwrap() {
+        assert_eq!(r[1]["dropped"], 0, "timing rows must all be there: {r}");
+    }
+    let t = Csv::read(&run.join("timing.csv"));
+    let engaged: Vec<u64> = t
+        .rows_where("status", "watchdog")
+        .into_iter()
+        .map(|r| t.get(r, "effect_step"))
+        .collect();
+    assert_eq!(dog["engaged"].as_u64(), Some(engaged.len() as u64), "{dog}");
+    let mut effects: Vec<u64> = t
+        .rows
+        .iter()
+        .filter(|r| r[t.col("status")] == "applied" || r[t.col("status")] == "final")
+        .map(|r| t.get(r, "effect_step"))
+        .collect();
+    effects.sort_unstable();
+    let end = s["plant_steps"].as_u64().unwrap();
+    let (mut in_safe, mut resumed) = (0u64, 0u64);
+    for &w in &engaged {
+        let before = effects
+            .iter()
+            .copied()
+            .filter(|&e| e < w)
+            .max()
+            .unwrap_or(0);
+        assert_eq!(
+            w - before,
+            periods * spp,
+            "the watchdog engaged at step {w}, {} steps after the last command took effect at {before}",
+            w - before
+        );
+        match effects.iter().copied().find(|&e| e >= w) {
+            Some(back) => {
+                in_safe += back - w;
+                resumed += 1;
+            }
+            None => in_safe += end - w,
+        }
+    }
+    assert_eq!(dog["steps_in_safe_state"].as_u64(), Some(in_safe), "{dog}");
+    assert_eq!(dog["resumed"].as_u64(), Some(resumed), "{dog}");
+    assert_eq!(
+        dog["first_engaged_step"].as_u64(),
+        engaged.iter().copied().min(),
+        "{dog}"
+    );
+    engaged
+}
+
 #[test]
 fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     let _g = process_lock();
@@ -78,40 +132,46 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     assert_eq!(s["processes"]["first_failure"], "controller");
     assert_eq!(s["processes"]["plant"]["code"], 3);
     assert_eq!(s["processes"]["plant"]["killed_by_launcher"], false);
-    // The plant held its safe command from watchdog_periods * tau after the
-    // last command it applied (the stated bound), and wrote its whole report.
-    let dog = &s["plant"]["watchdog"];
-    assert!(dog["engaged"].as_u64().unwrap() >= 1, "{dog}");
-    assert!(dog["steps_in_safe_state"].as_u64().unwrap() > 0);
-    let (_, rows) = {
-        let text = std::fs::read_to_string(run.join("timing.csv")).unwrap();
-        let mut l = text.lines();
-        let h: Vec<String> = l.next().unwrap().split(',').map(str::to_string).collect();
-        (
-            h,
-            l.map(|r| r.split(',').map(str::to_string).collect::<Vec<_>>())
-                .collect::<Vec<_>>(),
-        )
-    };
-    let last_effect: u64 = rows
-        .iter()
-        .filter(|r| r[1] == "applied" || r[1] == "final")
-        .map(|r| r[3].parse().unwrap())
-        .max()
-        .unwrap();
-    let engaged_last = dog["first_engaged_step"].as_u64().unwrap();
-    // Engagements before the kill (VM stalls) are possible; the last
-    // command's hold must end in the safe state exactly 10 periods later.
-    assert!(
-        engaged_last <= last_effect + 10 * 138,
-        "{engaged_last} vs {last_effect}"
-    );
     assert!(
         s["plant"]["ended"] == "failed" && s["verdict"].as_str().unwrap().contains("WATCHDOG"),
         "{}",
         s["verdict"]
     );
+    // The plant held its safe command from exactly watchdog_periods x tau
+    // after the last command it applied (engagements before the kill, after
+    // VM stalls, are checked the same way), and wrote its whole report.
+    let engaged = watchdog_rows_agree(&run, &s, 10);
+    let t = Csv::read(&run.join("timing.csv"));
+    let last = t.rows.last().unwrap();
+    assert_eq!(
+        last[t.col("status")],
+        "final",
+        "the killed controller's last command"
+    );
+    let last_effect: u64 = t.get(last, "effect_step");
+    let after_kill = *engaged.last().expect("an engagement after the kill");
+    assert_eq!(after_kill, last_effect + 10 * 138);
+    // The plant found the controller dead within one peer poll (20 ms) and
+    // the read of the node list after it engaged: in plant steps (1 us,
+    // which a VM stall does not advance) and in its own wall clock.
+    let end = s["plant_steps"].as_u64().unwrap();
+    assert!(
+        end - after_kill <= 20_200,
+        "the plant exited {} steps after its safe state",
+        end - after_kill
+    );
+    let wd = t.rows_where("status", "watchdog");
+    let wd_wall: u64 = t.get(wd.last().unwrap(), "hold_wall_ns");
+    let end_wall: u64 = t.get(last, "hold_wall_ns");
+    let deficit = s["plant"]["catch_up"]["max_deficit_ns"].as_u64().unwrap();
+    assert!(
+        end_wall - wd_wall <= 20_200_000 + deficit,
+        "the plant exited {} ns after its safe state (largest step deficit {deficit} ns)",
+        end_wall - wd_wall
+    );
+    assert_csvs_end_at_a_row_boundary(&run);
     tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    rerun_on_run_id(&dir, procs["run_id"].as_str().unwrap());
 }
 
 #[test]
@@ -139,23 +199,52 @@ fn realtime_kill_9_of_the_plant_makes_the_controller_stop_publishing() {
         ctl["failure"]
     );
     // What the plant recorded before dying is parseable, and the launcher says so.
+    assert_csvs_end_at_a_row_boundary(&run);
     let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
     assert_eq!(s["complete"], false);
     assert_eq!(s["recorded"]["samples"].as_u64(), Some(recs.len() as u64));
-    // And the next run starts cleanly over the stale resources.
-    let out = run_tauguard(
-        &[
-            "run",
-            "samg1",
-            "--mode",
-            "lockstep",
-            "--out",
-            dir.join("next").to_str().unwrap(),
-            "--no-plot",
-        ],
-        Duration::from_secs(60),
+    // And a run on the same run id starts cleanly over what the plant left.
+    rerun_on_run_id(&dir, procs["run_id"].as_str().unwrap());
+}
+
+#[test]
+fn a_run_id_reused_after_kill_9_of_both_sides_starts_over_their_stale_resources() {
+    let _g = process_lock();
+    let dir = fresh_dir("stale");
+    let run = dir.join("run");
+    let (mut child, procs) = start_run(&long_samg1(&dir), &run, "lockstep");
+    let pids = [
+        procs["plant_pid"].as_u64().unwrap(),
+        procs["controller_pid"].as_u64().unwrap(),
+    ];
+    // Stopped first, so neither side can clean up after the other.
+    for p in pids {
+        signal(p, Signal::SIGSTOP);
+    }
+    for p in pids {
+        signal(p, Signal::SIGKILL);
+    }
+    wait_with_watchdog(&mut child, Duration::from_secs(30), "launcher");
+    let stale: Vec<PathBuf> = iceoryx2_nodes()
+        .into_iter()
+        .filter(|(_, pid)| pids.contains(&(*pid as u64)))
+        .map(|(d, _)| d)
+        .collect();
+    assert_eq!(stale.len(), 2, "both killed nodes are left behind");
+    let p = rerun_on_run_id(&dir, procs["run_id"].as_str().unwrap());
+    assert!(
+        p["stale_nodes_removed"].as_u64().unwrap() >= 2,
+        "stale_nodes_removed: {}",
+        p["stale_nodes_removed"]
     );
-    assert_code(&out, 0);
+    for d in &stale {
+        assert!(!d.exists(), "{} was not removed", d.display());
+    }
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_a_lockstep_run_in_order() {
+    interrupt_run("lockstep", "launcher", Signal::SIGTERM);
 }
 
 fn interrupt_run(mode: &str, target: &str, sig: Signal) {
@@ -245,96 +334,125 @@ fn the_watchdog_engages_while_the_controller_is_frozen_and_releases_after() {
         dog["steps_in_safe_state"].as_u64().unwrap() > 50_000,
         "{dog}"
     );
+    watchdog_rows_agree(&run, &s, 10);
     assert!(s["verdict"].as_str().unwrap().contains("WATCHDOG"));
 }
 
-/// Play the controller in this test process (real shared memory, real plant
-/// process) and misbehave on purpose.
-fn fake_controller(
-    name: &str,
-    misbehave: impl Fn(u64, &mut ControlCommand),
-) -> (std::process::ExitStatus, String, std::path::PathBuf) {
-    let dir = fresh_dir(name);
-    let scn = scenario_variant(
-        &dir,
-        "samg1",
-        "short",
-        &[("duration = 5.0", "duration = 0.01")],
-    );
-    let run = RunId::fresh(name);
-    let out = dir.join("run");
-    let mut plant = Command::new(tauguard())
-        .args([
-            "plant",
-            "--scenario",
-            scn.to_str().unwrap(),
-            "--run-id",
-            run.as_str(),
-            "--out",
-            out.to_str().unwrap(),
-            "--mode",
-            "lockstep",
-            "--peer-timeout",
-            "2",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    tauguard::transport::quiet_logs();
-    let mut link = ControllerLink::open_controller(&run).unwrap();
-    link.wait_for_peer(Duration::from_secs(10)).unwrap();
-    while let Ok(st) = link.recv_until(Duration::from_secs(5), |_| true) {
-        if st.flags & msg::STATE_FINAL != 0 {
-            let mut ack = ControlCommand::new();
-            ack.flags = msg::CMD_FINAL;
-            let _ = link.send(ack);
-            break;
-        }
-        let mut c = ControlCommand::new();
-        c.k = st.seq;
-        c.u = -st.x / (0.01 - st.x.abs());
-        c.x_sampled = st.x;
-        misbehave(st.seq, &mut c);
-        if link.send(c).is_err() {
-            break;
-        }
-    }
-    let status = wait_with_watchdog(&mut plant, Duration::from_secs(30), "plant");
-    let err = stderr_of(&mut plant);
-    (status, err, out)
+fn short_samg1(dir: &Path, extra: &[(&str, &str)]) -> PathBuf {
+    let mut r = vec![("duration = 5.0", "duration = 0.01")];
+    r.extend_from_slice(extra);
+    scenario_variant(dir, "samg1", "short", &r)
 }
 
 #[test]
 fn a_nan_command_is_never_applied() {
     let _g = process_lock();
-    let (status, err, out) = fake_controller("nan", |k, c| {
+    let dir = fresh_dir("nan");
+    let scn = short_samg1(&dir, &[("x0 = 0.005", "x0 = 0.005\nsafe_command = 0.5")]);
+    let r = fake::lockstep_controller("nan", &scn, true, |k, c| {
         if k == 3 {
             c.u = f64::NAN;
         }
     });
-    assert!(status.success(), "{err}");
-    let p = json(&out.join("plant.json"));
+    assert!(r.status.success(), "{}", r.stderr);
+    let p = json(&r.out.join("plant.json"));
     assert_eq!(p["non_finite_commands"], 1);
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
-    assert_eq!(recs[3].u, 0.0, "the safe command replaced the NaN");
+    let recs = tauguard::record::read_samples_csv(&r.out.join("samples.csv")).unwrap();
+    assert_eq!(recs[3].u, 0.5, "the safe command replaced the NaN");
+    assert!(recs
+        .iter()
+        .filter(|r| r.k != 3)
+        .all(|r| r.u == tauguard::control::bfa(r.x, 0.01)));
     assert!(recs.iter().all(|r| r.x.is_finite() && r.u.is_finite()));
     assert_eq!(p["summary"]["non_finite_steps"], 0);
 }
 
 #[test]
+fn a_non_finite_state_gets_the_safe_command_not_the_law() {
+    let _g = process_lock();
+    let dir = fresh_dir("nan-state");
+    let scn = short_samg1(&dir, &[("x0 = 0.005", "x0 = 0.005\nsafe_command = -0.75")]);
+    let bad = |k: u64| match k {
+        3 => f64::NAN,
+        5 => f64::INFINITY,
+        6 => f64::NEG_INFINITY,
+        _ => 0.001 * k as f64,
+    };
+    let (status, err, out, cmds) = fake::lockstep_plant("nan-state", &scn, 10, bad);
+    assert!(status.success(), "{err}");
+    for c in &cmds {
+        let want = if bad(c.k).is_finite() {
+            tauguard::control::bfa(bad(c.k), 0.01)
+        } else {
+            -0.75
+        };
+        assert_eq!(c.u, want, "k = {}", c.k);
+    }
+    let ctl = json(&out.join("controller.json"));
+    assert_eq!(ctl["non_finite_states"], 3, "{ctl}");
+    assert_eq!(ctl["samples"], 10);
+    let csv = Csv::read(&out.join("controller.csv"));
+    assert_eq!(csv.rows.len(), 10);
+    assert_eq!(csv.get::<f64>(&csv.rows[5], "u_k"), -0.75);
+}
+
+#[test]
 fn a_peer_with_another_layout_version_is_refused() {
     let _g = process_lock();
-    let (status, err, _) = fake_controller("layout", |k, c| {
+    let dir = fresh_dir("layout");
+    let r = fake::lockstep_controller("layout", &short_samg1(&dir, &[]), true, |k, c| {
         if k == 2 {
             c.layout_version = 99;
         }
     });
-    assert_eq!(status.code(), Some(6), "{err}");
+    assert_eq!(r.status.code(), Some(6), "{}", r.stderr);
     assert!(
-        err.contains("layout version 99") && err.contains("refusing"),
-        "{err}"
+        r.stderr.contains("layout version 99") && r.stderr.contains("refusing"),
+        "{}",
+        r.stderr
     );
+}
+
+#[test]
+fn k_gaps_and_duplicates_are_counted_exactly() {
+    let _g = process_lock();
+    let dir = fresh_dir("k-gaps");
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "gaps",
+        &[("duration = 5.0", "duration = 0.1")],
+    );
+    // 7 indices never sent (none adjacent, none near the end), 5 sent twice.
+    let skipped = [20u64, 50, 90, 200, 310, 420, 555];
+    let doubled = [33u64, 100, 250, 400, 600];
+    let (status, err, out, _) = fake::realtime_controller(
+        "k-gaps",
+        &scn,
+        |k| skipped.contains(&k),
+        |k| doubled.contains(&k),
+    );
+    assert!(status.success(), "{err}");
+    let p = json(&out.join("plant.json"));
+    assert_eq!(p["duplicate_commands"], doubled.len() as u64, "{p}");
+    // Every applied command whose k is not the one before + 1 is a gap: the
+    // skipped indices, and any the plant superseded (two in one step).
+    let t = Csv::read(&out.join("timing.csv"));
+    let mut applied: Vec<(u64, u64)> = t
+        .rows
+        .iter()
+        .filter(|r| r[t.col("status")] == "applied" || r[t.col("status")] == "final")
+        .map(|r| (t.get(r, "effect_step"), t.get(r, "k")))
+        .collect();
+    applied.sort_unstable();
+    let gaps = applied.windows(2).filter(|w| w[1].1 != w[0].1 + 1).count() as u64;
+    assert_eq!(p["k_gaps"].as_u64(), Some(gaps), "{p}");
+    assert!(gaps >= skipped.len() as u64, "{gaps} gaps");
+    let superseded = t.rows_where("status", "superseded").len() as u64;
+    assert_eq!(p["monitor"]["superseded"].as_u64(), Some(superseded));
+    if superseded == 0 {
+        assert_eq!(gaps, skipped.len() as u64);
+    }
 }
 
 #[test]

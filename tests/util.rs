@@ -156,3 +156,185 @@ pub fn run_mode(scn: &Path, mode: &str, out: &Path) -> Output {
         Duration::from_secs(180),
     )
 }
+
+/// A CSV file read as text: its header and its rows (no quoting: tauguard's
+/// files have none).
+pub struct Csv {
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows, split on commas.
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Csv {
+    /// Read `path`.
+    pub fn read(path: &Path) -> Csv {
+        let text =
+            std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut lines = text.lines();
+        let header = lines
+            .next()
+            .unwrap_or_else(|| panic!("{}: empty", path.display()))
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        Csv { header, rows }
+    }
+
+    /// The index of column `name`.
+    pub fn col(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header))
+    }
+
+    /// Column `name` of `row`, parsed.
+    pub fn get<T: std::str::FromStr>(&self, row: &[String], name: &str) -> T
+    where
+        T::Err: std::fmt::Debug,
+    {
+        let i = self.col(name);
+        row[i]
+            .parse()
+            .unwrap_or_else(|e| panic!("{name} = {:?}: {e:?}", row[i]))
+    }
+
+    /// The rows whose column `name` equals `value`.
+    pub fn rows_where<'a>(&'a self, name: &str, value: &str) -> Vec<&'a Vec<String>> {
+        let i = self.col(name);
+        self.rows.iter().filter(|r| r[i] == value).collect()
+    }
+}
+
+/// `tauguard ARGS` started in the background, stdout discarded, stderr piped.
+pub fn spawn_tauguard(args: &[&str]) -> Child {
+    Command::new(tauguard())
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn tauguard")
+}
+
+/// All of a child's stderr (after it ended).
+pub fn stderr_text(child: &mut Child) -> String {
+    let mut s = String::new();
+    if let Some(e) = child.stderr.as_mut() {
+        let _ = std::io::Read::read_to_string(e, &mut s);
+    }
+    s
+}
+
+/// stdout and stderr of an output, as one text.
+pub fn output_text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Send `sig` to process `pid`.
+pub fn signal(pid: u64, sig: nix::sys::signal::Signal) {
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), sig).expect("signal");
+}
+
+/// Wait until `cond` holds, polling every 10 ms, up to `limit` (panics past it).
+pub fn wait_until(limit: Duration, what: &str, mut cond: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !cond() {
+        assert!(start.elapsed() < limit, "{what}: not within {limit:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The pids of the iceoryx2 nodes registered on this machine, by node
+/// directory (`/tmp/iceoryx2/nodes/<id>/iox2_node.details` names the process).
+pub fn iceoryx2_nodes() -> Vec<(PathBuf, u32)> {
+    let Ok(dir) = std::fs::read_dir("/tmp/iceoryx2/nodes") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| {
+            let details = std::fs::read_to_string(e.path().join("iox2_node.details")).ok()?;
+            let pid = details
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("process = "))?
+                .trim()
+                .parse()
+                .ok()?;
+            Some((e.path(), pid))
+        })
+        .collect()
+}
+
+/// Run one short lockstep samg1 by hand (`tauguard plant` and `tauguard
+/// controller`) on an existing run id, plant first, the controller once the
+/// plant's node is up (so the plant is the one that finds any stale
+/// resources). Both must exit 0; returns the plant's `plant.json`.
+pub fn rerun_on_run_id(dir: &Path, run_id: &str) -> serde_json::Value {
+    let scn = scenario_variant(
+        dir,
+        "samg1",
+        "rerun",
+        &[("duration = 5.0", "duration = 0.2")],
+    );
+    let out = dir.join("rerun");
+    let side = |role: &str| {
+        spawn_tauguard(&[
+            role,
+            "--scenario",
+            scn.to_str().unwrap(),
+            "--run-id",
+            run_id,
+            "--out",
+            out.to_str().unwrap(),
+            "--mode",
+            "lockstep",
+        ])
+    };
+    let mut plant = side("plant");
+    let pid = plant.id();
+    wait_until(Duration::from_secs(10), "the plant's node", || {
+        iceoryx2_nodes().iter().any(|(_, p)| *p == pid)
+    });
+    let mut controller = side("controller");
+    let sp = wait_with_watchdog(
+        &mut plant,
+        Duration::from_secs(60),
+        "plant on the reused run id",
+    );
+    let sc = wait_with_watchdog(
+        &mut controller,
+        Duration::from_secs(60),
+        "controller on the reused run id",
+    );
+    assert!(
+        sp.success() && sc.success(),
+        "a run on the reused run id {run_id} failed: plant {sp:?}\n{}\ncontroller {sc:?}\n{}",
+        stderr_text(&mut plant),
+        stderr_text(&mut controller)
+    );
+    json(&out.join("plant.json"))
+}
+
+/// Every CSV file of a run folder ends at a row boundary (a newline).
+pub fn assert_csvs_end_at_a_row_boundary(dir: &Path) {
+    for e in std::fs::read_dir(dir).expect("run folder") {
+        let p = e.expect("entry").path();
+        if p.extension().is_some_and(|x| x == "csv") {
+            let bytes = std::fs::read(&p).unwrap();
+            assert!(
+                bytes.ends_with(b"\n"),
+                "{} does not end at a row boundary: ...{:?}",
+                p.display(),
+                String::from_utf8_lossy(&bytes[bytes.len().saturating_sub(40)..])
+            );
+        }
+    }
+}

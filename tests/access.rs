@@ -28,13 +28,53 @@ fn shm_files() -> std::collections::BTreeSet<std::path::PathBuf> {
         .unwrap_or_default()
 }
 
+fn mode(p: &std::path::Path) -> u32 {
+    std::fs::metadata(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .permissions()
+        .mode()
+        & 0o7777
+}
+
+/// `/tmp/iceoryx2/{nodes,services}` are 0750, the folders in them too, and
+/// every file in them 0400 or 0600 (docs/RELIABILITY.md), with the node of
+/// process `pid` among them.
+fn iceoryx2_folders_are_private(pid: u32) {
+    let root = std::path::Path::new("/tmp/iceoryx2");
+    assert!(
+        iceoryx2_nodes().iter().any(|(_, p)| *p == pid),
+        "no node of the plant"
+    );
+    let mut files = 0;
+    for sub in ["nodes", "services"] {
+        let d = root.join(sub);
+        assert_eq!(mode(&d), 0o750, "{}", d.display());
+        let mut stack = vec![d];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                let m = mode(&p);
+                if p.is_dir() {
+                    assert_eq!(m, 0o750, "{}", p.display());
+                    stack.push(p);
+                } else {
+                    assert!(m == 0o400 || m == 0o600, "{} is mode {m:o}", p.display());
+                    files += 1;
+                }
+            }
+        }
+    }
+    assert!(files >= 4, "only {files} files under {}", root.display());
+}
+
 #[test]
 fn another_user_cannot_write_or_join_a_run() {
-    if !is_root() {
-        // Switching to another user needs root; CI runs as root.
-        eprintln!("access test needs root to act as another user; not run here");
-        return;
-    }
+    // Acting as another user needs root; CI runs as root. Not root is a
+    // failure, not a silent pass.
+    assert!(
+        is_root(),
+        "this test needs root (it acts as the user nobody); run the suite as root"
+    );
     let _g = process_lock();
     let dir = fresh_dir("access");
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
@@ -73,6 +113,7 @@ fn another_user_cannot_write_or_join_a_run() {
         std::thread::sleep(Duration::from_millis(25));
     }
     assert!(!ours.is_empty(), "the plant created no shared memory");
+    iceoryx2_folders_are_private(plant.id());
     for f in &ours {
         let mode = std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
         assert_eq!(

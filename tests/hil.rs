@@ -12,5 +12,6 @@ mod faults;
 mod invariance;
 mod lockstep;
 mod realtime;
+mod records;
 mod reliability;
 mod replay;

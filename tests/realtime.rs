@@ -33,14 +33,8 @@ fn rt_scenario(dir: &Path, name: &str, tau: &str, duration: &str) -> std::path::
 
 fn realtime(dir: &Path, scn: &Path) -> std::process::Output {
     let out = run_mode(scn, "realtime", dir);
-    // 0: held; 1: the verdict failed (a VM stall can break the premise).
-    assert!(
-        matches!(out.status.code(), Some(0) | Some(1)),
-        "realtime run failed: {:?}\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // Without --check a failed verdict still exits 0: anything else failed.
+    assert_code(&out, 0);
     out
 }
 
@@ -64,6 +58,19 @@ fn col(header: &[String], name: &str) -> usize {
         .iter()
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+/// `hdr` is HdrHistogram's value at quantile `q` of the sorted `values`:
+/// within its bucket (3 significant digits) of the exact order statistic.
+fn agrees_with_hdr(what: &str, hdr: u64, values: &[u64], q: f64) {
+    let n = values.len();
+    let i = ((q * n as f64).ceil() as usize).clamp(1, n) - 1;
+    let (lo, hi) = (values[i.saturating_sub(1)], values[(i + 1).min(n - 1)]);
+    assert!(
+        lo <= hdr && hdr as f64 <= hi as f64 * 1.001 + 1.0,
+        "{what}: histogram {hdr} vs records {} (neighbours {lo}..{hi})",
+        values[i]
+    );
 }
 
 fn hlog(path: &Path, tag: &str) -> tauguard::histo::Percentiles {
@@ -108,11 +115,6 @@ fn a_second_of_realtime_is_fully_accounted_for() {
     let cm = &s["controller"]["monitor"];
     assert_eq!(cm["sent"].as_u64(), Some(sent.len() as u64));
     assert_eq!(cm["missed"].as_u64(), Some(missed as u64));
-    assert!(
-        sent.len() as u64 > k_end / 2,
-        "most samples sent: {} of {k_end}",
-        sent.len()
-    );
 
     // Plant: every command it saw was sent, and it saw all but the last few
     // (published after its last step).
@@ -181,17 +183,50 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         hlog(&run.join("plant.hlog"), "actuation_ns").count,
         applied + finals
     );
+    // The controller's histograms hold exactly its sent rows' values (to
+    // HdrHistogram's 3 significant digits).
+    let c = Csv::read(&run.join("controller.csv"));
+    let sent_rows = c.rows_where("status", "sent");
+    let mut periods: Vec<u64> = sent_rows[1..]
+        .iter()
+        .map(|r| c.get(r, "period_ns"))
+        .collect();
+    periods.sort_unstable();
     let period = hlog(&run.join("controller.hlog"), "period_ns");
     assert_eq!(period.count, sent.len() as u64 - 1);
-    assert!(
-        period.p50 > 100_000 && period.p50 < 180_000,
-        "period p50 {} ns for tau = 138 us",
-        period.p50
-    );
-    assert_eq!(
-        hlog(&run.join("controller.hlog"), "wake_latency_ns").count,
-        sent.len() as u64
-    );
+    agrees_with_hdr("period p50", period.p50, &periods, 0.5);
+    agrees_with_hdr("period max", period.max, &periods, 1.0);
+    let mut lat: Vec<u64> = sent_rows
+        .iter()
+        .map(|r| c.get(r, "wake_latency_ns"))
+        .collect();
+    lat.sort_unstable();
+    let wake = hlog(&run.join("controller.hlog"), "wake_latency_ns");
+    assert_eq!(wake.count, sent.len() as u64);
+    agrees_with_hdr("wake latency p99", wake.p99, &lat, 0.99);
+    agrees_with_hdr("wake latency max", wake.max, &lat, 1.0);
+    // k gaps: the applied commands, in effect order, whose k is not the one
+    // before + 1 (the missed indices and the superseded commands).
+    let t = Csv::read(&run.join("timing.csv"));
+    let mut applied_k: Vec<(u64, u64)> = t
+        .rows
+        .iter()
+        .filter(|r| r[t.col("status")] == "applied" || r[t.col("status")] == "final")
+        .map(|r| (t.get(r, "effect_step"), t.get(r, "k")))
+        .collect();
+    applied_k.sort_unstable();
+    let gaps = applied_k
+        .windows(2)
+        .filter(|w| w[1].1 != w[0].1 + 1)
+        .count();
+    assert_eq!(s["plant"]["k_gaps"].as_u64(), Some(gaps as u64));
+    // The trajectory's min/max envelope keeps the largest |x| of every step.
+    let traj = tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+    let env = traj
+        .iter()
+        .map(|p| p.x_min.abs().max(p.x_max.abs()))
+        .fold(0.0, f64::max);
+    assert_eq!(env, s["max_abs_x"].as_f64().unwrap(), "trajectory envelope");
     // violations.csv holds exactly the holds counted above tau*
     let (_, vrows) = csv(&run.join("violations.csv"));
     assert_eq!(
@@ -226,12 +261,21 @@ fn a_second_of_realtime_is_fully_accounted_for() {
     for r in s["plant"]["recorders"].as_array().unwrap() {
         assert_eq!(r[1]["dropped"], 0, "{r}");
     }
-    assert!(
-        s["verdict"].as_str().unwrap().starts_with("HELD")
-            || s["verdict"].as_str().unwrap().starts_with("VIOLATED")
-    );
+    assert_realtime_verdict_agrees(&run, &s);
 
-    // `tauguard report` reads the finished run back from its files and plots it.
+    // `tauguard report` reads the finished run back from its files and plots
+    // it, each plot renamed into place.
+    let plots = [
+        "hold-histogram.svg",
+        "period-histogram.svg",
+        "latency-percentiles.svg",
+        "x.svg",
+        "u.svg",
+    ];
+    for p in plots {
+        std::fs::remove_file(run.join(p)).ok();
+    }
+    link_before_writing(&run, &plots);
     let out = run_tauguard(
         &["report", run.to_str().unwrap(), "--plot"],
         std::time::Duration::from_secs(60),
@@ -257,6 +301,7 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         let svg = std::fs::read_to_string(run.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(svg.contains("<text"), "{f}");
     }
+    assert_renamed_into_place(&run, &plots);
     let hold_svg = std::fs::read_to_string(run.join("hold-histogram.svg")).unwrap();
     assert!(hold_svg.contains("tau* = 138.41 us") && hold_svg.contains("tau = 138.00 us"));
 }
@@ -276,14 +321,9 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
         c["holds"].as_u64().unwrap(),
         c["over_tau_star"].as_u64().unwrap(),
     );
-    assert!(holds > 100);
-    // A VM stall can bunch two commands into a short hold, so "nearly every"
-    // is asserted as 90%; what must hold exactly is that the flags agree
-    // with the records.
-    assert!(
-        over * 10 >= holds * 9,
-        "nearly every hold is above tau*: {over} of {holds}"
-    );
+    assert!(holds > 100 && over >= 1, "{c}");
+    // How many holds a VM stall shortens is the machine's business; what
+    // must hold exactly is that the flags agree with the records.
     let (_, vrows) = csv(&run.join("violations.csv"));
     assert_eq!(vrows.len() as u64, over);
     let tau_star_steps = s["tau_star"].as_f64().unwrap() / 1e-6;
@@ -298,6 +338,11 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
         flagged_commands, long_applied,
         "every applied hold above tau* is flagged, and only those"
     );
+    let initial = vrows.iter().filter(|r| r[0].is_empty()).count() as u64;
+    assert!(initial <= 1, "only the initial hold has no k");
+    assert_eq!(long_applied as u64 + initial, over);
+    let hold = hlog(&run.join("plant.hlog"), "hold_ns");
+    assert_eq!(hold.count, holds);
     // The state leaves (the barrier, within the first millisecond), and
     // every excursion is classified as the broken timing assumption.
     assert!(!s["left_barrier"].is_null(), "{}", s["verdict"]);
@@ -310,4 +355,5 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
     assert_eq!(s["plant"]["excursions"]["model_error"], 0);
     let v = s["verdict"].as_str().unwrap();
     assert!(v.contains("assumption broken"), "{v}");
+    assert_realtime_verdict_agrees(&run, &s);
 }

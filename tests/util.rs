@@ -338,3 +338,82 @@ pub fn assert_csvs_end_at_a_row_boundary(dir: &Path) {
         }
     }
 }
+
+/// A realtime run's verdict says what its counts say: HELD when no set was
+/// left (with the broken premise named when a hold exceeded tau*), else
+/// VIOLATED with the cause the excursions were classified with; and
+/// excursions.csv holds exactly the excursions counted.
+pub fn assert_realtime_verdict_agrees(run: &Path, s: &serde_json::Value) {
+    let v = s["verdict"].as_str().expect("verdict");
+    let over = s["plant"]["monitor"]["counts"]["over_tau_star"]
+        .as_u64()
+        .unwrap();
+    let ab = s["plant"]["excursions"]["assumption_broken"]
+        .as_u64()
+        .unwrap();
+    let me = s["plant"]["excursions"]["model_error"].as_u64().unwrap();
+    let left = !s["left_barrier"].is_null()
+        || s["left_div34_after_entry"] == true
+        || s["left_final_set_after_entry"] == true;
+    assert_eq!(left, ab + me > 0, "excursions {ab}+{me} vs left: {v}");
+    let want = match (left, over > 0, ab > 0, me > 0) {
+        (false, false, ..) => "HELD: ",
+        (false, true, ..) => "HELD, BUT THE PREMISE BROKE",
+        (true, _, true, false) => "VIOLATED (assumption broken)",
+        (true, _, false, true) => "VIOLATED (model error)",
+        _ => "VIOLATED: ",
+    };
+    assert!(v.starts_with(want), "expected {want:?}..., got {v}");
+    let e = Csv::read(&run.join("excursions.csv"));
+    assert_eq!(
+        e.rows_where("classification", "assumption_broken").len() as u64,
+        ab
+    );
+    assert_eq!(
+        e.rows_where("classification", "model_error").len() as u64,
+        me
+    );
+}
+
+const STALE_COPY: &str = "a stale copy that must survive\n";
+
+/// Before a run writes `names` into `dir`: make each a hard link to a file
+/// of its own, so that writing in place (instead of writing a temporary
+/// file and renaming it over the name) shows in the other link.
+pub fn link_before_writing(dir: &Path, names: &[&str]) {
+    std::fs::create_dir_all(dir).unwrap();
+    for n in names {
+        let keep = dir.join(format!(".keep-{n}"));
+        std::fs::write(&keep, STALE_COPY).unwrap();
+        std::fs::hard_link(&keep, dir.join(n)).unwrap();
+    }
+}
+
+/// After the run: each of `names` is a new file renamed into place (the
+/// linked copy untouched), and no temporary file is left over.
+pub fn assert_renamed_into_place(dir: &Path, names: &[&str]) {
+    use std::os::unix::fs::MetadataExt;
+    for n in names {
+        let keep = dir.join(format!(".keep-{n}"));
+        let file = dir.join(n);
+        assert_eq!(
+            std::fs::read_to_string(&keep).unwrap(),
+            STALE_COPY,
+            "{n} was written in place, not renamed into place"
+        );
+        let (a, b) = (
+            std::fs::metadata(&keep).unwrap(),
+            std::fs::metadata(&file).unwrap(),
+        );
+        assert_ne!(a.ino(), b.ino(), "{n} is still the old file");
+        assert!(b.len() > 0, "{n} is empty");
+    }
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        assert!(
+            !p.to_string_lossy().ends_with(".tmp"),
+            "{} left over",
+            p.display()
+        );
+    }
+}

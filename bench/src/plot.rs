@@ -14,6 +14,23 @@ fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
 }
 
+/// Where a plot is drawn before [`into_place`] renames it to `path`, so a
+/// crash never leaves half a plot under the final name.
+fn partial(path: &Path) -> std::path::PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Sync the drawn plot and rename it into place.
+fn into_place(path: &Path) -> Result<()> {
+    let tmp = partial(path);
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+}
+
 /// The linear time-by-value chart of the run plots.
 type RunChart<'a, 'b> =
     ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -58,7 +75,8 @@ where
 /// `x.svg`: the trajectory envelope with Div 4, Div 3, Div 2 shaded and the
 /// barrier `+-eps` dashed; `zoom` frames the barrier whatever the state did.
 pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool) -> Result<()> {
-    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
+    let tmp = partial(path);
+    let root = SVGBackend::new(&tmp, (1000, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let t_end = traj.last().map_or(scn.duration, |p| p.t).max(1e-12);
     let frame = 1.15 * scn.eps;
@@ -150,12 +168,14 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool) 
         .label("x(t) min/max")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
     legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    root.present().map_err(err)
+    root.present().map_err(err)?;
+    into_place(path)
 }
 
 /// `u.svg`: the held command with `+-c1`.
 pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord]) -> Result<()> {
-    let root = SVGBackend::new(path, (1000, 460)).into_drawing_area();
+    let tmp = partial(path);
+    let root = SVGBackend::new(&tmp, (1000, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let t_end = samples
         .last()
@@ -199,7 +219,8 @@ pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord]) -> Result<
         .label("u_k held")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
     legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    root.present().map_err(err)
+    root.present().map_err(err)?;
+    into_place(path)
 }
 
 /// Draw both run plots into `dir`.
@@ -237,7 +258,8 @@ pub fn histogram(
     h: &tauguard::histo::NsHistogram,
     markers: &[Marker],
 ) -> Result<()> {
-    let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
+    let tmp = partial(path);
+    let root = SVGBackend::new(&tmp, (1000, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let p = h.percentiles();
     // Frame the body (up to p99.9, or 2.5x the markers): the tail beyond
@@ -292,7 +314,8 @@ pub fn histogram(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    root.present().map_err(err)
+    root.present().map_err(err)?;
+    into_place(path)
 }
 
 /// A percentile plot with log axes (HdrHistogram's usual view): x is
@@ -303,7 +326,8 @@ pub fn percentiles(
     title: &str,
     series: &[(&str, &tauguard::histo::NsHistogram)],
 ) -> Result<()> {
-    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
+    let tmp = partial(path);
+    let root = SVGBackend::new(&tmp, (1000, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let curves: Vec<(&str, Vec<(f64, f64)>)> = series
         .iter()
@@ -365,5 +389,6 @@ pub fn percentiles(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    root.present().map_err(err)
+    root.present().map_err(err)?;
+    into_place(path)
 }

@@ -197,9 +197,27 @@ pub fn write_run(dir: &Path, scn: &Scenario, run: &RunResult) -> io::Result<()> 
     write_json(&dir.join("summary.json"), &run.summary)
 }
 
+/// The text of a CSV file tauguard wrote, refused when its last row is cut
+/// (no newline at the end): the writers write whole lines, so such a row is
+/// a truncated file, and its last field would read as a wrong number.
+fn whole_rows(path: &Path) -> io::Result<String> {
+    let text = fs::read_to_string(path)?;
+    if !text.is_empty() && !text.ends_with('\n') {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "{}:{}: the last row is cut (no newline at its end): the file does not end at a row boundary",
+                path.display(),
+                text.lines().count()
+            ),
+        ));
+    }
+    Ok(text)
+}
+
 /// Parse `samples.csv` back (for comparisons and reports).
 pub fn read_samples_csv(path: &Path) -> io::Result<Vec<SampleRecord>> {
-    let text = fs::read_to_string(path)?;
+    let text = whole_rows(path)?;
     let bad = |line: usize, what: &str| {
         io::Error::new(
             io::ErrorKind::InvalidData,
@@ -232,7 +250,7 @@ pub fn read_samples_csv(path: &Path) -> io::Result<Vec<SampleRecord>> {
 
 /// Parse `trajectory.csv` back (for plots and reports).
 pub fn read_trajectory_csv(path: &Path) -> io::Result<Vec<TrajectoryPoint>> {
-    let text = fs::read_to_string(path)?;
+    let text = whole_rows(path)?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
         let f: Vec<f64> = line.split(',').filter_map(|v| v.parse().ok()).collect();

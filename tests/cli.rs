@@ -15,6 +15,7 @@ fn text(out: &std::process::Output) -> String {
 
 #[test]
 fn check_flag_turns_a_failed_verdict_into_exit_1() {
+    let _g = process_lock();
     let dir = fresh_dir("cli-check");
     let d = dir.join("pert");
     let pert = scenario("pert");
@@ -56,6 +57,7 @@ fn check_flag_turns_a_failed_verdict_into_exit_1() {
 
 #[test]
 fn sim_draws_its_plots() {
+    let _g = process_lock();
     let dir = fresh_dir("cli-plots");
     let out = run_tauguard(
         &[

@@ -47,6 +47,7 @@ fn sim(scn: &Path, out: &Path) {
 
 #[test]
 fn stretched_periods_are_the_holds_flagged() {
+    let _g = process_lock();
     let dir = fresh_dir("fault-stretch");
     let scn = with_faults(&dir, "st", "stretch = { every = 50, by = 0.5 }");
     let out = dir.join("run");
@@ -82,6 +83,7 @@ fn stretched_periods_are_the_holds_flagged() {
 
 #[test]
 fn delayed_and_dropped_samples_lengthen_the_hold_before_them() {
+    let _g = process_lock();
     let dir = fresh_dir("fault-delay-drop");
     let scn = with_faults(
         &dir,
@@ -198,9 +200,45 @@ fn the_same_seed_gives_the_same_faults_in_the_engine_and_the_processes() {
     }
 }
 
+/// samg1 integrated the naive way, independently of the engine: explicit
+/// Euler with libm's sin/cos of the paper's g(t) and delta(t) at every step,
+/// BFA sampled every `138 + stretch` steps (the last hold cut by the end).
+/// The largest |x| over every step, or the first one at or above `stop`.
+fn naive_samg1_max_abs_x(stretch: u64, total: u64, stop: f64) -> f64 {
+    use std::f64::consts::{PI, SQRT_2};
+    let (h, eps, g1, g2, dbar) = (1e-6, 0.01, 1.0, 1.5, 4.4);
+    let sign = |v: f64| {
+        if v > 0.0 {
+            1.0
+        } else if v < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    };
+    let (mut x, mut n, mut max) = (0.005f64, 0u64, 0.005f64);
+    while n < total {
+        let u = -x / (eps - x.abs());
+        for _ in 0..(138 + stretch).min(total - n) {
+            let t = n as f64 * h;
+            let g = g1 + (g2 - g1) * (1.0 + sign((3.0 * PI * t).sin())) * 0.5;
+            let d = dbar * (0.7 * (10.0 * t).cos() + 0.3 * sign((SQRT_2 * t).cos()));
+            x += h * (g * (d + u));
+            n += 1;
+            max = max.max(x.abs());
+            if max >= stop {
+                return max;
+            }
+        }
+    }
+    max
+}
+
 #[test]
-fn the_sweep_of_samg1_tolerates_at_least_tau_star() {
+fn the_sweep_of_samg1_finds_the_limits_a_naive_integration_finds() {
+    let _g = process_lock();
     let dir = fresh_dir("sweep");
+    let (duration, resolution) = (2.0, 0.02);
     let o = run_tauguard(
         &[
             "sweep",
@@ -210,7 +248,7 @@ fn the_sweep_of_samg1_tolerates_at_least_tau_star() {
             "--step",
             "0.25",
             "--resolution",
-            "0.02",
+            &resolution.to_string(),
             "--out",
             dir.to_str().unwrap(),
         ],
@@ -218,12 +256,49 @@ fn the_sweep_of_samg1_tolerates_at_least_tau_star() {
     );
     assert_code(&o, 0);
     let t = json(&dir.join("sweep.json"));
+    let total = (duration / 1e-6) as u64;
+    let tau_star = 0.01 / 72.25;
+    assert_eq!(t["tau_star"].as_f64(), Some(tau_star));
+    let steps = |s: f64| (s * tau_star / 1e-6).round() as u64;
+    // The reference agrees with the engine on the unstretched run.
+    let clean = dir.join("clean");
+    sim(
+        &scenario_variant(
+            &dir,
+            "samg1",
+            "clean",
+            &[("duration = 5.0", "duration = 2.0")],
+        ),
+        &clean,
+    );
+    let engine = json(&clean.join("summary.json"))["max_abs_x"]
+        .as_f64()
+        .unwrap();
+    let naive = naive_samg1_max_abs_x(0, total, f64::INFINITY);
+    assert!(
+        (engine - naive).abs() < 1e-12,
+        "engine {engine} vs naive {naive}"
+    );
+    // Each limit holds by the naive integration, and one resolution step
+    // more does not; the levels nest.
     let mut last = 0.0;
-    for level in ["div4", "div34", "barrier"] {
-        let r = t[level]["hold_over_tau_star"].as_f64().unwrap();
-        assert!(r >= 1.0, "{level}: largest tolerated hold {r} tau* < tau*");
-        assert!(r >= last, "the levels nest: {level} {r} < {last}");
-        last = r;
+    for (level, bound) in [
+        ("div4", 4.4 / 5.4 * 0.01),
+        ("div34", 5.0 / 6.0 * 0.01),
+        ("barrier", 0.01),
+    ] {
         assert_eq!(t[level]["failed_unstretched"], false);
+        let s = t[level]["stretch"].as_f64().unwrap();
+        let kept = naive_samg1_max_abs_x(steps(s), total, bound);
+        let lost = naive_samg1_max_abs_x(steps(s + resolution), total, bound);
+        assert!(
+            kept < bound && lost >= bound,
+            "{level}: the sweep says {s} tau* of stretch; naively max |x| = {kept} there and {lost} at +{resolution} (bound {bound})"
+        );
+        let r = t[level]["hold_over_tau_star"].as_f64().unwrap();
+        assert!((r - (1.38e-4 + s * tau_star) / tau_star).abs() < 1e-12);
+        assert!(r >= 1.0, "{level}: largest tolerated hold {r} tau* < tau*");
+        assert!(r > last, "the levels nest: {level} {r} <= {last}");
+        last = r;
     }
 }

@@ -49,10 +49,19 @@ fn replaying_a_realtime_run_reproduces_its_samples_bit_for_bit() {
     ] {
         assert_eq!(sa[k], sb[k], "{k}");
     }
-    // A tampered timing record no longer reproduces (the check can fail).
+    // A tampered timing record no longer reproduces (the check can fail):
+    // an applied command (not one a stall had superseded) takes effect 7
+    // steps later, within its own hold, so the command before it holds 7
+    // steps longer than recorded.
     let timing = std::fs::read_to_string(run.join("timing.csv")).unwrap();
     let mut lines: Vec<String> = timing.lines().map(str::to_string).collect();
-    let i = lines.iter().position(|l| l.contains(",applied,")).unwrap() + 5;
+    let i = (1..lines.len())
+        .filter(|&i| {
+            let f: Vec<&str> = lines[i].split(',').collect();
+            f[1] == "applied" && f[4].parse::<u64>().unwrap() > 7
+        })
+        .nth(5)
+        .expect("applied rows");
     let mut f: Vec<String> = lines[i].split(',').map(str::to_string).collect();
     f[3] = (f[3].parse::<u64>().unwrap() + 7).to_string(); // effect 7 steps later
     lines[i] = f.join(",");

@@ -165,6 +165,9 @@ mod tests {
             r.push(Row(i));
         }
         let st = r.finish().unwrap();
+        // The writer sleeps 10 ms between polls and the burst takes far
+        // less: rows were dropped, and counted.
+        assert!(st.dropped > 0 && st.written >= 16, "{st:?}");
         assert_eq!(st.written + st.dropped, 100_000);
         let text = std::fs::read_to_string(&p).unwrap();
         assert_eq!(text.lines().count() as u64, st.written + 1);

@@ -54,8 +54,35 @@ fn lvb_both_laws_keep_div4_and_bfa_uses_less() {
         assert_eq!(m.excursions.final_set, Some(0));
         assert!(m.max_abs_u < 7.5);
     }
+    // The gains the laws used, read off the samples (u_k = -gain x_k), not
+    // the configuration: BFA's adaptive 1/(eps - |x_k|) at its largest, and
+    // the linear law's 17 wherever it did not saturate.
     let g = bfa.summary.max_gain.unwrap();
+    let used = bfa
+        .samples
+        .iter()
+        .filter(|r| r.x != 0.0)
+        .map(|r| -r.u / r.x)
+        .fold(0.0, f64::max);
+    assert!(
+        (used - g).abs() <= 1e-9 * g,
+        "BFA's largest gain on the samples {used} vs summary {g}"
+    );
     assert!(g < 17.0 / 2.0, "BFA gain {g} must stay below half of 17");
+    let unsaturated: Vec<f64> = lin
+        .samples
+        .iter()
+        .filter(|r| r.x != 0.0 && r.u.abs() < 5.0)
+        .map(|r| -r.u / r.x)
+        .collect();
+    assert!(
+        unsaturated.len() * 2 > lin.samples.len(),
+        "linear mostly unsaturated"
+    );
+    assert!(
+        unsaturated.iter().all(|k| (k - 17.0).abs() <= 1e-12 * 17.0),
+        "the linear law's gain on the samples is 17"
+    );
     assert_eq!(lin.summary.max_gain, Some(17.0));
     assert!(
         bfa.summary.mean_abs_u < lin.summary.mean_abs_u,
@@ -114,4 +141,44 @@ fn pert_reaches_the_barrier_by_t_tau() {
     assert!((x1 - 0.01).abs() < 1e-12, "x_1 = {x1}");
     assert!(m.max_abs_x >= s.eps);
     assert!(r.samples.iter().all(|r| r.u.is_finite()));
+}
+
+/// README: `sign(0) = 0` everywhere, so the switching gain is `(g1+g2)/2` at
+/// the exact zeros of `sin(3 pi t)`; those on a grid of h = 1 ms are t = 0,
+/// 1, 2 s. On that grid,
+/// with a constant disturbance and a negligible control, each
+/// step's gain is read off `x_{k+1} - x_k = h g(t_k) (1 + u_k)`.
+#[test]
+#[ignore = "the switching gain is (g1+g2)/2 at t = 0 only: at t = 1 s the forcing evaluates sin(3 pi t) as 3.7e-16 (libm) or by rotation, not 0, and takes g2 (a fix in core/src/plant/model.rs Forcing, under the lead's core refactor)"]
+fn the_switching_gain_is_the_mean_at_every_exact_zero() {
+    let text = r#"
+name = "gain-zeros"
+duration = 2.5
+[controller]
+law = "linear"
+eps = 0.01
+c1 = 5.0
+k = 1e-9
+tau = 1e-3
+[plant]
+x0 = 0.0
+h = 1e-3
+gain = { kind = "switching", g1 = 1.0, g2 = 1.5 }
+disturbance = { kind = "constant", value = 1.0 }
+"#;
+    let s = Scenario::parse(text, "gain-zeros").unwrap();
+    let r = run_in_process(&s, |_| {});
+    let gain = |k: usize| {
+        let (a, b) = (&r.samples[k], &r.samples[k + 1]);
+        (b.x - a.x) / (1e-3 * (1.0 + a.u))
+    };
+    for k in [0usize, 1000, 2000] {
+        assert!(
+            (gain(k) - 1.25).abs() < 1e-9,
+            "g at t = {} s is {}, not (g1+g2)/2",
+            k as f64 * 1e-3,
+            gain(k)
+        );
+        assert!((gain(k + 1) - if k % 2000 == 0 { 1.5 } else { 1.0 }).abs() < 1e-9);
+    }
 }

@@ -82,8 +82,11 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
         let h = tauguard::histo::read_interval_log(&out.join("plant.hlog")).unwrap();
         assert!(h.iter().any(|(t, h)| t == tag && !h.is_empty()), "{tag}");
     }
-    let v = s["verdict"].as_str().unwrap();
-    assert!(v.starts_with("HELD") || v.starts_with("VIOLATED"), "{v}");
+    // The verdict is the one its counts give (a VM stall may break the
+    // premise: that shows as HELD, BUT... or VIOLATED (assumption broken)),
+    // and the motor obeys its declared bounds: never a model error.
+    assert_realtime_verdict_agrees(&out, &s);
+    assert_eq!(s["plant"]["excursions"]["model_error"], 0, "{}", s["verdict"]);
     let o = run_tauguard(
         &["report", out.to_str().unwrap(), "--plot"],
         Duration::from_secs(60),

@@ -1,75 +1,20 @@
 //! One conformance suite for the plant-side contract, run for every device
-//! in this repository that the library can name (the simulated plant, and a
-//! test double with an actuator latency and a lagging sensor, the traits'
-//! two shapes).
+//! in this repository: the simulated plant, and the example hardware
+//! driver's emulated DC motor (examples/dc-motor-driver), whose encoder lags
+//! and whose PWM stage applies a command late: the traits' two shapes.
 
-use tauguard::plant::io::{Never, SimDevice};
-use tauguard::plant::{Actuator, Measurement, Sensor, SimPlant, Tick};
+use std::path::PathBuf;
+
+use tauguard::plant::io::SimDevice;
+use tauguard::plant::{Actuator, Sensor, SimPlant};
 use tauguard::Scenario;
+
+#[path = "../../examples/dc-motor-driver/motor.rs"]
+#[allow(dead_code)]
+mod motor;
 
 fn samg1() -> Scenario {
     Scenario::builtin("samg1").unwrap()
-}
-
-/// A device that integrates `x' = u`, applies commands `latency` ticks
-/// late and reports a measurement every `period` ticks.
-struct Double {
-    x: f64,
-    u: f64,
-    tick: Tick,
-    pending: Option<(Tick, f64)>,
-    latency: Tick,
-    period: Tick,
-    last: Measurement,
-}
-
-impl Double {
-    fn new(latency: Tick, period: Tick) -> Self {
-        Double {
-            x: 0.0,
-            u: 0.0,
-            tick: 0,
-            pending: None,
-            latency,
-            period,
-            last: Measurement { tick: 0, x: 0.0 },
-        }
-    }
-}
-
-impl Sensor for Double {
-    type Error = Never;
-    fn read(&mut self, now: Tick) -> Result<Measurement, Never> {
-        while self.tick < now {
-            if let Some((at, u)) = self.pending {
-                if self.tick >= at {
-                    self.u = u;
-                    self.pending = None;
-                }
-            }
-            self.x += 1e-6 * self.u;
-            self.tick += 1;
-            if self.tick.is_multiple_of(self.period) {
-                self.last = Measurement {
-                    tick: self.tick,
-                    x: self.x,
-                };
-            }
-        }
-        Ok(self.last)
-    }
-}
-
-impl Actuator for Double {
-    type Error = Never;
-    fn write(&mut self, u: f64, _x: f64, now: Tick) -> Result<Tick, Never> {
-        self.read(now)?;
-        self.pending = Some((now + self.latency, u));
-        Ok(now + self.latency)
-    }
-    fn hold_safe(&mut self, u: f64, now: Tick) -> Result<Tick, Never> {
-        self.write(u, 0.0, now)
-    }
 }
 
 /// Readings never come from the future and never go back in time.
@@ -88,28 +33,44 @@ fn readings_are_causal_and_monotone<D: Sensor>(mut d: D) {
     }
 }
 
-/// A command is in effect from the tick `write` returns, not before `now`.
-fn commands_take_effect_when_they_say<D: Sensor + Actuator>(mut d: D) {
+/// A command is in effect from the tick `write` returns and not before:
+/// up to that tick the device reads as its twin that never got it, after
+/// it the command shows.
+fn commands_take_effect_when_they_say<D: Sensor + Actuator>(make: impl Fn() -> D) {
+    let (mut d, mut twin) = (make(), make());
     d.read(100).ok().unwrap();
+    twin.read(100).ok().unwrap();
     let at = d.write(1000.0, 0.0, 100).ok().unwrap();
     assert!(at >= 100);
-    let before = d.read(at + 1000).ok().unwrap();
-    let after = d.read(at + 3000).ok().unwrap();
-    assert!(after.x > before.x, "the command pushes x up");
+    for n in [at.saturating_sub(1), at] {
+        assert_eq!(
+            d.read(n).ok().unwrap(),
+            twin.read(n).ok().unwrap(),
+            "the command showed at tick {n}, before its effect tick {at}"
+        );
+    }
+    let (a, b) = (
+        d.read(at + 3000).ok().unwrap(),
+        twin.read(at + 3000).ok().unwrap(),
+    );
+    assert!(a.x > b.x, "the command pushes x up: {} vs {}", a.x, b.x);
 }
 
-/// After `hold_safe`, the device holds the safe command (here 0: x still).
-fn holds_safe<D: Sensor + Actuator>(mut d: D, drift_allowed: f64) {
-    d.write(1000.0, 0.0, 0).ok().unwrap();
-    d.read(2000).ok().unwrap();
-    let at = d.hold_safe(0.0, 2000).ok().unwrap();
-    let a = d.read(at + 500).ok().unwrap();
-    let b = d.read(at + 1500).ok().unwrap();
-    assert!(
-        (b.x - a.x).abs() <= drift_allowed,
-        "safe state moved x by {}",
-        b.x - a.x
-    );
+/// `hold_safe(u)` holds `u` from the tick it returns: the device goes on as
+/// its twin that was written `u` there, not as the one that kept its command.
+fn holds_safe<D: Sensor + Actuator>(make: impl Fn() -> D) {
+    let (mut d, mut same, mut kept) = (make(), make(), make());
+    for x in [&mut d, &mut same, &mut kept] {
+        x.write(1000.0, 0.0, 0).ok().unwrap();
+        x.read(2000).ok().unwrap();
+    }
+    let at = d.hold_safe(-0.5, 2000).ok().unwrap();
+    assert_eq!(same.write(-0.5, 0.0, 2000).ok(), Some(at));
+    for n in [at + 500, at + 1500, at + 4000] {
+        let m = d.read(n).ok().unwrap();
+        assert_eq!(m, same.read(n).ok().unwrap(), "tick {n}");
+        assert!(m.x < kept.read(n).ok().unwrap().x, "tick {n}");
+    }
 }
 
 fn sim() -> SimDevice {
@@ -117,21 +78,39 @@ fn sim() -> SimDevice {
     SimDevice::new(SimPlant::new(s.plant), 0.0)
 }
 
-#[test]
-fn the_simulated_plant_conforms() {
-    readings_are_causal_and_monotone(sim());
-    commands_take_effect_when_they_say(sim());
-    // samg1's disturbance keeps moving x under u = 0: at most dbar g2 per s
-    holds_safe(sim(), 4.4 * 1.5 * 1e-3 * 1.01);
+/// The example driver's motor with the shipped scenario's parameters.
+fn dc_motor() -> motor::DcMotor {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/dc-motor.toml");
+    let s = Scenario::load(&p).unwrap();
+    let params: motor::MotorParams = toml::Value::Table(s.file.driver.clone().unwrap())
+        .try_into()
+        .unwrap();
+    motor::DcMotor::new(params, s.plant.h, s.plant.x0)
 }
 
 #[test]
-fn a_lagging_sensor_and_a_late_actuator_conform() {
-    readings_are_causal_and_monotone(Double::new(20, 50));
-    commands_take_effect_when_they_say(Double::new(20, 50));
-    holds_safe(Double::new(20, 50), 0.0);
+fn the_simulated_plant_conforms() {
+    readings_are_causal_and_monotone(sim());
+    commands_take_effect_when_they_say(sim);
+    holds_safe(sim);
+}
+
+#[test]
+fn the_example_drivers_lagging_encoder_and_late_pwm_conform() {
+    readings_are_causal_and_monotone(dc_motor());
+    commands_take_effect_when_they_say(dc_motor);
+    holds_safe(dc_motor);
+    // Its two shapes: a command takes effect 20 ticks (the PWM latency)
+    // late, a reading belongs to the encoder's last sample (every 50 ticks).
+    let mut d = dc_motor();
+    assert_eq!(d.write(1.0, 0.0, 10_000).ok(), Some(10_020));
+    assert_eq!(d.read(10_049).ok().unwrap().tick, 10_000);
+    assert_eq!(d.read(10_050).ok().unwrap().tick, 10_050);
     // and the `&mut D` blanket impls let a loop borrow a device
-    let mut d = Double::new(3, 1);
-    readings_are_causal_and_monotone(&mut d);
-    assert_eq!(d.write(1.0, 0.0, 10_000).ok(), Some(10_003));
+    let mut e = dc_motor();
+    readings_are_causal_and_monotone(&mut e);
+    assert!(
+        e.read(6000).ok().unwrap().tick > 5000,
+        "the borrowed device advanced"
+    );
 }

@@ -47,6 +47,16 @@ fn bench_engine_runs_and_writes_its_table() {
         assert!(t[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {}", t[k]);
     }
     assert!(t["lockstep_handshake_rtt_ns"]["count"].as_u64().unwrap() > 0);
+    // The ratios are the JSON's own rates divided.
+    let f = |k: &str| t[k].as_f64().unwrap();
+    assert_eq!(
+        f("engine_vs_naive"),
+        f("engine_steps_per_s") / f("naive_steps_per_s")
+    );
+    assert_eq!(
+        f("lockstep_vs_engine"),
+        f("lockstep_steps_per_s") / f("engine_steps_per_s")
+    );
     assert_eq!(
         hlog_tags(&dir.join("engine.hlog")),
         vec!["lockstep_handshake_rtt_ns".to_string()]
@@ -146,5 +156,93 @@ fn bench_transport_runs_every_transport_and_writes_its_table() {
         std::fs::read_to_string(dir.join("transport-percentiles.svg"))
             .unwrap()
             .contains("<text")
+    );
+}
+
+#[test]
+fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
+    let _g = process_lock();
+    let dir = fresh_dir("bench-transport-ratios");
+    let out = run_tauguard(
+        &[
+            "bench",
+            "transport",
+            "--round-trips",
+            "300",
+            "--rounds",
+            "2",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    let t = json(&dir.join("transport.json"));
+    let rows = t["transports"].as_array().unwrap();
+    let p = |tag: &str, q: &str| {
+        rows.iter()
+            .find(|r| r["transport"] == tag)
+            .unwrap_or_else(|| panic!("no {tag}"))["one_way_ns"][q]
+            .as_u64()
+            .unwrap()
+    };
+    let ratio = |a: u64, b: u64| a as f64 / b.max(1) as f64;
+    let log = tauguard::histo::read_interval_log(&dir.join("transport.hlog")).unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for r in rows {
+        let tag = r["transport"].as_str().unwrap();
+        assert_eq!(
+            r["p50_vs_raw"].as_f64().unwrap(),
+            ratio(p(tag, "p50"), p("raw_iceoryx2", "p50")),
+            "{tag}"
+        );
+        assert_eq!(
+            r["p99_vs_raw"].as_f64().unwrap(),
+            ratio(p(tag, "p99"), p("raw_iceoryx2", "p99")),
+            "{tag}"
+        );
+        // The JSON's percentiles are its histogram's (the .hlog).
+        let h = &log.iter().find(|(t, _)| t == tag).unwrap().1;
+        let mut hp = serde_json::to_value(h.percentiles()).unwrap();
+        let mut jp = r["one_way_ns"].clone();
+        let (hm, jm) = (
+            hp["mean"].take().as_f64().unwrap(),
+            jp["mean"].take().as_f64().unwrap(),
+        );
+        assert_eq!(jp, hp, "{tag}");
+        assert!((hm - jm).abs() <= 1e-12 * hm, "{tag}: mean {jm} vs {hm}");
+        assert_eq!(
+            hp["count"].as_u64(),
+            Some(2 * 300),
+            "{tag}: every round trip"
+        );
+        // and the printed table shows them
+        let label = r["label"].as_str().unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(label))
+            .unwrap_or_else(|| panic!("no row {label} in\n{text}"));
+        assert!(
+            line.contains(&format!("{:.2}x", r["p50_vs_raw"].as_f64().unwrap())),
+            "{line}"
+        );
+    }
+    let g = &t["goals"];
+    assert_eq!(
+        g["tauguard_vs_raw_p50"].as_f64().unwrap(),
+        ratio(p("tauguard", "p50"), p("raw_iceoryx2", "p50"))
+    );
+    assert_eq!(
+        g["tauguard_vs_raw_p99"].as_f64().unwrap(),
+        ratio(p("tauguard", "p99"), p("raw_iceoryx2", "p99"))
+    );
+    assert_eq!(
+        g["unix_socket_vs_tauguard_p50"].as_f64().unwrap(),
+        ratio(p("unix_socket", "p50"), p("tauguard", "p50"))
+    );
+    assert_eq!(
+        g["tauguard_vs_raw_met"].as_bool().unwrap(),
+        g["tauguard_vs_raw_p50"].as_f64().unwrap() <= 1.1
+            && g["tauguard_vs_raw_p99"].as_f64().unwrap() <= 1.1
     );
 }

@@ -86,7 +86,11 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
     // premise: that shows as HELD, BUT... or VIOLATED (assumption broken)),
     // and the motor obeys its declared bounds: never a model error.
     assert_realtime_verdict_agrees(&out, &s);
-    assert_eq!(s["plant"]["excursions"]["model_error"], 0, "{}", s["verdict"]);
+    assert_eq!(
+        s["plant"]["excursions"]["model_error"], 0,
+        "{}",
+        s["verdict"]
+    );
     let o = run_tauguard(
         &["report", out.to_str().unwrap(), "--plot"],
         Duration::from_secs(60),

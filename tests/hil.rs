@@ -9,6 +9,7 @@ mod cli;
 mod driver;
 mod fake;
 mod faults;
+mod hardware;
 mod invariance;
 mod lockstep;
 mod realtime;

@@ -39,6 +39,11 @@ pub struct Recorder<T: CsvRow> {
     path: PathBuf,
 }
 
+/// An i/o error that names the file it happened to (the OS's own does not).
+fn named(path: &Path, doing: &str, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{doing} {}: {e}", path.display()))
+}
+
 /// How often the writer looks at its queue.
 pub const POLL: Duration = Duration::from_millis(10);
 
@@ -84,7 +89,7 @@ impl<T: CsvRow> Recorder<T> {
     /// plant's core: the plant spins there and every preemption is a late
     /// step).
     pub fn spawn(path: &Path, capacity: usize, core: Option<usize>) -> io::Result<Self> {
-        let file = std::fs::File::create(path)?;
+        let file = std::fs::File::create(path).map_err(|e| named(path, "creating", e))?;
         let (tx, rx) = bounded::<T>(capacity.max(16));
         let handle = std::thread::Builder::new()
             .name("tauguard-recorder".into())
@@ -121,9 +126,12 @@ impl<T: CsvRow> Recorder<T> {
     pub fn finish(mut self) -> io::Result<RecorderStats> {
         self.tx.take();
         let written = match self.handle.take() {
-            Some(h) => h.join().map_err(|_| {
-                io::Error::other(format!("recorder of {} panicked", self.path.display()))
-            })??,
+            Some(h) => h
+                .join()
+                .map_err(|_| {
+                    io::Error::other(format!("recorder of {} panicked", self.path.display()))
+                })?
+                .map_err(|e| named(&self.path, "writing", e))?,
             None => 0,
         };
         Ok(RecorderStats {

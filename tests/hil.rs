@@ -7,6 +7,7 @@ mod access;
 mod bench;
 mod cli;
 mod driver;
+mod exit_codes;
 mod fake;
 mod faults;
 mod hardware;

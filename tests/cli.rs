@@ -126,3 +126,108 @@ fn tune_solves_each_task() {
     );
     assert_code(&out, 2);
 }
+
+#[test]
+fn check_prints_what_the_theory_says_of_a_valid_scenario() {
+    let out = run_tauguard(&["check", "samg1"], Duration::from_secs(30));
+    assert_code(&out, 0);
+    let t = text(&out);
+    let (eps, c1, g2, dbar) = (0.01f64, 5.0f64, 1.5f64, 4.4f64);
+    for want in [
+        format!(
+            "tau* = eps/(g2 c1+1)^2 = {:.6e}",
+            eps / ((g2 * c1 + 1.0) * (g2 * c1 + 1.0))
+        ),
+        format!(
+            "Div 3 u Div 4: |x| < {:.6e}   Div 4 (final set): |x| < {:.6e}",
+            c1 / (c1 + 1.0) * eps,
+            dbar / (1.0 + dbar) * eps
+        ),
+        "x0 = 0.005 is in Div 4".to_string(),
+        "138 plant steps".to_string(),
+        "ok: samg1 is a valid scenario".to_string(),
+    ] {
+        assert!(t.contains(&want), "lacks {want:?}:\n{t}");
+    }
+    assert!(!t.contains("WARNING"), "{t}");
+}
+
+#[test]
+fn bfa_from_div_2_is_warned_about_assumption_4() {
+    let dir = fresh_dir("cli-div2");
+    let scn = scenario_variant(&dir, "samg1", "div2", &[("x0 = 0.005", "x0 = 0.009")]);
+    let out = run_tauguard(&["check", scn.to_str().unwrap()], Duration::from_secs(30));
+    assert_code(&out, 0);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("WARNING: plant.x0 = 0.009 is in Div 2")
+            && err.contains("BFA starts saturated")
+            && err.contains("Assumption 4"),
+        "{err}"
+    );
+    assert!(text(&out).contains("x0 = 0.009 is in Div 2"));
+    // x0 in Div 3: no warning
+    let scn = scenario_variant(&dir, "samg1", "div3", &[("x0 = 0.005", "x0 = 0.0082")]);
+    let out = run_tauguard(&["check", scn.to_str().unwrap()], Duration::from_secs(30));
+    assert_code(&out, 0);
+    assert!(!text(&out).contains("WARNING"), "{}", text(&out));
+}
+
+#[test]
+fn run_check_turns_a_failed_verdict_into_exit_1() {
+    let _g = process_lock();
+    let dir = fresh_dir("cli-run-check");
+    let run = |scn: &std::path::Path, out: &str, check: bool| {
+        let d = dir.join(out);
+        let mut args = vec![
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            "lockstep",
+            "--out",
+            d.to_str().unwrap(),
+            "--no-plot",
+        ];
+        if check {
+            args.push("--check");
+        }
+        run_tauguard(&args, Duration::from_secs(60))
+    };
+    let pert = scenario("pert");
+    assert_code(&run(&pert, "pert", false), 0);
+    let out = run(&pert, "pert-check", true);
+    assert_code(&out, 1);
+    assert!(text(&out).contains("LEFT THE BARRIER"), "{}", text(&out));
+    let samg1 = scenario_variant(&dir, "samg1", "s", &[("duration = 5.0", "duration = 0.5")]);
+    assert_code(&run(&samg1, "samg1-check", true), 0);
+}
+
+#[test]
+fn tune_gives_c1_from_eps_and_tau() {
+    let (eps, tau, g2) = (0.01f64, 1.38e-4f64, 1.5f64);
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "4.4",
+        ],
+        Duration::from_secs(30),
+    );
+    assert_code(&out, 0);
+    let t = text(&out);
+    // tau < eps/(g2 c1 + 1)^2  <=>  c1 < (sqrt(eps/tau) - 1)/g2
+    let c1_max = ((eps / tau).sqrt() - 1.0) / g2;
+    assert!(t.contains("solved for c1"), "{t}");
+    assert!(t.contains(&format!("c1 < {c1_max:.6}")), "{c1_max}:\n{t}");
+    assert!(
+        t.contains(&format!("admissible c1 in (4.4, {c1_max:.6})")),
+        "{t}"
+    );
+    // dbar above the supremum: no admissible c1
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "6",
+        ],
+        Duration::from_secs(30),
+    );
+    assert_code(&out, 0);
+    assert!(text(&out).contains("NO admissible c1"), "{}", text(&out));
+}

@@ -12,6 +12,7 @@ mod fake;
 mod faults;
 mod hardware;
 mod invariance;
+mod knobs;
 mod lockstep;
 mod realtime;
 mod records;

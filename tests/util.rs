@@ -417,3 +417,62 @@ pub fn assert_renamed_into_place(dir: &Path, names: &[&str]) {
         );
     }
 }
+
+/// The watchdog's records of a realtime run, checked against each other:
+/// every engagement is a `watchdog` row of timing.csv exactly
+/// `periods x tau/h` steps after the command before it took effect, and
+/// `steps_in_safe_state` is the sum of the safe intervals those rows and the
+/// next commands delimit. Returns the engagement steps.
+pub fn watchdog_rows_agree(run: &Path, s: &serde_json::Value, periods: u64) -> Vec<u64> {
+    let spp = 138;
+    let dog = &s["plant"]["watchdog"];
+    assert_eq!(dog["periods"].as_u64(), Some(periods), "{dog}");
+    for r in s["plant"]["recorders"].as_array().unwrap() {
+        assert_eq!(r[1]["dropped"], 0, "timing rows must all be there: {r}");
+    }
+    let t = Csv::read(&run.join("timing.csv"));
+    let engaged: Vec<u64> = t
+        .rows_where("status", "watchdog")
+        .into_iter()
+        .map(|r| t.get(r, "effect_step"))
+        .collect();
+    assert_eq!(dog["engaged"].as_u64(), Some(engaged.len() as u64), "{dog}");
+    let mut effects: Vec<u64> = t
+        .rows
+        .iter()
+        .filter(|r| r[t.col("status")] == "applied" || r[t.col("status")] == "final")
+        .map(|r| t.get(r, "effect_step"))
+        .collect();
+    effects.sort_unstable();
+    let end = s["plant_steps"].as_u64().unwrap();
+    let (mut in_safe, mut resumed) = (0u64, 0u64);
+    for &w in &engaged {
+        let before = effects
+            .iter()
+            .copied()
+            .filter(|&e| e < w)
+            .max()
+            .unwrap_or(0);
+        assert_eq!(
+            w - before,
+            periods * spp,
+            "the watchdog engaged at step {w}, {} steps after the last command took effect at {before}",
+            w - before
+        );
+        match effects.iter().copied().find(|&e| e >= w) {
+            Some(back) => {
+                in_safe += back - w;
+                resumed += 1;
+            }
+            None => in_safe += end - w,
+        }
+    }
+    assert_eq!(dog["steps_in_safe_state"].as_u64(), Some(in_safe), "{dog}");
+    assert_eq!(dog["resumed"].as_u64(), Some(resumed), "{dog}");
+    assert_eq!(
+        dog["first_engaged_step"].as_u64(),
+        engaged.iter().copied().min(),
+        "{dog}"
+    );
+    engaged
+}

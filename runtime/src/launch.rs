@@ -240,6 +240,7 @@ pub fn launch_with_stop(
             how: describe(role, &d.0, d.2),
         }
     };
+    let first_failure = blame(first_failure, &done);
     let p = outcome(Role::Plant, &plant, done[0]);
     let c = outcome(Role::Controller, &controller, done[1]);
     let interrupted = stop.requested()
@@ -256,6 +257,28 @@ pub fn launch_with_stop(
 }
 
 type Ended = (ExitStatus, f64, bool);
+
+/// Which side failed first, given the one seen first. "Peer lost" (exit 3)
+/// is how a side reacts to its peer's failure: when that peer failed too,
+/// it was first, though the supervisor may have seen the reaction first (a
+/// failing side writing its records takes longer to exit than its peer
+/// takes to notice, and a killed one is seen at the same poll).
+fn blame(seen_first: Option<Role>, done: &[Ended; 2]) -> Option<Role> {
+    let (i, other, other_role) = match seen_first? {
+        Role::Plant => (0, 1, Role::Controller),
+        Role::Controller => (1, 0, Role::Plant),
+    };
+    let (st, _, killed_by_launcher) = done[other];
+    let other_failed = !st.success()
+        && !killed_by_launcher
+        && st.code() != Some(exit::INTERRUPTED as i32)
+        && st.code() != Some(exit::PEER_LOST as i32);
+    if done[i].0.code() == Some(exit::PEER_LOST as i32) && other_failed {
+        Some(other_role)
+    } else {
+        seen_first
+    }
+}
 
 /// Wait for both children; when one ends, give the other `bound` to follow
 /// before killing it.

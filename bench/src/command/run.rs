@@ -105,12 +105,9 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             "run folder    {} (records up to the failure)",
             dir.display()
         );
-        let code = [&outcome.plant, &outcome.controller]
-            .iter()
-            .filter_map(|p| p.code.filter(|c| *c != 0))
-            .next()
-            .unwrap_or(3);
-        return Ok(ExitCode::from(code.clamp(1, 255) as u8));
+        // The first to fail's code (README: "the launcher exits with the
+        // failing process's code").
+        return Ok(ExitCode::from(outcome.exit_code()));
     }
     let s: Summary =
         serde_json::from_value(summary.clone()).context("reading the plant's summary")?;

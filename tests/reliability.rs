@@ -66,7 +66,29 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     let dir = fresh_dir("rt-kill-controller");
     let run = dir.join("run");
     let (mut child, procs) = start_run(&long_samg1(&dir), &run, "realtime");
-    signal(procs["controller_pid"].as_u64().unwrap(), Signal::SIGKILL);
+    let ctl = procs["controller_pid"].as_u64().unwrap();
+    signal(ctl, Signal::SIGKILL);
+    // When the controller is gone, on the plant's clock: every thread
+    // exited (its leader a zombie, or reaped), so its files, and its
+    // iceoryx2 node's lock, are released. Under load a killed process's
+    // threads take milliseconds to get a core and exit.
+    let died_ns = {
+        let start = Instant::now();
+        loop {
+            let tasks = std::fs::read_dir(format!("/proc/{ctl}/task")).map(|d| d.count());
+            let zombie = std::fs::read_to_string(format!("/proc/{ctl}/stat"))
+                .map(|st| st.rsplit(')').next().unwrap().trim_start().starts_with('Z'));
+            match (tasks, zombie) {
+                (Err(_), _) | (_, Err(_)) | (Ok(1), Ok(true)) => break tauguard::timing::mono_ns(),
+                _ => {}
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "the controller did not die"
+            );
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    };
     let st = wait_with_watchdog(&mut child, Duration::from_secs(30), "launcher");
     assert_eq!(st.code(), Some(3), "{}", stderr_of(&mut child));
     let s = json(&run.join("summary.json"));
@@ -92,23 +114,27 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     let last_effect: u64 = t.get(last, "effect_step");
     let after_kill = *engaged.last().expect("an engagement after the kill");
     assert_eq!(after_kill, last_effect + 10 * 138);
-    // The plant found the controller dead within one peer poll (20 ms) and
-    // the read of the node list after it engaged: in plant steps (1 us,
-    // which a VM stall does not advance) and in its own wall clock.
-    let end = s["plant_steps"].as_u64().unwrap();
-    assert!(
-        end - after_kill <= 20_200,
-        "the plant exited {} steps after its safe state",
-        end - after_kill
-    );
+    // While safe, the plant polls the controller's node every 20 ms (the
+    // first poll at the safe state): the poll that finds the controller dead
+    // starts within one period of both the safe state and the death. That
+    // poll is at the last step; a step is never run before it is due
+    // (t0 + n h), so its due time bounds the poll's start from below
+    // whatever the VM's stalls (which only make the plant later). What the
+    // check then costs (the node list, the dead node's cleanup) is after.
     let wd = t.rows_where("status", "watchdog");
     let wd_wall: u64 = t.get(wd.last().unwrap(), "hold_wall_ns");
     let end_wall: u64 = t.get(last, "hold_wall_ns");
-    let deficit = s["plant"]["catch_up"]["max_deficit_ns"].as_u64().unwrap();
+    let t0 = s["plant"]["t0_ns"].as_u64().unwrap();
+    let end_ns = t0 + (s["wall_seconds"].as_f64().unwrap() * 1e9).round() as u64;
+    let engaged_ns = end_ns - (end_wall - wd_wall);
+    let found_due = t0 + s["plant_steps"].as_u64().unwrap() * 1000;
+    let bound = engaged_ns.max(died_ns) + 20_000_000 + 1_000_000;
     assert!(
-        end_wall - wd_wall <= 20_200_000 + deficit,
-        "the plant exited {} ns after its safe state (largest step deficit {deficit} ns)",
-        end_wall - wd_wall
+        found_due <= bound,
+        "the poll that found the controller dead started {} ns after its safe state and \
+         {} ns after its death",
+        found_due as i64 - engaged_ns as i64,
+        found_due as i64 - died_ns as i64
     );
     assert_csvs_end_at_a_row_boundary(&run);
     tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");

@@ -8,7 +8,7 @@ use std::time::Duration;
 use crate::util::*;
 
 fn hlog_tags(path: &Path) -> Vec<String> {
-    tauguard::histo::read_interval_log(path)
+    read_hlog(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .into_iter()
         .map(|(t, h)| {
@@ -187,7 +187,7 @@ fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
             .unwrap()
     };
     let ratio = |a: u64, b: u64| a as f64 / b.max(1) as f64;
-    let log = tauguard::histo::read_interval_log(&dir.join("transport.hlog")).unwrap();
+    let log = read_hlog(&dir.join("transport.hlog")).unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     for r in rows {
         let tag = r["transport"].as_str().unwrap();

@@ -44,7 +44,7 @@ fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
     assert_eq!(s["samples"].as_u64(), Some(500), "1 s at tau = 2 ms");
     assert_eq!(s["controller"]["samples"], s["samples"]);
     // The encoder quantizes the speed: the sampled x_k are multiples of 1e-3 rad/s.
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let recs = read_samples(&out.join("samples.csv")).unwrap();
     assert!(
         recs.iter()
             .all(|r| ((r.x / 1e-3).round() * 1e-3 - r.x).abs() < 1e-9),
@@ -79,7 +79,7 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
         m["actuation_ns"]
     );
     for tag in ["hold_ns", "actuation_ns", "transport_ns", "step_cost_ns"] {
-        let h = tauguard::histo::read_interval_log(&out.join("plant.hlog")).unwrap();
+        let h = read_hlog(&out.join("plant.hlog")).unwrap();
         assert!(h.iter().any(|(t, h)| t == tag && !h.is_empty()), "{tag}");
     }
     // The verdict is the one its counts give (a VM stall may break the

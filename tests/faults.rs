@@ -57,7 +57,7 @@ fn stretched_periods_are_the_holds_flagged() {
     assert_eq!(stretched.len(), faults.len());
     assert!(stretched.iter().all(|k| (k + 1) % 50 == 0), "every 50th");
     // tau + 0.5 tau* = 138 + 69 steps, above tau* and 1.1 tau, below 2 tau
-    let samples = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let samples = read_samples(&out.join("samples.csv")).unwrap();
     for r in &samples {
         let want = if stretched.contains(&r.k) { 207 } else { 138 };
         if r.steps != want && r.k + 1 != samples.len() as u64 {

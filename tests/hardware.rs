@@ -93,7 +93,7 @@ fn ended_by_the_device(out: &std::process::Output, run: &Path, kind: &str, op: &
     let log = std::fs::read_to_string(run.join("plant.log")).unwrap();
     assert!(log.contains("failing-driver: error"), "{log}");
     assert_csvs_end_at_a_row_boundary(run);
-    tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+    read_trajectory(&run.join("trajectory.csv")).unwrap();
 }
 
 #[test]
@@ -146,7 +146,7 @@ fn a_device_error_of_each_kind_ends_a_lockstep_run_with_exit_9_and_whole_records
         } else {
             20_000u64.div_ceil(spp)
         };
-        let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).unwrap();
+        let recs = read_samples(&run.join("samples.csv")).unwrap();
         assert_eq!(recs.len() as u64, want, "{kind}");
         assert!(recs.iter().enumerate().all(|(i, r)| r.k == i as u64));
     }
@@ -169,14 +169,12 @@ fn a_device_error_ends_a_realtime_run_with_exit_9_and_whole_records() {
     // Step 19999 read step 20000 and failed: the loop stopped there.
     assert_eq!(s["plant_steps"], 19_999);
     let t = Csv::read(&run.join("timing.csv"));
-    let samples = tauguard::record::read_samples_csv(&run.join("samples.csv")).unwrap();
+    let samples = read_samples(&run.join("samples.csv")).unwrap();
     assert_eq!(
         samples.len(),
         t.rows_where("status", "applied").len() + t.rows_where("status", "final").len()
     );
-    assert!(!tauguard::histo::read_interval_log(&run.join("plant.hlog"))
-        .unwrap()
-        .is_empty());
+    assert!(!read_hlog(&run.join("plant.hlog")).unwrap().is_empty());
 }
 
 /// A `tauguard plant` of run `run` waiting for its controller (it holds the

@@ -67,7 +67,7 @@ fn an_excursion_strictly_between_samples_is_caught() {
         let s = json(&out_dir.join("summary.json"));
         let bound = s["final_set_bound"].as_f64().unwrap();
         // No sample shows it: every x_k is in Div 4 ...
-        let recs = tauguard::record::read_samples_csv(&out_dir.join("samples.csv")).unwrap();
+        let recs = read_samples(&out_dir.join("samples.csv")).unwrap();
         assert!(recs.len() > 300);
         assert!(
             recs.iter().all(|r| r.x.abs() < bound),

@@ -101,8 +101,8 @@ fn rk4_integrates_the_plant_with_simpsons_rule_in_both_runs() {
         read("sim") == read("lockstep"),
         "rk4: lockstep differs from the engine"
     );
-    let recs = tauguard::record::read_samples_csv(&dir.join("sim/samples.csv")).unwrap();
-    let e = tauguard::record::read_samples_csv(&dir.join("euler/samples.csv")).unwrap();
+    let recs = read_samples(&dir.join("sim/samples.csv")).unwrap();
+    let e = read_samples(&dir.join("euler/samples.csv")).unwrap();
     let (ref_rk4, ref_euler) = (
         naive_samg1(true, recs.len()),
         naive_samg1(false, recs.len()),
@@ -163,7 +163,7 @@ fn the_constant_disturbance_is_the_plants_forcing() {
     );
     // x' = g (delta + u): Euler with the held BFA command, no trigonometry,
     // so the same bits.
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let recs = read_samples(&out.join("samples.csv")).unwrap();
     let (h, g, d) = (1e-6f64, 1.3f64, -2.0f64);
     let mut x = 0.005f64;
     for r in &recs {
@@ -212,7 +212,7 @@ fn declared_bounds_are_the_ones_the_theory_uses() {
     // Every hold of 138 steps is above that tau* (82.6 steps), and flagged
     // (only the last, cut to 38 steps by the end, is not).
     let holds = &s["holds"];
-    let recs = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+    let recs = read_samples(&out.join("samples.csv")).unwrap();
     let above = recs
         .iter()
         .filter(|r| r.steps as f64 * 1e-6 > tau_star)
@@ -255,7 +255,7 @@ fn trajectory_points_sets_the_envelope_resolution() {
         } else {
             lockstep(&scn, &out);
         }
-        let traj = tauguard::record::read_trajectory_csv(&out.join("trajectory.csv")).unwrap();
+        let traj = read_trajectory(&out.join("trajectory.csv")).unwrap();
         // 500 strides of 1000 steps, after the initial state
         assert_eq!(traj.len(), 501, "{what}");
         assert!(traj[1..]
@@ -384,7 +384,7 @@ fn catchup_sleep_watchdog_periods_and_a_nonzero_safe_command_in_realtime() {
         .map(|r| t.get(r, "effect_step"))
         .collect();
     effects.sort_unstable();
-    let traj = tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+    let traj = read_trajectory(&run.join("trajectory.csv")).unwrap();
     let mut held = 0;
     for &w in &engaged {
         let back = effects

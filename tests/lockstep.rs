@@ -235,7 +235,7 @@ fn kill_mid_run(victim: &str) {
 
     // samples.csv holds complete, consecutive rows up to the crash.
     assert_csvs_end_at_a_row_boundary(&run_dir);
-    let recs = tauguard::record::read_samples_csv(&samples).expect("parseable after a crash");
+    let recs = read_samples(&samples).expect("parseable after a crash");
     assert!(recs.len() > 1000);
     for (i, r) in recs.iter().enumerate() {
         assert_eq!(r.k, i as u64);

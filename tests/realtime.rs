@@ -5,8 +5,6 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use tauguard::histo::read_interval_log;
-
 use crate::util::*;
 
 const KNOBS: [&str; 5] = [
@@ -74,7 +72,7 @@ fn agrees_with_hdr(what: &str, hdr: u64, values: &[u64], q: f64) {
 }
 
 fn hlog(path: &Path, tag: &str) -> tauguard::histo::Percentiles {
-    read_interval_log(path)
+    read_hlog(path)
         .unwrap()
         .into_iter()
         .find(|(t, _)| t == tag)
@@ -221,7 +219,7 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         .count();
     assert_eq!(s["plant"]["k_gaps"].as_u64(), Some(gaps as u64));
     // The trajectory's min/max envelope keeps the largest |x| of every step.
-    let traj = tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+    let traj = read_trajectory(&run.join("trajectory.csv")).unwrap();
     let env = traj
         .iter()
         .map(|p| p.x_min.abs().max(p.x_max.abs()))

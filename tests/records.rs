@@ -25,7 +25,7 @@ fn the_trajectory_envelope_holds_the_largest_state_of_every_step() {
         let out = dir.join(name);
         sim(&scenario(name), &out, false);
         let s = json(&out.join("summary.json"));
-        let traj = tauguard::record::read_trajectory_csv(&out.join("trajectory.csv")).unwrap();
+        let traj = read_trajectory(&out.join("trajectory.csv")).unwrap();
         let env = traj
             .iter()
             .map(|p| p.x_min.abs().max(p.x_max.abs()))
@@ -113,7 +113,7 @@ fn the_plots_draw_the_recorded_data() {
         let out = dir.join(name);
         sim(&scenario(name), &out, true);
         let scn = tauguard::Scenario::load(&out.join("scenario.toml")).unwrap();
-        let traj = tauguard::record::read_trajectory_csv(&out.join("trajectory.csv")).unwrap();
+        let traj = read_trajectory(&out.join("trajectory.csv")).unwrap();
         // x.svg: the envelope's upper and lower lines.
         let svg = std::fs::read_to_string(out.join("x.svg")).unwrap();
         let lines = polylines(&svg, "opacity=\"0.5\" stroke=\"#0000FF\"");
@@ -124,7 +124,7 @@ fn the_plots_draw_the_recorded_data() {
         series_is(&format!("{name} x.svg x_min"), &lines[1], &lower);
         // u.svg: the held command, a staircase over the samples (every
         // stride-th, each stair as long as stride holds).
-        let samples = tauguard::record::read_samples_csv(&out.join("samples.csv")).unwrap();
+        let samples = read_samples(&out.join("samples.csv")).unwrap();
         let stride = (samples.len() / 4000).max(1);
         let stairs: Vec<(f64, f64)> = samples
             .iter()
@@ -223,11 +223,10 @@ fn a_csv_row_cut_mid_field_is_refused() {
     for (file, read) in [
         (
             "samples.csv",
-            (|p: &Path| tauguard::record::read_samples_csv(p).map(|v| v.len()))
-                as fn(&Path) -> std::io::Result<usize>,
+            (|p: &Path| read_samples(p).map(|v| v.len())) as fn(&Path) -> std::io::Result<usize>,
         ),
         ("trajectory.csv", |p: &Path| {
-            tauguard::record::read_trajectory_csv(p).map(|v| v.len())
+            read_trajectory(p).map(|v| v.len())
         }),
     ] {
         let p = out.join(file);
@@ -351,7 +350,7 @@ fn the_hlog_files_are_read_alike_by_hdrhistogram_py() {
             .unwrap();
         assert!(out.status.success(), "{file}: {}", output_text(&out));
         let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        let ours = tauguard::histo::read_interval_log(&path).unwrap();
+        let ours = read_hlog(&path).unwrap();
         let names: Vec<&str> = ours.iter().map(|(t, _)| t.as_str()).collect();
         assert_eq!(names, want, "{file}");
         for (tag, h) in &ours {

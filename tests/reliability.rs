@@ -137,7 +137,7 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
         found_due as i64 - died_ns as i64
     );
     assert_csvs_end_at_a_row_boundary(&run);
-    tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    read_samples(&run.join("samples.csv")).expect("parseable");
     rerun_on_run_id(&dir, procs["run_id"].as_str().unwrap());
 }
 
@@ -167,7 +167,7 @@ fn realtime_kill_9_of_the_plant_makes_the_controller_stop_publishing() {
     );
     // What the plant recorded before dying is parseable, and the launcher says so.
     assert_csvs_end_at_a_row_boundary(&run);
-    let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    let recs = read_samples(&run.join("samples.csv")).expect("parseable");
     assert_eq!(s["complete"], false);
     assert_eq!(s["recorded"]["samples"].as_u64(), Some(recs.len() as u64));
     // And a run on the same run id starts cleanly over what the plant left.
@@ -248,7 +248,7 @@ fn interrupt_run(mode: &str, target: &str, sig: Signal) {
         "{v}"
     );
     // Every recorder flushed: the files are whole and agree with the summary.
-    let recs = tauguard::record::read_samples_csv(&run.join("samples.csv")).expect("parseable");
+    let recs = read_samples(&run.join("samples.csv")).expect("parseable");
     assert_eq!(s["samples"].as_u64(), Some(recs.len() as u64));
     assert!(recs.len() > 100);
     if mode == "lockstep" {
@@ -257,7 +257,7 @@ fn interrupt_run(mode: &str, target: &str, sig: Signal) {
             at,
             "the last sample recorded is the last applied"
         );
-        let traj = tauguard::record::read_trajectory_csv(&run.join("trajectory.csv")).unwrap();
+        let traj = read_trajectory(&run.join("trajectory.csv")).unwrap();
         assert!(traj.len() > 2);
     }
 }
@@ -324,7 +324,7 @@ fn a_nan_command_is_never_applied() {
     assert!(r.status.success(), "{}", r.stderr);
     let p = json(&r.out.join("plant.json"));
     assert_eq!(p["non_finite_commands"], 1);
-    let recs = tauguard::record::read_samples_csv(&r.out.join("samples.csv")).unwrap();
+    let recs = read_samples(&r.out.join("samples.csv")).unwrap();
     assert_eq!(recs[3].u, 0.5, "the safe command replaced the NaN");
     assert!(recs
         .iter()

@@ -476,3 +476,19 @@ pub fn watchdog_rows_agree(run: &Path, s: &serde_json::Value, periods: u64) -> V
     );
     engaged
 }
+
+/// A run's `samples.csv`, through the library's reader (the one place the
+/// tests name it).
+pub fn read_samples(path: &Path) -> std::io::Result<Vec<tauguard::engine::SampleRecord>> {
+    tauguard::record::read_samples_csv(path)
+}
+
+/// A run's `trajectory.csv`, through the library's reader.
+pub fn read_trajectory(path: &Path) -> std::io::Result<Vec<tauguard::engine::TrajectoryPoint>> {
+    tauguard::record::read_trajectory_csv(path)
+}
+
+/// The tagged histograms of a `.hlog` file, through the library's reader.
+pub fn read_hlog(path: &Path) -> std::io::Result<Vec<(String, tauguard::histo::NsHistogram)>> {
+    tauguard::histo::read_interval_log(path)
+}

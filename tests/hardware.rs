@@ -316,7 +316,7 @@ fn the_lockstep_plant_waits_half_a_second_for_the_final_acknowledgement() {
     );
     let p = json(&r.out.join("plant.json"));
     assert_eq!(p["ended"], "completed");
-    // And with the acknowledgement it does not wait.
+    // With the acknowledgement the run completes the same way.
     let dir = fresh_dir("cmd-final-acked");
     let scn = scenario_variant(&dir, "samg1", "f", &[("duration = 5.0", "duration = 0.01")]);
     let r = fake::lockstep_controller("cmd-final-acked", &scn, true, |_, _| {});

@@ -1,6 +1,8 @@
 //! Reliability through the real processes: kill -9 in realtime (the survivor
-//! reaches its safe state), SIGINT/SIGTERM (orderly stop, data flushed), the
-//! watchdog, a NaN command, a layout-version mismatch.
+//! reaches its safe state, within one peer poll), a run id reused after a
+//! kill, SIGINT/SIGTERM (orderly stop, data flushed), the watchdog to the
+//! step, a NaN command, a non-finite state, k gaps and duplicates, a
+//! layout-version mismatch.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -4,6 +4,7 @@
 //! step, a NaN command, a non-finite state, k gaps and duplicates, a
 //! layout-version mismatch.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -416,7 +417,21 @@ fn k_gaps_and_duplicates_are_counted_exactly() {
     applied.sort_unstable();
     let gaps = applied.windows(2).filter(|w| w[1].1 != w[0].1 + 1).count() as u64;
     assert_eq!(p["k_gaps"].as_u64(), Some(gaps), "{p}");
-    assert!(gaps >= skipped.len() as u64, "{gaps} gaps");
+    // A skipped index never reaches the plant; when both its neighbours were
+    // applied they are a gap (a VM stall that bunched commands may instead
+    // have superseded a neighbour: then the bunch is the gap).
+    let ks: BTreeSet<u64> = t.rows.iter().map(|r| t.get(r, "k")).collect();
+    assert!(
+        skipped.iter().all(|k| !ks.contains(k)),
+        "a skipped index arrived"
+    );
+    for k in skipped {
+        let around = applied
+            .windows(2)
+            .any(|w| w[0].1 == k - 1 && w[1].1 == k + 1);
+        let neighbours = [k - 1, k + 1].map(|j| applied.iter().any(|a| a.1 == j));
+        assert_eq!(around, neighbours == [true, true], "k = {k}");
+    }
     let superseded = t.rows_where("status", "superseded").len() as u64;
     assert_eq!(p["monitor"]["superseded"].as_u64(), Some(superseded));
     if superseded == 0 {

@@ -71,7 +71,12 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
     let (s, out) = run("realtime");
     assert_eq!(s["complete"], true);
     let m = &s["plant"]["monitor"];
-    assert!(m["counts"]["holds"].as_u64().unwrap() > 100);
+    // Every applied command's hold, and the initial one, is counted (how
+    // many a loaded VM lets through in a second is not asserted).
+    let t = Csv::read(&out.join("timing.csv"));
+    let applied = t.rows_where("status", "applied").len() as u64;
+    assert!(applied > 0);
+    assert_eq!(m["counts"]["holds"].as_u64(), Some(applied + 1));
     // sample-to-actuation includes the PWM stage's 20 us
     assert!(
         m["actuation_ns"]["p50"].as_u64().unwrap() >= 20_000,

@@ -415,3 +415,45 @@ pub fn gather(dir: &Path, outcome: &LaunchOutcome) -> io::Result<Value> {
     crate::record::write_json(&dir.join("summary.json"), &summary)?;
     Ok(summary)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    fn ended(code: Option<i32>, killed_by_launcher: bool) -> Ended {
+        let raw = match code {
+            Some(c) => c << 8,
+            None => 9, // SIGKILL
+        };
+        (ExitStatus::from_raw(raw), 0.0, killed_by_launcher)
+    }
+
+    #[test]
+    fn a_peer_lost_exit_seen_first_does_not_take_the_blame() {
+        use Role::{Controller, Plant};
+        // The controller's "peer lost" was seen before the failing plant's exit 9.
+        let d = [ended(Some(9), false), ended(Some(3), false)];
+        assert_eq!(blame(Some(Controller), &d), Some(Plant));
+        // A killed controller reaped at the same poll as its surviving plant.
+        let d = [ended(Some(3), false), ended(None, false)];
+        assert_eq!(blame(Some(Plant), &d), Some(Controller));
+        // The other only followed (peer lost, killed by the launcher,
+        // interrupted) or succeeded: the first seen stays first.
+        for other in [
+            ended(Some(3), false),
+            ended(None, true),
+            ended(Some(130), false),
+            ended(Some(0), false),
+        ] {
+            assert_eq!(
+                blame(Some(Plant), &[ended(Some(3), false), other]),
+                Some(Plant)
+            );
+        }
+        // A failure other than peer lost keeps the blame.
+        let d = [ended(Some(7), false), ended(Some(9), false)];
+        assert_eq!(blame(Some(Plant), &d), Some(Plant));
+        assert_eq!(blame(None, &d), None);
+    }
+}

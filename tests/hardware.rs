@@ -36,13 +36,20 @@ fn failing_run(
         _ => "duration = 2.0",
     };
     let scn = scenario_variant(dir, base, "fail", &[(duration, "duration = 0.3")]);
-    let fault = [format!("--fail-kind={kind}"), format!("--fail-in={op}")];
+    // The disconnected driver lingers 300 ms before it exits: its
+    // controller notices first, and must still not be blamed.
+    let linger = if kind == "disconnected" { 300 } else { 0 };
+    let fault = [
+        format!("--fail-kind={kind}"),
+        format!("--fail-in={op}"),
+        format!("--linger-ms={linger}"),
+    ];
     let mut text = std::fs::read_to_string(&scn).unwrap();
     if let Named::DriverTable = named {
         assert!(!text.contains("[driver]"));
         text += &format!(
-            "\n[driver]\ncommand = \"failing-driver\"\nargs = [\"{}\", \"{}\"]\n",
-            fault[0], fault[1]
+            "\n[driver]\ncommand = \"failing-driver\"\nargs = [\"{}\", \"{}\", \"{}\"]\n",
+            fault[0], fault[1], fault[2]
         );
     }
     std::fs::write(&scn, text).unwrap();

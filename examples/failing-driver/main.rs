@@ -30,6 +30,10 @@ struct Args {
     /// The first tick at which it strikes.
     #[arg(long, default_value_t = 20_000)]
     fail_at: Tick,
+    /// Milliseconds to linger after the loop failed before exiting (a
+    /// driver that shuts its hardware down slowly: its peer exits first).
+    #[arg(long, default_value_t = 0)]
+    linger_ms: u64,
     #[arg(long)]
     scenario: PathBuf,
     #[arg(long)]
@@ -147,9 +151,12 @@ fn run(a: Args) -> Result<(), exit::Failure> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
+    let args = Args::parse();
+    let linger = std::time::Duration::from_millis(args.linger_ms);
+    match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
+            std::thread::sleep(linger);
             eprintln!("failing-driver: error: {f}");
             ExitCode::from(f.code)
         }

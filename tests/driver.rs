@@ -44,7 +44,7 @@ fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
     assert_eq!(s["samples"].as_u64(), Some(500), "1 s at tau = 2 ms");
     assert_eq!(s["controller"]["samples"], s["samples"]);
     // The encoder quantizes the speed: the sampled x_k are multiples of 1e-3 rad/s.
-    let recs = tauguard::rows::read_samples(&out.join("samples.csv")).unwrap();
+    let recs = read_samples(&out.join("samples.csv")).unwrap();
     assert!(
         recs.iter()
             .all(|r| ((r.x / 1e-3).round() * 1e-3 - r.x).abs() < 1e-9),
@@ -69,7 +69,22 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
     let (s, out) = run("realtime");
     assert_eq!(s["complete"], true);
     let m = &s["timing"];
-    assert!(m["counts"]["holds"].as_u64().unwrap() > 100);
+    // Every applied command's hold, and the initial one, is counted (how
+    // many a loaded VM lets through in a second is not asserted).
+    let t = Csv::read(&out.join("timing.csv"));
+    let applied = t.rows_where("status", "applied").len() as u64;
+    assert!(applied > 0);
+    let tau_star_steps = s["tau_star"].as_f64().unwrap() / 1e-6;
+    let final_over = t
+        .rows_where("status", "final")
+        .iter()
+        .filter(|r| t.get::<f64>(r, "hold_steps") > tau_star_steps)
+        .count() as u64;
+    assert_eq!(
+        m["counts"]["holds"].as_u64(),
+        Some(applied + 1 + final_over),
+        "the applied holds, the initial one and a last one that broke the premise"
+    );
     // sample-to-actuation includes the PWM stage's 20 us
     assert!(
         m["delay_ns"]["p50"].as_u64().unwrap() >= 20_000,
@@ -77,11 +92,18 @@ fn the_example_driver_runs_in_realtime_and_the_monitor_measures_it() {
         m["delay_ns"]
     );
     for tag in ["hold_ns", "delay_ns", "transport_ns", "step_cost_ns"] {
-        let h = tauguard::histo::read_interval_log(&out.join("plant.hlog")).unwrap();
+        let h = read_hlog(&out.join("plant.hlog")).unwrap();
         assert!(h.iter().any(|(t, h)| t == tag && !h.is_empty()), "{tag}");
     }
-    let v = s["verdict_line"].as_str().unwrap();
-    assert!(v.starts_with("HELD") || v.starts_with("VIOLATED"), "{v}");
+    // The verdict is the one its counts give (a VM stall may break the
+    // premise: that shows as HELD, BUT... or VIOLATED (assumption broken)),
+    // and the motor obeys its declared bounds: never a model error.
+    assert_realtime_verdict_agrees(&out, &s);
+    assert_eq!(
+        s["excursion_classes"]["model_error"], 0,
+        "{}",
+        s["verdict_line"]
+    );
     let o = run_tauguard(
         &["report", out.to_str().unwrap(), "--plot"],
         Duration::from_secs(60),

@@ -106,12 +106,7 @@ pub fn verdict(r: &RunReport) {
 
 /// The law's name as scenarios write it.
 pub fn law_name(l: tauguard::scenario::LawKind) -> &'static str {
-    use tauguard::scenario::LawKind;
-    match l {
-        LawKind::Bfa => "bfa",
-        LawKind::Bfsat => "bfsat",
-        LawKind::Linear => "linear",
-    }
+    l.name()
 }
 
 /// Print what the theory says of a scenario.

@@ -252,6 +252,7 @@ pub fn launch_with_stop(
             how: describe(role, &d.0, d.2),
         }
     };
+    let first_failure = blame(first_failure, &done);
     let p = outcome(Role::Plant, &plant, done[0]);
     let c = outcome(Role::Controller, &controller, done[1]);
     let interrupted = stop.requested()
@@ -268,6 +269,28 @@ pub fn launch_with_stop(
 }
 
 type Ended = (ExitStatus, f64, bool);
+
+/// Which side failed first, given the one seen first. "Peer lost" (exit 3)
+/// is how a side reacts to its peer's failure: when that peer failed too,
+/// it was first, though the supervisor may have seen the reaction first (a
+/// failing side writing its records takes longer to exit than its peer
+/// takes to notice, and a killed one is seen at the same poll).
+fn blame(seen_first: Option<Role>, done: &[Ended; 2]) -> Option<Role> {
+    let (i, other, other_role) = match seen_first? {
+        Role::Plant => (0, 1, Role::Controller),
+        Role::Controller => (1, 0, Role::Plant),
+    };
+    let (st, _, killed_by_launcher) = done[other];
+    let other_failed = !st.success()
+        && !killed_by_launcher
+        && st.code() != Some(exit::INTERRUPTED as i32)
+        && st.code() != Some(exit::PEER_LOST as i32);
+    if done[i].0.code() == Some(exit::PEER_LOST as i32) && other_failed {
+        Some(other_role)
+    } else {
+        seen_first
+    }
+}
 
 /// Wait for both children; when one ends, give the other `bound` to follow
 /// before killing it.
@@ -436,4 +459,46 @@ pub fn gather(
     r.compose_line();
     crate::records::write_json(&dir.join("summary.json"), &r)?;
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    fn ended(code: Option<i32>, killed_by_launcher: bool) -> Ended {
+        let raw = match code {
+            Some(c) => c << 8,
+            None => 9, // SIGKILL
+        };
+        (ExitStatus::from_raw(raw), 0.0, killed_by_launcher)
+    }
+
+    #[test]
+    fn a_peer_lost_exit_seen_first_does_not_take_the_blame() {
+        use Role::{Controller, Plant};
+        // The controller's "peer lost" was seen before the failing plant's exit 9.
+        let d = [ended(Some(9), false), ended(Some(3), false)];
+        assert_eq!(blame(Some(Controller), &d), Some(Plant));
+        // A killed controller reaped at the same poll as its surviving plant.
+        let d = [ended(Some(3), false), ended(None, false)];
+        assert_eq!(blame(Some(Plant), &d), Some(Controller));
+        // The other only followed (peer lost, killed by the launcher,
+        // interrupted) or succeeded: the first seen stays first.
+        for other in [
+            ended(Some(3), false),
+            ended(None, true),
+            ended(Some(130), false),
+            ended(Some(0), false),
+        ] {
+            assert_eq!(
+                blame(Some(Plant), &[ended(Some(3), false), other]),
+                Some(Plant)
+            );
+        }
+        // A failure other than peer lost keeps the blame.
+        let d = [ended(Some(7), false), ended(Some(9), false)];
+        assert_eq!(blame(Some(Plant), &d), Some(Plant));
+        assert_eq!(blame(None, &d), None);
+    }
 }

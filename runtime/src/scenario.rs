@@ -75,6 +75,23 @@ pub enum LawKind {
     Linear,
 }
 
+impl LawKind {
+    /// Its name as scenarios write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LawKind::Bfa => "bfa",
+            LawKind::Bfsat => "bfsat",
+            LawKind::Linear => "linear",
+        }
+    }
+}
+
+impl fmt::Display for LawKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// `[controller]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

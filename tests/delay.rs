@@ -394,3 +394,35 @@ disturbance = { kind = "zero" }
         "delay limit {d} s vs 1/(g k) = 0.01 s"
     );
 }
+
+#[test]
+fn neither_the_hold_nor_period_plus_delay_is_a_safe_criterion() {
+    let _g = process_lock();
+    let dir = fresh_dir("delay-counterexample");
+    // samg1's bounds with the admissible worst case held constant (g = g2,
+    // delta = dbar); period + delay = 130 steps = 0.94 tau* in both runs.
+    let run = |name: &str, tau: &str, offset: &str| {
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "name = \"{name}\"\nduration = 0.05\n[controller]\nlaw = \"bfa\"\neps = 0.01\nc1 = 5.0\ntau = {tau}\n[plant]\nx0 = 0.005\nh = 1e-6\ngain = {{ kind = \"constant\", g = 1.5 }}\ndisturbance = {{ kind = \"constant\", value = 4.4 }}\nactuation = {{ at = \"deadline\", offset = {offset} }}\n"
+            ),
+        )
+        .unwrap();
+        sim(&p, &dir.join(name), 0)
+    };
+    let bound = 4.4 / 5.4 * 0.01;
+    // Period 90 steps, delay 40: Div 4 is left (by about 5.3e-8).
+    let a = run("p90d40", "90e-6", "40e-6");
+    assert!(a.summary.left_final_set_after_entry);
+    let over = a.summary.max_abs_x - bound;
+    assert!((4e-8..7e-8).contains(&over), "left by {over:e}");
+    assert_eq!(a.summary.holds.over_tau_star, 0, "every hold is 90 steps");
+    assert_eq!(a.verdict.kind, VerdictKind::ViolatedAssumptionBroken);
+    assert_eq!(a.verdict.theorem.unwrap().component, Component::Delay);
+    // Period 120, delay 10 (the same sum): kept.
+    let b = run("p120d10", "120e-6", "10e-6");
+    assert!(!b.summary.left_final_set_after_entry);
+    assert!(b.summary.max_abs_x < bound);
+}

@@ -64,7 +64,7 @@ impl BoxReport {
 }
 
 /// Samples simulated per witness trajectory.
-const WITNESS_SAMPLES: u64 = 3000;
+const WITNESS_SAMPLES: u64 = 1500;
 
 /// Verify a contract box: every timing in it, varying per sample, for every
 /// admissible plant and initial state of the problem.
@@ -89,24 +89,10 @@ fn verify_on(p: &Problem, grid: &Grid, tb: &TimingBox, witnesses: bool) -> BoxRe
     let mut found: [Option<Witness>; 3] = [None, None, None];
     if witnesses && out.obstacles.iter().any(|o| o.is_some()) {
         for (t, d) in tb.corners() {
-            if found
-                .iter()
-                .zip(&out.obstacles)
-                .all(|(f, o)| f.is_some() || o.is_none())
-            {
-                break;
-            }
-            let wanted = core::array::from_fn(|s| found[s].is_none() && out.obstacles[s].is_some());
-            let exits = witness::search(p, t, d, WITNESS_SAMPLES, wanted);
             for s in 0..3 {
                 if found[s].is_none() && out.obstacles[s].is_some() {
-                    if let Some(tr) = exits[s].clone() {
-                        found[s] = Some(Witness::Trajectory(tr));
-                    }
+                    found[s] = witness_at(p, grid, t, d, Set::ALL[s]);
                 }
-            }
-            if found[0].is_none() && out.obstacles[0].is_some() {
-                found[0] = witness::corner(p, t, d);
             }
         }
     }
@@ -131,7 +117,7 @@ fn verify_on(p: &Problem, grid: &Grid, tb: &TimingBox, witnesses: bool) -> BoxRe
 
 fn describe(o: &Obstacle) -> String {
     match o {
-        Obstacle::Exit { x, prev, up } => format!(
+        Obstacle::Exit { x, prev, up, .. } => format!(
             "the partition cannot exclude an exit {} from x_k in [{:.9e}, {:.9e}] with x_(k-1) in {}",
             if *up { "upward" } else { "downward" },
             x.0,
@@ -160,38 +146,118 @@ struct Prober<'a> {
 }
 
 impl Prober<'_> {
-    fn verified(&self, d: f64, set: Set) -> bool {
+    /// Verified for every delay in `[d0, d1]`, varying per sample?
+    fn verified_box(&self, d0: f64, d1: f64, set: Set) -> bool {
         let tb = TimingBox {
             period_min: self.period,
             period_max: self.period,
-            delay_min: 0.0,
-            delay_max: d,
+            delay_min: d0,
+            delay_max: d1,
         };
         pairs::run(self.p, &self.grid, &tb).obstacles[set.index()].is_none()
     }
 
-    fn witness(&self, d: f64, set: Set) -> Option<Witness> {
-        if set == Set::FinalSet {
-            if let Some(w) = witness::corner(self.p, self.period, d) {
-                return Some(w);
-            }
-        }
-        let mut wanted = [false; 3];
-        wanted[set.index()] = true;
-        witness::search(self.p, self.period, d, WITNESS_SAMPLES, wanted)[set.index()]
-            .clone()
-            .map(Witness::Trajectory)
+    /// Verified at the constant delay `d`?
+    fn verified(&self, d: f64, set: Set) -> bool {
+        self.verified_box(d, d, set)
     }
+
+    /// The largest `D <= d` such that `[0, D]` is covered by verified
+    /// boxes `[d_i, d_{i+1}]` (each varying per sample within it): then
+    /// every constant delay up to `D` is verified, without assuming that
+    /// the verified delays form an interval.
+    fn covered(&self, d: f64, set: Set) -> f64 {
+        let mut lo = 0.0;
+        let pieces = COVER;
+        let mut i = 0;
+        while i < pieces {
+            let a = d * i as f64 / pieces as f64;
+            let b = d * (i + 1) as f64 / pieces as f64;
+            if self.verified_box(a, b, set) {
+                lo = b;
+                i += 1;
+                continue;
+            }
+            // split the failing piece a few times before giving up
+            let (mut x, mut y) = (a, b);
+            for _ in 0..6 {
+                let m = 0.5 * (x + y);
+                if self.verified_box(x, m, set) {
+                    lo = m;
+                    x = m;
+                } else {
+                    y = m;
+                }
+            }
+            return lo;
+        }
+        lo
+    }
+
+    fn witness(&self, d: f64, set: Set) -> Option<Witness> {
+        witness_at(self.p, &self.grid, self.period, d, set)
+    }
+}
+
+/// A witness that `set` is left at the constant timing `(period, delay)`:
+/// the corner theorem, a real trajectory along the partition's path to an
+/// exit, or the adversary's search.
+fn witness_at(p: &Problem, grid: &Grid, period: f64, delay: f64, set: Set) -> Option<Witness> {
+    if set == Set::FinalSet {
+        if let Some(w) = witness::corner(p, period, delay) {
+            // the constant worst plant itself, when its exit is large
+            // enough for double precision
+            if let Witness::Corner { x0, push, .. } = &w {
+                let pol = if *push == crate::adversary::Push::Up {
+                    crate::adversary::Policy::Up
+                } else {
+                    crate::adversary::Policy::Down
+                };
+                let plan = witness::Plan::Policy(pol);
+                if let Some(t) =
+                    witness::simulate(p, &plan, *x0, period, delay, WITNESS_SAMPLES)[0].clone()
+                {
+                    return Some(Witness::Trajectory(t));
+                }
+            }
+            return Some(w);
+        }
+    }
+    let tb = TimingBox {
+        period_min: period,
+        period_max: period,
+        delay_min: delay,
+        delay_max: delay,
+    };
+    let out = pairs::run(p, grid, &tb);
+    if let Some(path) = &out.paths[set.index()] {
+        if let Some(t) = witness::follow(p, set.index(), period, delay, path) {
+            return Some(Witness::Trajectory(t));
+        }
+    }
+    if out.obstacles[set.index()].is_none() {
+        return None; // verified at this point: no exit to find
+    }
+    let mut wanted = [false; 3];
+    wanted[set.index()] = true;
+    witness::search(p, period, delay, WITNESS_SAMPLES, wanted)[set.index()]
+        .clone()
+        .map(Witness::Trajectory)
 }
 
 /// Bisection steps (each halves the bracket).
 const STEPS: usize = 22;
 /// Bisection steps for the witness side (each costs a search).
 const WITNESS_STEPS: usize = 10;
+/// Boxes covering `[0, D]` to certify every constant delay up to `D`.
+const COVER: usize = 32;
 
 /// The largest constant delay for `period` that keeps `set` (a bracket:
-/// `lower` is verified for every delay in `[0, lower]`, even varying per
-/// sample; `upper` is left by a witness at that constant delay).
+/// every constant delay in `[0, lower]` is verified, by boxes that each let
+/// the delay vary per sample over a thirty-second of it; `upper` is left by
+/// a witness at that constant delay). For delays varying per sample over
+/// all of `[0, D]` use [`verify_box`] (a smaller limit in general: the
+/// jitter is then part of the adversary).
 ///
 /// Delays are supported up to the period; when `D = period` is verified the
 /// upper end is `inf`. When even `D = 0` is not verified, `lower = 0` and
@@ -240,7 +306,23 @@ fn delay_limit_on(pr: &Prober, set: Set) -> Limit {
             },
         );
     }
+    // Bisection on the constant delay proposes a limit; covering [0, D]
+    // by small verified boxes certifies it.
+    let (mut lo, mut hi) = (0.0, period);
     if pr.verified(period, set) {
+        lo = period;
+    } else {
+        for _ in 0..STEPS {
+            let mid = 0.5 * (lo + hi);
+            if pr.verified(mid, set) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    let lo = pr.covered(lo, set);
+    if lo == period {
         return lim(
             period,
             f64::INFINITY,
@@ -248,63 +330,8 @@ fn delay_limit_on(pr: &Prober, set: Set) -> Limit {
             "verified up to the largest supported delay, the period".into(),
         );
     }
-    let (mut lo, mut hi) = (0.0, period);
-    for _ in 0..STEPS {
-        let mid = 0.5 * (lo + hi);
-        if pr.verified(mid, set) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    // The smallest delay a witness leaves at, above the verified one:
-    // geometric steps up from the verified delay, then bisection.
-    let mut up = None;
-    let mut wlo = lo;
-    let tries: Vec<f64> = if lo > 0.0 {
-        [1e-5, 1e-4, 1e-3, 4e-3, 1.6e-2, 6.4e-2, 0.25, 1.0]
-            .iter()
-            .map(|f| (lo * (1.0 + f)).min(period))
-            .chain([period])
-            .collect()
-    } else {
-        // nothing verified above zero: come down from the period
-        (0..24).rev().map(|k| period / 4f64.powi(k)).collect()
-    };
-    for d in tries {
-        if d <= wlo {
-            continue;
-        }
-        if let Some(w) = pr.witness(d, set) {
-            up = Some((d, w));
-            break;
-        }
-        wlo = d;
-    }
-    if let Some((mut whi, _)) = up.clone() {
-        for _ in 0..WITNESS_STEPS {
-            let mid = 0.5 * (wlo + whi);
-            if mid <= wlo || mid >= whi {
-                break;
-            }
-            match pr.witness(mid, set) {
-                Some(w) => {
-                    whi = mid;
-                    up = Some((mid, w));
-                }
-                None => wlo = mid,
-            }
-        }
-    }
-    match up {
-        Some((u, w)) => lim(lo, u, AtLimit::Unknown, describe_witness(&w)),
-        None => lim(
-            lo,
-            f64::INFINITY,
-            AtLimit::Unknown,
-            "no witness found up to D = period".into(),
-        ),
-    }
+    let (upper, binding) = witness_above(lo, period, |d| pr.witness(d, set));
+    lim(lo, upper, AtLimit::Unknown, binding)
 }
 
 /// [`delay_limit`] for the three sets.
@@ -374,45 +401,38 @@ pub(crate) fn period_limit_partition(
     res: Resolution,
 ) -> Result<Limit, VerifyError> {
     let grid = Grid::new(p, res);
+    let cells = grid.cells();
+    // Verified for every period in [t 2^-40, t], varying per sample: with
+    // zero delay each step's segment is a sub-segment of the longest one,
+    // so this is no harder than the constant period t, and it certifies
+    // every shorter period too (no monotonicity assumed).
     let verified = |t: f64| {
         let tb = TimingBox {
-            period_min: t,
+            period_min: t * 2f64.powi(-40),
             period_max: t,
             delay_min: 0.0,
             delay_max: 0.0,
         };
         pairs::run(p, &grid, &tb).obstacles[set.index()].is_none()
     };
-    let witness = |t: f64| -> Option<Witness> {
-        if set == Set::FinalSet {
-            if let Some(w) = witness::corner(p, t, 0.0) {
-                return Some(w);
-            }
-        }
-        let mut wanted = [false; 3];
-        wanted[set.index()] = true;
-        witness::search(p, t, 0.0, WITNESS_SAMPLES, wanted)[set.index()]
-            .clone()
-            .map(Witness::Trajectory)
+    let witness = |t: f64| witness_at(p, &grid, t, 0.0, set);
+    let lim = |lower: f64, upper: f64, binding: String| Limit {
+        set,
+        value: lower,
+        lower,
+        upper,
+        at_limit: AtLimit::Unknown,
+        method: Method::Partition { cells },
+        binding,
     };
-    // Bracket: start from tau*-like scale and double.
+    // Bracket: from a quarter of tau*, halving or doubling.
     let mut lo = tauguard_core::theory::tau_star(p.eps, p.c1, p.g2) * 0.25;
     let mut guard = 0;
     while !verified(lo) {
         lo *= 0.5;
         guard += 1;
         if guard > 60 {
-            return Ok(Limit {
-                set,
-                value: 0.0,
-                lower: 0.0,
-                upper: lo,
-                at_limit: AtLimit::Unknown,
-                method: Method::Partition {
-                    cells: grid.cells(),
-                },
-                binding: "no period verified".into(),
-            });
+            return Ok(lim(0.0, lo, "no period verified".into()));
         }
     }
     let mut hi = lo * 2.0;
@@ -422,17 +442,11 @@ pub(crate) fn period_limit_partition(
         hi *= 2.0;
         guard += 1;
         if guard > 60 {
-            return Ok(Limit {
-                set,
-                value: lo,
-                lower: lo,
-                upper: f64::INFINITY,
-                at_limit: AtLimit::Unknown,
-                method: Method::Partition {
-                    cells: grid.cells(),
-                },
-                binding: "every period tried is verified".into(),
-            });
+            return Ok(lim(
+                lo,
+                f64::INFINITY,
+                "every period tried is verified".into(),
+            ));
         }
     }
     for _ in 0..STEPS {
@@ -443,41 +457,53 @@ pub(crate) fn period_limit_partition(
             hi = mid;
         }
     }
-    let mut whi = hi;
-    let mut w = witness(whi);
-    while w.is_none() && whi < lo * 64.0 {
-        whi *= 2.0;
-        w = witness(whi);
-    }
-    let mut binding = "no witness found".to_string();
-    let upper = if let Some(first) = w {
-        binding = describe_witness(&first);
-        let mut wlo = lo;
-        for _ in 0..STEPS {
-            let mid = 0.5 * (wlo + whi);
-            match witness(mid) {
-                Some(x) => {
-                    binding = describe_witness(&x);
-                    whi = mid;
-                }
-                None => wlo = mid,
-            }
-        }
-        whi
+    let (upper, binding) = witness_above(lo, f64::INFINITY, witness);
+    Ok(lim(lo, upper, binding))
+}
+
+/// The smallest timing above the verified `lo` (up to `cap`) at which a
+/// witness leaves: geometric steps up, then bisection. `(inf, ...)` when
+/// none is found.
+fn witness_above(lo: f64, cap: f64, witness: impl Fn(f64) -> Option<Witness>) -> (f64, String) {
+    let mut found: Option<(f64, Witness)> = None;
+    let mut wlo = lo;
+    let tries: Vec<f64> = if lo > 0.0 {
+        [1e-5, 1e-4, 1e-3, 4e-3, 1.6e-2, 6.4e-2, 0.25, 1.0, 3.0, 15.0]
+            .iter()
+            .map(|f| (lo * (1.0 + f)).min(cap))
+            .chain(cap.is_finite().then_some(cap))
+            .collect()
     } else {
-        f64::INFINITY
+        // nothing verified above zero: come down from the cap
+        (0..24).rev().map(|k| cap / 4f64.powi(k)).collect()
     };
-    Ok(Limit {
-        set,
-        value: lo,
-        lower: lo,
-        upper,
-        at_limit: AtLimit::Unknown,
-        method: Method::Partition {
-            cells: grid.cells(),
-        },
-        binding,
-    })
+    for d in tries {
+        if d <= wlo {
+            continue;
+        }
+        if let Some(w) = witness(d) {
+            found = Some((d, w));
+            break;
+        }
+        wlo = d;
+    }
+    let Some((mut whi, mut w)) = found else {
+        return (f64::INFINITY, "no witness found".into());
+    };
+    for _ in 0..WITNESS_STEPS {
+        let mid = 0.5 * (wlo + whi);
+        if mid <= wlo || mid >= whi {
+            break;
+        }
+        match witness(mid) {
+            Some(x) => {
+                whi = mid;
+                w = x;
+            }
+            None => wlo = mid,
+        }
+    }
+    (whi, describe_witness(&w))
 }
 
 fn describe_witness(w: &Witness) -> String {

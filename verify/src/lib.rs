@@ -39,4 +39,6 @@ pub use pairs::Resolution;
 pub use problem::{Initial, Problem, ProblemError, Set, TimingBox, TimingError, VerifyError};
 pub use tauguard_core::control::LawConfig as Law;
 pub use witness::{Trajectory, Witness};
-pub use zero_delay::{period_limit, period_limits, tau_star_check, Sufficiency, TauStarCheck};
+pub use zero_delay::{
+    period_limit, period_limit_at, period_limits, tau_star_check, Sufficiency, TauStarCheck,
+};

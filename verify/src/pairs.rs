@@ -43,6 +43,10 @@ pub struct Resolution {
     pub cells: usize,
     /// Width of the corner strip at the Div 4 boundary, in cells.
     pub strip_cells: usize,
+    /// Bands of the previous sample: per cell of `x_k` one hull of
+    /// `x_{k-1}` per band (1: a single hull; more separate the clusters of
+    /// an oscillating reachable set, whose single hull is loose).
+    pub bands: usize,
 }
 
 impl Default for Resolution {
@@ -50,6 +54,7 @@ impl Default for Resolution {
         Resolution {
             cells: 4000,
             strip_cells: 40,
+            bands: 1,
         }
     }
 }
@@ -78,19 +83,42 @@ pub(crate) struct Grid {
     pub strip: Vec<i8>,
     /// The strip width and `alpha` when the corner argument applies.
     pub corner: Option<(f64, Interval)>,
+    /// The rate is exactly `alpha e` near the corner (the linear law), not
+    /// below it: with zero delay `T alpha = 1` then lands on the boundary.
+    pub corner_linear: bool,
     /// The set bounds (enclosures), by [`Set::index`].
     pub bounds: [Interval; 3],
+    /// Bands of `x_{k-1}`: `band[j]` of cell `j`, `bands` of them.
+    pub band: Vec<usize>,
+    pub bands: usize,
 }
 
 impl Grid {
     pub fn new(p: &Problem, res: Resolution) -> Grid {
         let eps = p.eps;
         let n = res.cells.max(16);
-        let mut xs: Vec<f64> = (0..=n)
-            .map(|i| -eps + 2.0 * eps * (i as f64) / (n as f64))
-            .collect();
-        xs[0] = -eps;
-        xs[n] = eps;
+        let h = 2.0 * eps / n as f64;
+        // BFA's command is unbounded at the barrier: there the cells shrink
+        // with the distance to it (2% of it), so that the command varies
+        // little across a cell; the other laws are Lipschitz: uniform cells.
+        let bfa = matches!(p.law, tauguard_core::control::LawConfig::Bfa { .. });
+        let mut half = vec![0.0];
+        let mut x: f64 = 0.0;
+        let h_min = 1e-7 * eps;
+        while x < eps {
+            let step = if bfa {
+                h.min(0.02 * (eps - x)).max(h_min)
+            } else {
+                h
+            };
+            x += step;
+            if eps - x < 0.5 * step.max(h_min) {
+                x = eps;
+            }
+            half.push(x.min(eps));
+        }
+        let mut xs: Vec<f64> = half.iter().rev().map(|v| -v).collect();
+        xs.extend(half.iter().skip(1));
         let bounds = [
             p.bound(Set::FinalSet),
             p.bound(Set::Div34),
@@ -106,7 +134,6 @@ impl Grid {
         let (lo, hi, _) = p.initial_range();
         xs.push(lo);
         xs.push(hi);
-        let h = 2.0 * eps / n as f64;
         let b4 = bounds[0];
         let corner = p.corner_alpha().and_then(|alpha| {
             let delta = (res.strip_cells as f64 * h).min(0.25 * b4.lo);
@@ -152,7 +179,15 @@ impl Grid {
             };
             strip.push(s);
         }
+        let bands = res.bands.max(1);
+        // equal numbers of cells per band (narrow where the cells are)
+        let band = (0..cells)
+            .map(|j| (j * bands / cells).min(bands - 1))
+            .collect();
         Grid {
+            band,
+            bands,
+            corner_linear: matches!(p.law, tauguard_core::control::LawConfig::Linear { .. }),
             xs,
             ends_max,
             ends_min,
@@ -192,6 +227,8 @@ impl Grid {
 pub(crate) enum Obstacle {
     /// A reachable cell's interval can reach the bound.
     Exit {
+        /// The abstract state (None: an initial source).
+        state: Option<usize>,
         /// The cell `[lo, hi]` of `x_k`.
         x: (f64, f64),
         /// The cell of the smallest/largest `x_{k-1}` (None: the initial
@@ -215,6 +252,8 @@ pub(crate) struct Outcome {
     pub cells: usize,
     /// The cone slope used at the corner.
     pub cone: Option<f64>,
+    /// A path of cells back from each exit found.
+    pub paths: [Option<CellPath>; 3],
 }
 
 /// The delay phase's rate bounds of a source, and its `x` cell.
@@ -226,6 +265,8 @@ struct Source {
     r1_dn: f64,
     prev: Option<(f64, f64)>,
     initial: bool,
+    /// The abstract state (`j * bands + band`), for the path back.
+    state: Option<usize>,
 }
 
 /// The extremes of one interval from a source, over the box.
@@ -373,8 +414,11 @@ fn cone(g: &Grid, tb: &TimingBox) -> Result<Option<f64>, Obstacle> {
     };
     let b4 = g.bounds[0];
     if tb.zero_delay() {
-        // e' = e - T r(e) > e (1 - T alpha) >= 0: no pairs needed.
-        return if (pt(tb.period_max) * alpha).hi <= 1.0 {
+        // e' = e - T r(e) > e (1 - T alpha) >= 0 (BFA: r(e) < alpha e; the
+        // linear law has r(e) = alpha e and needs T alpha < 1): no pairs
+        // needed.
+        let ta = (pt(tb.period_max) * alpha).hi;
+        return if ta < 1.0 || ta == 1.0 && !g.corner_linear {
             Ok(None)
         } else {
             let a = 1.0 - tb.period_max * alpha.mid();
@@ -454,6 +498,7 @@ impl Checker<'_> {
                     obs,
                     set,
                     Obstacle::Exit {
+                        state: s.state,
                         x: s.x,
                         prev: s.prev,
                         up: !up_ok,
@@ -535,9 +580,17 @@ fn next_free(next: &mut [usize], mut i: usize) -> usize {
 /// and take cell indices, so this terminates.
 pub(crate) fn run(p: &Problem, g: &Grid, tb: &TimingBox) -> Outcome {
     let n = g.cells();
-    let mut reach_cell = vec![false; n];
-    let mut lo_prev = vec![usize::MAX; n];
-    let mut hi_prev = vec![0usize; n];
+    let nb = g.bands;
+    // State (j, b): x_k in cell j with x_{k-1} in band b; its hull of
+    // x_{k-1} cells is [lo, hi].
+    let ns = n * nb;
+    let mut reach_st = vec![false; ns];
+    let mut lo_prev = vec![usize::MAX; ns];
+    let mut hi_prev = vec![0usize; ns];
+    // Which source state set each end of the hull (`ns + j`: the initial
+    // source in cell j), for a path back from an exit.
+    let mut lo_src = vec![usize::MAX; ns];
+    let mut hi_src = vec![usize::MAX; ns];
     let mut obstacles: [Option<Obstacle>; 3] = [None, None, None];
 
     let cone_k = match cone(g, tb) {
@@ -577,99 +630,126 @@ pub(crate) fn run(p: &Problem, g: &Grid, tb: &TimingBox) -> Outcome {
                 r1_dn: r1d,
                 prev: None,
                 initial: true,
+                state: None,
             };
             let r = reach(g, &corners, None, &s);
             chk.check(&s, &r, &mut obstacles);
             if let Some((f, l)) = g.range(r.end_dn, r.end_up) {
+                let band = g.band[j];
                 for m in f..=l {
-                    reach_cell[m] = true;
-                    lo_prev[m] = lo_prev[m].min(j);
-                    hi_prev[m] = hi_prev[m].max(j);
+                    let t = m * nb + band;
+                    reach_st[t] = true;
+                    if j < lo_prev[t] {
+                        lo_prev[t] = j;
+                        lo_src[t] = ns + j;
+                    }
+                    if j >= hi_prev[t] {
+                        hi_prev[t] = j;
+                        hi_src[t] = ns + j;
+                    }
                 }
             }
         }
     }
 
-    // Per round: each source's target range; the sweeps assign each target
-    // the first covering source (ascending for L, descending for U).
-    let mut ranges: Vec<Option<(usize, usize)>> = vec![None; n];
-    let mut seen: Vec<(usize, usize)> = vec![(usize::MAX, 0); n];
-    let mut next = vec![0usize; n + 1];
-    let mut new_lo = vec![usize::MAX; n];
-    let mut new_hi = vec![0usize; n];
-    let mut rounds = 0usize;
+    // Per round: each state's target range; the sweeps assign each target
+    // state the first covering source cell (ascending for the hull's lower
+    // end, descending for its upper end), one union-find per band.
+    let mut ranges: Vec<Option<(usize, usize)>> = vec![None; ns];
+    let mut seen: Vec<(usize, usize)> = vec![(usize::MAX, 0); ns];
+    let mut next = vec![0usize; nb * (n + 1)];
+    let mut new_lo = vec![usize::MAX; ns];
+    let mut new_hi = vec![0usize; ns];
+    let mut new_lo_src = vec![usize::MAX; ns];
+    let mut new_hi_src = vec![usize::MAX; ns];
+    let reset = |next: &mut Vec<usize>| {
+        for b in 0..nb {
+            for i in 0..=n {
+                next[b * (n + 1) + i] = i;
+            }
+        }
+    };
     loop {
-        rounds += 1;
         if obstacles.iter().all(|o| o.is_some()) {
             break;
         }
         for j in 0..n {
-            if !reach_cell[j] {
-                continue;
-            }
-            let (lp, hp) = (lo_prev[j], hi_prev[j]);
-            if seen[j] == (lp, hp) {
-                continue; // unchanged since its range was computed
-            }
-            seen[j] = (lp, hp);
-            let s = Source {
-                j,
-                x: (g.xs[j], g.xs[j + 1]),
-                r1_up: g.rmax_from[lp],
-                r1_dn: g.rmin_upto[hp],
-                prev: Some((g.xs[lp], g.xs[hp + 1])),
-                initial: false,
-            };
-            let r = reach(g, &corners, Some(&ext[j]), &s);
-            chk.check(&s, &r, &mut obstacles);
-            ranges[j] = g.range(r.end_dn, r.end_up);
-        }
-        for (i, v) in next.iter_mut().enumerate() {
-            *v = i;
-        }
-        for j in 0..n {
-            if let (true, Some((f, l))) = (reach_cell[j], ranges[j]) {
-                let mut m = next_free(&mut next, f);
-                while m <= l {
-                    new_lo[m] = j;
-                    next[m] = m + 1;
-                    m = next_free(&mut next, m + 1);
+            for b in 0..nb {
+                let st = j * nb + b;
+                if !reach_st[st] {
+                    continue;
                 }
+                let (lp, hp) = (lo_prev[st], hi_prev[st]);
+                if seen[st] == (lp, hp) {
+                    continue; // unchanged since its range was computed
+                }
+                seen[st] = (lp, hp);
+                let s = Source {
+                    j,
+                    x: (g.xs[j], g.xs[j + 1]),
+                    r1_up: g.rmax_from[lp],
+                    r1_dn: g.rmin_upto[hp],
+                    prev: Some((g.xs[lp], g.xs[hp + 1])),
+                    initial: false,
+                    state: Some(st),
+                };
+                let r = reach(g, &corners, Some(&ext[j]), &s);
+                chk.check(&s, &r, &mut obstacles);
+                ranges[st] = g.range(r.end_dn, r.end_up);
             }
         }
-        for (i, v) in next.iter_mut().enumerate() {
-            *v = i;
-        }
-        for j in (0..n).rev() {
-            if let (true, Some((f, l))) = (reach_cell[j], ranges[j]) {
-                let mut m = next_free(&mut next, f);
-                while m <= l {
-                    new_hi[m] = j;
-                    next[m] = m + 1;
-                    m = next_free(&mut next, m + 1);
+        for pass in 0..2 {
+            reset(&mut next);
+            let order: Box<dyn Iterator<Item = usize>> = if pass == 0 {
+                Box::new(0..n)
+            } else {
+                Box::new((0..n).rev())
+            };
+            for j in order {
+                let band = g.band[j];
+                let dsu = &mut next[band * (n + 1)..(band + 1) * (n + 1)];
+                for b in 0..nb {
+                    let st = j * nb + b;
+                    if let (true, Some((f, l))) = (reach_st[st], ranges[st]) {
+                        let mut m = next_free(dsu, f);
+                        while m <= l {
+                            if pass == 0 {
+                                new_lo[m * nb + band] = j;
+                                new_lo_src[m * nb + band] = st;
+                            } else {
+                                new_hi[m * nb + band] = j;
+                                new_hi_src[m * nb + band] = st;
+                            }
+                            dsu[m] = m + 1;
+                            m = next_free(dsu, m + 1);
+                        }
+                    }
                 }
             }
         }
         let mut changed = false;
-        for m in 0..n {
-            if new_lo[m] == usize::MAX {
+        for t in 0..ns {
+            if new_lo[t] == usize::MAX {
                 continue;
             }
-            if !reach_cell[m] || new_lo[m] < lo_prev[m] || new_hi[m] > hi_prev[m] {
+            if !reach_st[t] || new_lo[t] < lo_prev[t] || new_hi[t] > hi_prev[t] {
                 changed = true;
-                reach_cell[m] = true;
-                lo_prev[m] = lo_prev[m].min(new_lo[m]);
-                hi_prev[m] = hi_prev[m].max(new_hi[m]);
+                reach_st[t] = true;
+                if new_lo[t] < lo_prev[t] {
+                    lo_prev[t] = new_lo[t];
+                    lo_src[t] = new_lo_src[t];
+                }
+                if new_hi[t] > hi_prev[t] || hi_src[t] == usize::MAX {
+                    hi_prev[t] = hi_prev[t].max(new_hi[t]);
+                    hi_src[t] = new_hi_src[t];
+                }
             }
-            new_lo[m] = usize::MAX;
-            new_hi[m] = 0;
+            new_lo[t] = usize::MAX;
+            new_hi[t] = 0;
         }
         if !changed {
             break;
         }
-    }
-    if std::env::var_os("TAUGUARD_VERIFY_DEBUG").is_some() {
-        eprintln!("rounds {rounds}");
     }
     // Outside the barrier the plant is unbounded: nothing inner is known.
     if obstacles[2].is_some() {
@@ -679,10 +759,72 @@ pub(crate) fn run(p: &Problem, g: &Grid, tb: &TimingBox) -> Outcome {
             }
         }
     }
+    let paths = core::array::from_fn(|set| match &obstacles[set] {
+        Some(Obstacle::Exit { state, up, .. }) => Some(path_back(
+            g, *state, *up, &lo_prev, &hi_prev, &lo_src, &hi_src, ns,
+        )),
+        _ => None,
+    });
     Outcome {
         obstacles,
         cells: n,
         cone: cone_k,
+        paths,
+    }
+}
+
+/// A sequence of cells of `x_0, x_1, ..., x_k` the partition says may lead
+/// to an exit during interval `k` (`up`: towards `+bound`); the witness
+/// search tries to follow it with a real trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct CellPath {
+    pub cells: Vec<(f64, f64)>,
+    pub up: bool,
+}
+
+/// Walk back from an exit through the recorded sources: at each step the
+/// end of the hull that pushes hardest in the direction of the move that
+/// follows (the smallest previous sample drives the largest stale rate).
+#[allow(clippy::too_many_arguments)]
+fn path_back(
+    g: &Grid,
+    state: Option<usize>,
+    up: bool,
+    lo_prev: &[usize],
+    hi_prev: &[usize],
+    lo_src: &[usize],
+    hi_src: &[usize],
+    ns: usize,
+) -> CellPath {
+    let nb = g.bands;
+    let cell = |j: usize| (g.xs[j], g.xs[j + 1]);
+    let Some(mut t) = state else {
+        return CellPath { cells: vec![], up };
+    };
+    let mut cells = vec![t / nb];
+    let mut towards_up = up;
+    for _ in 0..100_000 {
+        let (src, prev_cell) = if towards_up {
+            (lo_src[t], lo_prev[t])
+        } else {
+            (hi_src[t], hi_prev[t])
+        };
+        if src == usize::MAX {
+            break;
+        }
+        let here = *cells.last().expect("cell");
+        cells.push(prev_cell);
+        if src >= ns {
+            break; // an initial source: prev_cell is x_0's cell
+        }
+        // the move from prev_cell to here decides which push came before
+        towards_up = g.xs[here] > g.xs[prev_cell];
+        t = src;
+    }
+    cells.reverse();
+    CellPath {
+        cells: cells.into_iter().map(cell).collect(),
+        up,
     }
 }
 

@@ -262,8 +262,8 @@ pub(crate) fn candidates(p: &Problem, period: f64) -> Vec<f64> {
             if lo == hi {
                 v.push(lo);
             } else {
-                for i in 0..=16 {
-                    v.push(lo + (hi - lo) * i as f64 / 16.0);
+                for i in 0..=8 {
+                    v.push(lo + (hi - lo) * i as f64 / 8.0);
                 }
             }
         }
@@ -393,6 +393,10 @@ fn beam(p: &Problem, s: usize, period: f64, delay: f64, starts: &[f64]) -> Optio
         v.reverse();
         v
     };
+    let width: usize = std::env::var("TGV_BEAM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(BEAM_WIDTH);
     for _depth in 0..BEAM_DEPTH {
         let mut children: Vec<(f64, Node)> = Vec::new();
         for n in &nodes {
@@ -458,7 +462,7 @@ fn beam(p: &Problem, s: usize, period: f64, delay: f64, starts: &[f64]) -> Optio
             );
             if seen.insert(key) {
                 nodes.push(n);
-                if nodes.len() >= BEAM_WIDTH {
+                if nodes.len() >= width {
                     break;
                 }
             }
@@ -555,4 +559,107 @@ fn enters(p: &Problem, pol: Policy, x0: f64, period: f64, delay: f64) -> bool {
 #[doc(hidden)]
 pub fn search_pub(p: &Problem, period: f64, delay: f64) -> Exits {
     search(p, period, delay, 3000, [true; 3])
+}
+
+/// Follow a path of cells from the partition with a real trajectory: at
+/// each interval aim for the next cell (the end of it that makes the
+/// following command push hardest the way the path goes next), realised by
+/// scheduled fractions; certify the exit by [`simulate`].
+pub(crate) fn follow(
+    p: &Problem,
+    set: usize,
+    period: f64,
+    delay: f64,
+    path: &crate::pairs::CellPath,
+) -> Option<Trajectory> {
+    let cells = &path.cells;
+    if cells.is_empty() {
+        return None;
+    }
+    let (ilo, ihi, open) = p.initial_range();
+    let (a0, b0) = (cells[0].0.max(ilo), cells[0].1.min(ihi));
+    if a0 > b0 {
+        return None;
+    }
+    let shrink = |v: f64| if open { v * (1.0 - 1e-12) } else { v };
+    let starts = [0.5 * (a0 + b0), shrink(a0), shrink(b0)];
+    let f = period - delay;
+    for &x0 in &starts {
+        let mut x = x0;
+        let mut v = p.u_safe;
+        let mut choices = Vec::with_capacity(cells.len());
+        for k in 0..cells.len() - 1 {
+            let c = cells[k + 1];
+            let u = p.kappa_at(x).mid();
+            let (a1, b1) = (p.rate_max(pt(v)).mid(), p.rate_min(pt(v)).mid());
+            let (a2, b2) = (p.rate_max(pt(u)).mid(), p.rate_min(pt(u)).mid());
+            let base = x + delay * b1 + f * b2;
+            let (c1, c2) = (delay * (a1 - b1), f * (a2 - b2));
+            let (lo, hi) = (base, base + c1 + c2);
+            // the move after this one: down wants a high x (a strongly
+            // negative command), up a low one
+            let next_up = if k + 2 < cells.len() {
+                cells[k + 2].0 + cells[k + 2].1 > c.0 + c.1
+            } else {
+                path.up
+            };
+            let (ca, cb) = (c.0.max(lo), c.1.min(hi));
+            let y = if ca <= cb {
+                if next_up {
+                    ca
+                } else {
+                    cb
+                }
+            } else if hi < c.0 {
+                hi
+            } else {
+                lo
+            };
+            let need = (y - base).max(0.0);
+            let f1 = if c1 > 0.0 { (need / c1).min(1.0) } else { 0.0 };
+            let rest = need - f1 * c1;
+            let f2 = if c2 > 0.0 {
+                (rest / c2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            choices.push(Choice {
+                delay_up: f1,
+                fresh_up: f2,
+            });
+            x = base + f1 * c1 + f2 * c2;
+            v = u;
+        }
+        let last = if path.up { 1.0 } else { 0.0 };
+        choices.push(Choice {
+            delay_up: last,
+            fresh_up: last,
+        });
+        let n = choices.len() as u64;
+        let plan = Plan::Schedule(choices);
+        if let Some(t) = simulate(p, &plan, x0, period, delay, n)[set].clone() {
+            return Some(t);
+        }
+    }
+    None
+}
+
+#[doc(hidden)]
+pub fn debug_follow(p: &Problem, period: f64, delay: f64, res: crate::Resolution) {
+    let g = crate::pairs::Grid::new(p, res);
+    let tb = crate::TimingBox::point(period, delay).unwrap();
+    let out = crate::pairs::run(p, &g, &tb);
+    for s in 0..3 {
+        if let Some(path) = &out.paths[s] {
+            eprintln!("set {s}: up={} len={}", path.up, path.cells.len());
+            for c in &path.cells {
+                eprint!("{:.4e} ", 0.5 * (c.0 + c.1));
+            }
+            eprintln!();
+            eprintln!(
+                "follow: {:?}",
+                follow(p, s, period, delay, path).map(|t| (t.sample, t.excursion))
+            );
+        }
+    }
 }

@@ -103,9 +103,19 @@ fn never(set: Set, formula: &str, why: &str) -> Limit {
 /// Div 3 u Div 4 ([`Initial::Assumption4`]; other initial states go
 /// through [`crate::delay::period_limit`], which this function calls).
 pub fn period_limit(problem: &Problem, set: Set) -> Result<Limit, VerifyError> {
+    period_limit_at(problem, set, crate::Resolution::default())
+}
+
+/// [`period_limit`] with the partition's resolution for initial states
+/// other than all of Div 3 u Div 4 (the closed forms ignore it).
+pub fn period_limit_at(
+    problem: &Problem,
+    set: Set,
+    res: crate::Resolution,
+) -> Result<Limit, VerifyError> {
     problem.validate()?;
     if problem.initial != Initial::Assumption4 {
-        return crate::delay::period_limit_partition(problem, set, crate::Resolution::default());
+        return crate::delay::period_limit_partition(problem, set, res);
     }
     Ok(closed_form(problem, set))
 }

@@ -81,17 +81,17 @@ pub fn verify_box(
         timing.delay_max,
     )?;
     let grid = Grid::new(problem, res);
-    Ok(verify_on(problem, &grid, &tb, true))
+    Ok(verify_on(problem, &grid, &tb))
 }
 
-fn verify_on(p: &Problem, grid: &Grid, tb: &TimingBox, witnesses: bool) -> BoxReport {
+fn verify_on(p: &Problem, grid: &Grid, tb: &TimingBox) -> BoxReport {
     let out = pairs::run(p, grid, tb);
     let mut found: [Option<Witness>; 3] = [None, None, None];
-    if witnesses && out.obstacles.iter().any(|o| o.is_some()) {
+    if out.obstacles.iter().any(|o| o.is_some()) {
         for (t, d) in tb.corners() {
-            for s in 0..3 {
-                if found[s].is_none() && out.obstacles[s].is_some() {
-                    found[s] = witness_at(p, grid, t, d, Set::ALL[s]);
+            for ((f, o), set) in found.iter_mut().zip(&out.obstacles).zip(Set::ALL) {
+                if f.is_none() && o.is_some() {
+                    *f = witness_at(p, grid, t, d, set);
                 }
             }
         }
@@ -235,9 +235,8 @@ fn witness_at(p: &Problem, grid: &Grid, period: f64, delay: f64, set: Set) -> Op
             return Some(Witness::Trajectory(t));
         }
     }
-    if out.obstacles[set.index()].is_none() {
-        return None; // verified at this point: no exit to find
-    }
+    // verified at this point: no exit to find
+    out.obstacles[set.index()].as_ref()?;
     let mut wanted = [false; 3];
     wanted[set.index()] = true;
     witness::search(p, period, delay, WITNESS_SAMPLES, wanted)[set.index()]
@@ -522,13 +521,4 @@ fn describe_witness(w: &Witness) -> String {
             t.sample
         ),
     }
-}
-
-#[doc(hidden)]
-pub fn period_limit_partition_pub(
-    p: &Problem,
-    set: Set,
-    res: Resolution,
-) -> Result<Limit, VerifyError> {
-    period_limit_partition(p, set, res)
 }

@@ -12,7 +12,7 @@
 //!   They use interval arithmetic over a partition of the reachable pairs
 //!   `(x_{k-1}, x_k)` and, at the Div 4 corner, a cone argument ([`pairs`]).
 //! - [`tau_star_check`]: is the paper's `tau*` sufficient for Div 4.
-//! - [`adversary`]: the admissible `(g, delta)` that realise the extremes,
+//! - [`mod@adversary`]: the admissible `(g, delta)` that realise the extremes,
 //!   and the policies choosing them, for a falsifying plant model.
 //!
 //! Everything is rigorous in the sense of outward-rounded interval

@@ -673,7 +673,7 @@ pub(crate) fn run(p: &Problem, g: &Grid, tb: &TimingBox) -> Outcome {
         if obstacles.iter().all(|o| o.is_some()) {
             break;
         }
-        for j in 0..n {
+        for (j, ext_j) in ext.iter().enumerate() {
             for b in 0..nb {
                 let st = j * nb + b;
                 if !reach_st[st] {
@@ -693,7 +693,7 @@ pub(crate) fn run(p: &Problem, g: &Grid, tb: &TimingBox) -> Outcome {
                     initial: false,
                     state: Some(st),
                 };
-                let r = reach(g, &corners, Some(&ext[j]), &s);
+                let r = reach(g, &corners, Some(ext_j), &s);
                 chk.check(&s, &r, &mut obstacles);
                 ranges[st] = g.range(r.end_dn, r.end_up);
             }
@@ -826,21 +826,4 @@ fn path_back(
         cells: cells.into_iter().map(cell).collect(),
         up,
     }
-}
-
-#[doc(hidden)]
-pub fn time_run(
-    p: &Problem,
-    res: Resolution,
-    tb: &TimingBox,
-) -> (std::time::Duration, std::time::Duration, usize) {
-    let t0 = std::time::Instant::now();
-    let g = Grid::new(p, res);
-    let t1 = t0.elapsed();
-    let o = run(p, &g, tb);
-    (
-        t1,
-        t0.elapsed() - t1,
-        o.obstacles.iter().filter(|o| o.is_some()).count(),
-    )
 }

@@ -393,10 +393,7 @@ fn beam(p: &Problem, s: usize, period: f64, delay: f64, starts: &[f64]) -> Optio
         v.reverse();
         v
     };
-    let width: usize = std::env::var("TGV_BEAM")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(BEAM_WIDTH);
+    let width = BEAM_WIDTH;
     for _depth in 0..BEAM_DEPTH {
         let mut children: Vec<(f64, Node)> = Vec::new();
         for n in &nodes {
@@ -556,11 +553,6 @@ fn enters(p: &Problem, pol: Policy, x0: f64, period: f64, delay: f64) -> bool {
     false
 }
 
-#[doc(hidden)]
-pub fn search_pub(p: &Problem, period: f64, delay: f64) -> Exits {
-    search(p, period, delay, 3000, [true; 3])
-}
-
 /// Follow a path of cells from the partition with a real trajectory: at
 /// each interval aim for the next cell (the end of it that makes the
 /// following command push hardest the way the path goes next), realised by
@@ -642,24 +634,4 @@ pub(crate) fn follow(
         }
     }
     None
-}
-
-#[doc(hidden)]
-pub fn debug_follow(p: &Problem, period: f64, delay: f64, res: crate::Resolution) {
-    let g = crate::pairs::Grid::new(p, res);
-    let tb = crate::TimingBox::point(period, delay).unwrap();
-    let out = crate::pairs::run(p, &g, &tb);
-    for s in 0..3 {
-        if let Some(path) = &out.paths[s] {
-            eprintln!("set {s}: up={} len={}", path.up, path.cells.len());
-            for c in &path.cells {
-                eprint!("{:.4e} ", 0.5 * (c.0 + c.1));
-            }
-            eprintln!();
-            eprintln!(
-                "follow: {:?}",
-                follow(p, s, period, delay, path).map(|t| (t.sample, t.excursion))
-            );
-        }
-    }
 }

@@ -100,8 +100,8 @@ fn never(set: Set, formula: &str, why: &str) -> Limit {
 }
 
 /// The exact largest period with zero delay for `set`, for every `x_0` in
-/// Div 3 u Div 4 ([`Initial::Assumption4`]; other initial states go
-/// through [`crate::delay::period_limit`], which this function calls).
+/// Div 3 u Div 4 ([`Initial::Assumption4`]); for other initial states it is
+/// computed by the partition instead (see [`period_limit_at`]).
 pub fn period_limit(problem: &Problem, set: Set) -> Result<Limit, VerifyError> {
     period_limit_at(problem, set, crate::Resolution::default())
 }

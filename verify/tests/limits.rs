@@ -324,3 +324,43 @@ fn errors_name_the_field() {
     assert!(e.contains("g1 = 2") && e.contains("g2 = 1.5"), "{e}");
     let _ = Problem::validate(&p);
 }
+
+#[test]
+fn the_region_follows_the_corner_curve() {
+    // The region is data for a picture: per period, D_max per set. For Div 4
+    // (samg1 from x0 = 0.005) it must follow (sqrt(T2) - sqrt(T))^2, be 0
+    // beyond T2, and decrease with the period.
+    let p = from(samg1(), 0.005);
+    let t2: f64 = 0.01 / 43.74;
+    let periods = [1.5e-4, 0.6e-4, 2.5e-4];
+    let r = tauguard_verify::region(
+        &p,
+        &periods,
+        Resolution {
+            cells: 1500,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let ts: Vec<f64> = r.points.iter().map(|q| q.period).collect();
+    assert_eq!(ts, vec![0.6e-4, 1.5e-4, 2.5e-4]);
+    for q in &r.points {
+        let l = &q.delay[Set::FinalSet.index()];
+        let corner = if q.period < t2 {
+            (t2.sqrt() - q.period.sqrt()).powi(2).min(q.period)
+        } else {
+            0.0
+        };
+        assert!(
+            l.lower <= corner * (1.0 + 1e-9) && corner <= l.upper * (1.0 + 1e-9),
+            "T = {:e}: {l:?} vs {corner:e}",
+            q.period
+        );
+        // every set's bracket is ordered
+        for l in &q.delay {
+            assert!(l.lower <= l.upper, "{l:?}");
+        }
+    }
+    let d4: Vec<f64> = r.points.iter().map(|q| q.delay[0].lower).collect();
+    assert!(d4[0] >= d4[1] && d4[1] >= d4[2] && d4[2] == 0.0, "{d4:?}");
+}

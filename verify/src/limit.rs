@@ -96,17 +96,61 @@ impl Limit {
 
     /// Is `timing` certainly kept?
     pub fn keeps(&self, timing: f64) -> bool {
-        timing < self.lower
-            || timing == self.lower
-                && (self.at_limit == AtLimit::Kept
-                    || !matches!(self.method, Method::ClosedForm { .. }))
+        match self.method {
+            Method::ClosedForm { .. } => {
+                timing < self.lower || timing == self.lower && self.at_limit == AtLimit::Kept
+            }
+            // `lower` itself is verified, unless nothing is (then the limit
+            // is 0, left at it)
+            _ => timing < self.lower || timing == self.lower && self.at_limit != AtLimit::Left,
+        }
     }
 
-    /// Is `timing` certainly left?
+    /// Is `timing` certainly left (for some admissible plant)?
     pub fn leaves(&self, timing: f64) -> bool {
-        timing > self.upper
-            || timing == self.upper
-                && (self.at_limit == AtLimit::Left
-                    || !matches!(self.method, Method::ClosedForm { .. }))
+        match self.method {
+            Method::ClosedForm { .. } => {
+                timing > self.upper || timing == self.upper && self.at_limit == AtLimit::Left
+            }
+            // `upper` itself is witnessed
+            _ => timing >= self.upper,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lim(lower: f64, upper: f64, at: AtLimit, method: Method) -> Limit {
+        Limit {
+            set: Set::FinalSet,
+            value: lower,
+            lower,
+            upper,
+            at_limit: at,
+            method,
+            binding: String::new(),
+        }
+    }
+
+    #[test]
+    fn keeps_and_leaves_respect_the_ends() {
+        let cf = || Method::ClosedForm {
+            formula: "f".into(),
+        };
+        let l = lim(1.0, 1.0 + 1e-15, AtLimit::Kept, cf());
+        assert!(l.keeps(1.0) && !l.keeps(1.0 + 1e-15) && !l.leaves(1.0 + 1e-15));
+        let l = lim(1.0, 1.0 + 1e-15, AtLimit::Left, cf());
+        assert!(!l.keeps(1.0) && l.keeps(0.999) && l.leaves(1.0 + 1e-15));
+        let part = || Method::Partition { cells: 10 };
+        let l = lim(1.0, 1.1, AtLimit::Unknown, part());
+        assert!(l.keeps(1.0) && !l.keeps(1.05) && !l.leaves(1.05) && l.leaves(1.1));
+        assert!((l.relative_gap() - 0.1).abs() < 1e-12 && l.is_finite());
+        // nothing verified: zero itself is left
+        let l = lim(0.0, 0.0, AtLimit::Left, part());
+        assert!(!l.keeps(0.0) && l.leaves(0.0));
+        let l = lim(2.0, f64::INFINITY, AtLimit::Unknown, part());
+        assert!(!l.is_finite() && !l.leaves(1e300) && l.keeps(2.0));
     }
 }

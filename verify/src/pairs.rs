@@ -10,8 +10,9 @@
 //! and the extremes of the path are at `t_k`, `t_k + D` and `t_{k+1}`. Both
 //! ends are monotone in `x_{k-1}` (every law is non-increasing, the rates
 //! non-decreasing in `u`), so for each cell of `x_k` only the smallest and
-//! largest `x_{k-1}` matter: the abstraction keeps, per cell, whether it is
-//! reachable and the hull `[L, U]` of the cells its predecessors lie in.
+//! largest `x_{k-1}` matter: the abstraction keeps, per cell (and per band
+//! of `x_{k-1}`, [`Resolution::bands`]), whether it is reachable and the
+//! hull `[L, U]` of the cells its predecessors lie in.
 //! A fixpoint over the cells is an over-approximation of every reachable
 //! pair, for every timing in the box, varying from sample to sample.
 //!
@@ -44,8 +45,9 @@ pub struct Resolution {
     /// Width of the corner strip at the Div 4 boundary, in cells.
     pub strip_cells: usize,
     /// Bands of the previous sample: per cell of `x_k` one hull of
-    /// `x_{k-1}` per band (1: a single hull; more separate the clusters of
-    /// an oscillating reachable set, whose single hull is loose).
+    /// `x_{k-1}` per band (1: a single hull; more bands separate clusters
+    /// of predecessors that a single hull would merge, at a cost linear in
+    /// the bands; on the shipped cases they changed no limit).
     pub bands: usize,
 }
 

@@ -364,3 +364,41 @@ fn the_region_follows_the_corner_curve() {
     let d4: Vec<f64> = r.points.iter().map(|q| q.delay[0].lower).collect();
     assert!(d4[0] >= d4[1] && d4[1] >= d4[2] && d4[2] == 0.0, "{d4:?}");
 }
+
+#[test]
+fn bands_refine_without_changing_the_verdicts() {
+    // More bands of the previous sample only split hulls: a box verified
+    // with one band is verified with four, and a witnessed one stays left.
+    let p = samg1();
+    let one = Resolution {
+        cells: 1500,
+        ..Default::default()
+    };
+    let four = Resolution { bands: 4, ..one };
+    for d in [1.5e-4, 1.8e-4] {
+        let tb = TimingBox::point(5e-4, d).unwrap();
+        let a = verify_box(&p, &tb, one).unwrap();
+        let b = verify_box(&p, &tb, four).unwrap();
+        let (va, vb) = (a.verdict(Set::Barrier), b.verdict(Set::Barrier));
+        assert!(
+            !va.is_verified() || vb.is_verified(),
+            "{d:e}: {va:?} vs {vb:?}"
+        );
+        assert_eq!(va.is_not_verified(), vb.is_not_verified(), "{d:e}");
+    }
+    // at 1.5e-4 verified, at 1.8e-4 (above the constant-delay limit) left
+    let tb = TimingBox::point(5e-4, 1.5e-4).unwrap();
+    assert!(verify_box(&p, &tb, one)
+        .unwrap()
+        .verdict(Set::Barrier)
+        .is_verified());
+    assert!(verify_box(&p, &tb, four)
+        .unwrap()
+        .verdict(Set::Barrier)
+        .is_verified());
+    let tb = TimingBox::point(5e-4, 1.8e-4).unwrap();
+    assert!(verify_box(&p, &tb, four)
+        .unwrap()
+        .verdict(Set::Barrier)
+        .is_not_verified());
+}

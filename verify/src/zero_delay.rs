@@ -421,12 +421,19 @@ fn linear_inner(p: &Problem, k: f64, set: Set) -> Limit {
     }
     let mut cands = Vec::new();
     if q_vs_b == 0 {
-        cands.push(cand(
-            i(1.0) / (g2 * i(k)),
-            AtLimit::Left,
-            "1/(g2 k)",
-            "every x in [0, b): the fixed point dbar/k is on the boundary",
-        ));
+        // dbar = k b: (b - x)/rate_max = 1/(g2 k) on [0, b), and on the far
+        // side (b + y)/(g2 (dbar + k y)) = 1/(g2 k) too (up to saturation,
+        // and (b + s)/(g2 (dbar + c1)) = 1/(g2 k) beyond): attained
+        // everywhere.
+        return smallest(
+            set,
+            vec![cand(
+                i(1.0) / (g2 * i(k)),
+                AtLimit::Left,
+                "1/(g2 k)",
+                "every x in (-b, b): the fixed point dbar/k is on the boundary",
+            )],
+        );
     } else if dbar > 0.0 {
         cands.push(cand(
             b / (g2 * i(dbar)),

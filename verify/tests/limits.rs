@@ -197,7 +197,24 @@ fn the_partition_brackets_every_closed_form() {
     // Two independent methods: the zero-delay partition (from every x0 in
     // Div 3 u Div 4, spelled as an interval so that the closed form is not
     // used) must bracket each closed form.
-    for p in [samg1(), lvb_bfa(), lvb_linear(), bfsat()] {
+    // The fourth linear case puts the law's fixed point dbar/k exactly on
+    // the Div 4 boundary (k eps = 1 + dbar = 4): every x of [0, b4) then
+    // gives 1/(g2 k) = 0.125, left at it, and the partition's corner strip
+    // handles a rate that is exactly alpha e there.
+    let neutral = Problem::new(
+        tauguard_core::control::LawConfig::Linear { k: 8.0, c1: 7.5 },
+        0.5,
+        7.5,
+        1.0,
+        1.0,
+        3.0,
+        0.0,
+    )
+    .unwrap();
+    let l = period_limit(&neutral, Set::FinalSet).unwrap();
+    near(&l, 0.125, 1e-14);
+    assert_eq!(l.at_limit, AtLimit::Left);
+    for p in [samg1(), lvb_bfa(), lvb_linear(), bfsat(), neutral] {
         let c = (1.0 - 1e-12) * p.div34_bound().lo;
         let q = p.with_initial(Initial::Interval { lo: -c, hi: c }).unwrap();
         for set in Set::ALL {

@@ -295,8 +295,11 @@ fn check_from_a_run_reads_its_maxima() {
         &["check", "samg1", "--from", run.to_str().unwrap()],
         Duration::from_secs(30),
     );
-    // Delays up to 5 steps: outside the theorem (which allows none).
-    assert_code(&out, 1);
+    // Delays up to 5 steps: outside the theorem (which allows none), but
+    // inside the verified region of samg1 from its x0: at the Div 4 corner
+    // sqrt(143 us) + sqrt(5 us) = 0.011958 + 0.002236 = 0.014194 <=
+    // sqrt(eps/(g2 (1+dbar)^2)) = sqrt(228.6 us) = 0.015120.
+    assert_code(&out, 0);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("4 commands took effect"), "{text}");
     // the cut interval's 143 steps (end - sample) bounds the period from below
@@ -310,32 +313,53 @@ fn check_from_a_run_reads_its_maxima() {
     );
     assert!(text.contains("hold          max 144 steps"), "{text}");
     assert!(text.contains("NOT HELD (delays up to 5.00 us)"), "{text}");
-    // Without the delays, the same holds would break tau* = 138.41 us (144 steps).
-    let t2 = std::fs::read_to_string(run.join("timing.csv"))
-        .unwrap()
-        .lines()
-        .enumerate()
-        .map(|(i, l)| {
-            if i == 0 {
-                l.to_string()
-            } else {
-                let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-                f[3] = f[2].clone();
-                f[7] = "0".into();
-                f[10] = "0".into();
-                f.join(",")
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-        + "\n";
-    std::fs::write(run.join("timing.csv"), t2).unwrap();
-    let out = run_tauguard(
-        &["check", "samg1", "--from", run.to_str().unwrap()],
-        Duration::from_secs(30),
-    );
+    assert!(text.contains("is INSIDE the region"), "{text}");
+    assert!(text.contains("this machine  HELD"), "{text}");
+    // A delay of 40 steps: sqrt(143 us) + sqrt(40 us) = 0.018282 > 0.015120.
+    let edit = |f: &dyn Fn(usize, &mut Vec<String>)| {
+        let t = std::fs::read_to_string(run.join("timing.csv"))
+            .unwrap()
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                let mut v: Vec<String> = l.split(',').map(str::to_string).collect();
+                if i > 0 {
+                    f(i, &mut v);
+                }
+                v.join(",")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n";
+        std::fs::write(run.join("timing.csv"), t).unwrap();
+        run_tauguard(
+            &["check", "samg1", "--from", run.to_str().unwrap()],
+            Duration::from_secs(60),
+        )
+    };
+    let out = edit(&|i, v| {
+        if i == 3 {
+            v[7] = "40".into();
+            v[10] = "40".into();
+        }
+    });
     assert_code(&out, 1);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("NOT HELD (holds up to 144.00 us)"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("delay         max 40 steps"), "{text}");
+    assert!(text.contains("is OUTSIDE the region"), "{text}");
+    assert!(text.contains("did NOT hold"), "{text}");
+    // No delay at all: holds up to 144 steps break tau* = 138.41 us, but the
+    // zero-delay limit of Div 4 for every plant is eps/(g2 (1+dbar)^2) =
+    // 228.6 us > 143 us: verified.
+    let out = edit(&|_, v| {
+        v[3] = v[2].clone();
+        v[7] = "0".into();
+        v[10] = "0".into();
+    });
+    assert_code(&out, 0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("NOT HELD (holds up to 144.00 us)"), "{text}");
+    assert!(text.contains("is INSIDE the region"), "{text}");
 }
 
 #[test]

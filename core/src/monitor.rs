@@ -110,7 +110,7 @@ pub struct TheoremBreak {
 
 /// The smallest box `[period] x [delay]` (plant steps) holding the timing of
 /// every command interval so far: what the verified region is asked about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TimingBox {
     /// Shortest period of a closed interval.

@@ -7,7 +7,8 @@ use crate::control::Law;
 use crate::outcome::End;
 use crate::plant::{SimDevice, SimPlant};
 use crate::plant_loop::sampled::{run_periodic, InProcess};
-use crate::plant_loop::{LoopResult, PlantLoop, Verifier};
+use crate::plant_loop::{LoopResult, PlantLoop};
+use crate::premise::Premise;
 use crate::records::MemoryRecords;
 use crate::report::RunMode;
 use crate::rows::SampleRecord;
@@ -51,7 +52,7 @@ pub fn sim_device(scn: &Scenario) -> SimDevice {
 pub fn run_with(
     scn: &Scenario,
     stop: &StopFlag,
-    verifier: Option<Verifier>,
+    premise: &Premise,
     progress: impl FnMut(f64),
 ) -> RunResult {
     let start = std::time::Instant::now();
@@ -62,13 +63,14 @@ pub fn run_with(
         Err(e) => unreachable!("the simulated plant failed: {e}"),
     };
     let end = run_periodic(&mut lp, &mut src, stop, progress);
-    let result = lp.finish(RunMode::Sim, start.elapsed().as_secs_f64(), verifier);
+    let result = lp.finish(RunMode::Sim, start.elapsed().as_secs_f64(), premise);
     RunResult { result, end }
 }
 
-/// Run `scn` in process to its end.
+/// Run `scn` in process to its end, judged against its premises (the
+/// theorem and, where one is verified, the region).
 pub fn run_in_process(scn: &Scenario, progress: impl FnMut(f64)) -> RunResult {
-    run_with(scn, &StopFlag::never(), None, progress)
+    run_with(scn, &StopFlag::never(), &Premise::of(scn), progress)
 }
 
 /// Write the run folder of an in-process run (scenario copy, the CSV

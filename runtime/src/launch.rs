@@ -385,6 +385,7 @@ fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
         theorem: None,
         verified_region: None,
         region_known: false,
+        theorem_sufficient: true,
         timing_box: None,
         h: scn.plant.h,
     });

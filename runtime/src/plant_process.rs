@@ -114,7 +114,7 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         Mode::Lockstep => RunMode::Lockstep,
         Mode::Realtime => RunMode::Realtime,
     };
-    let result = lp.finish(run_mode, wall, crate::premise::verifier(scn).as_deref());
+    let result = lp.finish(run_mode, wall, &crate::premise::Premise::of(scn));
     write_report(args, result, side, &end, wall)?;
     end.into_result()
 }

@@ -1,18 +1,138 @@
 //! The verified region of the paper's premise for a scenario: whether a
 //! measured timing box (periods and input delays of every command) lies
-//! where invariance was verified for every admissible plant.
+//! where invariance was verified for every admissible plant
+//! (`tauguard-verify`), and what a finished run measured.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
 
 use crate::Scenario;
 use tauguard_core::monitor::TimingBox;
+use tauguard_verify::{Initial, Problem, Resolution, Set};
 
-/// A check of timing boxes against the verified region.
+/// A check of timing boxes (plant steps) against the verified region.
 pub type BoxCheck = Box<dyn Fn(&TimingBox) -> bool>;
 
+/// What a run's timing is judged against.
+pub struct Premise {
+    /// The region verified for every admissible plant, when one is known.
+    pub region: Option<BoxCheck>,
+    /// Whether the theorem's `tau*` keeps Div 4 for the scenario's bounds
+    /// (false in the regime where the statement drops the proof's Case 2).
+    pub theorem_sufficient: bool,
+}
+
+impl Premise {
+    /// The premises of `scn`.
+    pub fn of(scn: &Scenario) -> Premise {
+        Premise {
+            region: verifier(scn),
+            theorem_sufficient: theorem_sufficient(scn) != Some(false),
+        }
+    }
+
+    /// No verified region, the theorem taken as stated (tests, benches).
+    pub fn theorem_only() -> Premise {
+        Premise {
+            region: None,
+            theorem_sufficient: true,
+        }
+    }
+}
+
+/// The verification problem of `scn`: its law and declared bounds, its
+/// safe command (in force until the first command), and its own initial
+/// state. `None` without `c1`, or when the scenario breaks Assumption 3 or
+/// 4 (then no region is verified).
+///
+/// Why the run's own `x0` and not every `x0` of Assumption 4: with any
+/// input delay the first interval is driven by the safe command, so an
+/// `x0` just below a set's bound is pushed out before the first command
+/// acts; with delay, Div 4 and Div 3 u Div 4 are verified from no `x0` set
+/// that reaches their bounds (see docs/THEORY.md).
+pub fn problem(scn: &Scenario) -> Option<Problem> {
+    let c1 = scn.c1?;
+    let b = scn.bounds;
+    let p = Problem::new(scn.law, scn.eps, c1, b.g1, b.g2, b.dbar, scn.safe_command).ok()?;
+    p.with_initial(Initial::Interval {
+        lo: scn.plant.x0,
+        hi: scn.plant.x0,
+    })
+    .ok()
+}
+
+/// Whether the theorem's `tau*` keeps Div 4 for every admissible plant of
+/// `scn`'s bounds (zero delay, every `x0` of Assumption 4). It does not in
+/// the regime `g2 c1 + 1 < sqrt(g2) (dbar + 1)` (docs/THEORY.md); `None`
+/// without `c1` or when undecided.
+pub fn theorem_sufficient(scn: &Scenario) -> Option<bool> {
+    let c1 = scn.c1?;
+    let b = scn.bounds;
+    let p = Problem::new(scn.law, scn.eps, c1, b.g1, b.g2, b.dbar, scn.safe_command).ok()?;
+    match tauguard_verify::tau_star_check(&p).ok()?.sufficiency {
+        tauguard_verify::Sufficiency::Sufficient => Some(true),
+        tauguard_verify::Sufficiency::Insufficient => Some(false),
+        tauguard_verify::Sufficiency::Undecided => None,
+    }
+}
+
+/// The warning `check`, `tune` and every run print when `tau*` does not
+/// keep Div 4 for these bounds.
+pub fn tau_star_warning(
+    law: crate::control::LawConfig,
+    eps: f64,
+    c1: f64,
+    g1: f64,
+    g2: f64,
+    dbar: f64,
+) -> Option<String> {
+    let p = Problem::new(law, eps, c1, g1, g2, dbar, 0.0).ok()?;
+    tauguard_verify::tau_star_check(&p)
+        .ok()?
+        .warning
+        .map(|w| format!("{w}: every tau < tau* is NOT a guarantee for these bounds"))
+}
+
+/// Whether every set (Div 4, Div 3 u Div 4, the barrier) is verified for
+/// every timing in `b` (seconds), for every admissible plant of `p`.
+pub fn verified(p: &Problem, b: &tauguard_verify::TimingBox) -> bool {
+    match tauguard_verify::verify_box(p, b, Resolution::default()) {
+        Ok(report) => Set::ALL.iter().all(|s| report.verdict(*s).is_verified()),
+        // A box the analysis refuses (delays longer than the shortest
+        // period: commands queue) is not verified.
+        Err(_) => false,
+    }
+}
+
 /// The verified-region check of `scn`, when one can be computed for its
-/// law and bounds.
+/// law and bounds. Results are cached per box: the loop asks about the
+/// run's growing box, which repeats.
 pub fn verifier(scn: &Scenario) -> Option<BoxCheck> {
-    let _ = scn;
-    None
+    let p = problem(scn)?;
+    let h = scn.plant.h;
+    let cache: RefCell<HashMap<TimingBox, bool>> = RefCell::new(HashMap::new());
+    Some(Box::new(move |b: &TimingBox| {
+        if let Some(&v) = cache.borrow().get(b) {
+            return v;
+        }
+        let s = |steps: u64| steps as f64 * h;
+        let period_min = if b.period_min == u64::MAX {
+            b.period_max
+        } else {
+            b.period_min
+        };
+        let v = match tauguard_verify::TimingBox::new(
+            s(period_min),
+            s(b.period_max),
+            s(b.delay_min),
+            s(b.delay_max),
+        ) {
+            Ok(tb) => verified(&p, &tb),
+            Err(_) => false,
+        };
+        cache.borrow_mut().insert(*b, v);
+        v
+    }))
 }
 
 /// The timing a finished run measured, from its `timing.csv`: every command

@@ -23,11 +23,7 @@ pub fn replay(scn: &Scenario, timing: &[TimingRow], total_steps: u64) -> RunResu
         Err(e) => unreachable!("the simulated plant failed: {e}"),
     };
     let end = run_recorded(&mut lp, &mut law, timing, total_steps);
-    let verifier = crate::premise::verifier(scn);
-    let result = lp.finish(
-        RunMode::Replay,
-        start.elapsed().as_secs_f64(),
-        verifier.as_deref(),
-    );
+    let premise = crate::premise::Premise::of(scn);
+    let result = lp.finish(RunMode::Replay, start.elapsed().as_secs_f64(), &premise);
     RunResult { result, end }
 }

@@ -422,6 +422,8 @@ pub struct VerdictInputs<'a> {
     pub verified_region: Option<PremiseBreak>,
     /// Whether a verified region is known.
     pub region_known: bool,
+    /// Whether the theorem's `tau*` keeps Div 4 for the scenario's bounds.
+    pub theorem_sufficient: bool,
     /// The run's timing box.
     pub timing_box: Option<TimingBox>,
     /// Plant step `h`.
@@ -440,7 +442,7 @@ impl Verdict {
     /// Judge a run.
     pub fn judge(v: VerdictInputs<'_>) -> Verdict {
         let s = v.summary;
-        let inside_theorem = v.theorem.is_none() && s.tau_star.is_some();
+        let inside_theorem = v.theorem.is_none() && s.tau_star.is_some() && v.theorem_sufficient;
         let inside_region = v.region_known && v.verified_region.is_none();
         let kind = match (s.sets_kept(), v.first_exit_assumption_broken) {
             (true, _) if inside_theorem => VerdictKind::Held,
@@ -461,8 +463,12 @@ impl Verdict {
         });
         let theorem_text = match (&v.theorem, s.tau_star) {
             (_, None) => "no tau* (no c1): no theorem to hold the timing against".to_string(),
-            (None, Some(ts)) => format!(
+            (None, Some(ts)) if v.theorem_sufficient => format!(
                 "timing inside the theorem: every hold below tau* = {:.2} us, no input delay",
+                ts * 1e6
+            ),
+            (None, Some(ts)) => format!(
+                "every hold below tau* = {:.2} us with no input delay, but tau* does not keep Div 4 for these bounds (the theorem's statement drops its proof's Case 2: docs/THEORY.md)",
                 ts * 1e6
             ),
             (Some(b), Some(ts)) => format!(

@@ -15,8 +15,13 @@ use crate::timing::rt::RtKnobs;
 use crate::timing::wait::WaitKind;
 
 /// The shipped scenarios (`scenarios/*.toml`), built in.
-pub const BUILTIN: [(&str, &str); 6] = [
+pub const BUILTIN: [(&str, &str); 8] = [
     ("samg1", include_str!("../../scenarios/samg1.toml")),
+    ("samg1-rt", include_str!("../../scenarios/samg1-rt.toml")),
+    (
+        "tau-star-insufficient",
+        include_str!("../../scenarios/tau-star-insufficient.toml"),
+    ),
     ("pert", include_str!("../../scenarios/pert.toml")),
     ("lvb-bfa", include_str!("../../scenarios/lvb-bfa.toml")),
     (
@@ -924,6 +929,9 @@ impl ScenarioFile {
                     ctl.tau,
                     ctl.tau / ts
                 ));
+            }
+            if let Some(w) = crate::premise::tau_star_warning(law, ctl.eps, c1, g1, g2, dbar) {
+                warnings.push(w);
             }
         } else {
             warnings.push(

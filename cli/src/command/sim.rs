@@ -57,8 +57,8 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
     let dir = a.out.unwrap_or_else(|| records::default_run_dir(&scn.name));
     let mut bar = LateBar::new(&scn.name);
     let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
-    let verifier = tauguard::premise::verifier(&scn);
-    let result = engine::run_with(&scn, &stop, verifier.as_deref(), |f| bar.set(f));
+    let premise = tauguard::premise::Premise::of(&scn);
+    let result = engine::run_with(&scn, &stop, &premise, |f| bar.set(f));
     bar.finish();
     let report = engine::write_run(&dir, &scn, &result)
         .with_context(|| format!("writing run folder {}", dir.display()))?;

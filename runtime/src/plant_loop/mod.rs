@@ -31,10 +31,6 @@ use crate::Scenario;
 use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
 use tauguard_core::observe::{StepObserver, TrajectoryPoint};
 
-/// Whether a timing box lies inside the region verified for every
-/// admissible plant (see `tauguard verify`).
-pub type Verifier<'a> = &'a dyn Fn(&TimingBox) -> bool;
-
 /// A command waiting for its effect step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pending {
@@ -60,6 +56,14 @@ struct Seen {
     row: ExcursionRow,
     /// The timing box when it happened (with the open interval).
     timing_box: Option<TimingBox>,
+}
+
+/// Whether box `a` lies inside box `b`.
+fn inside(a: &TimingBox, b: &TimingBox) -> bool {
+    a.period_min >= b.period_min
+        && a.period_max <= b.period_max
+        && a.delay_min >= b.delay_min
+        && a.delay_max <= b.delay_max
 }
 
 /// At most this many excursions are kept for `excursions.csv`; the counts
@@ -529,8 +533,9 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
         mut self,
         mode: RunMode,
         wall_seconds: f64,
-        verifier: Option<Verifier>,
+        premise: &crate::premise::Premise,
     ) -> LoopResult<R> {
+        let verifier = premise.region.as_deref();
         let h = self.scn.plant.h;
         let n = self.n;
         let x = self.x;
@@ -546,11 +551,34 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
         };
         self.close(c, wall);
 
+        // The region: the box only grows, so the first box of the history
+        // the region does not contain splits it in two; a box inside the
+        // last verified one is verified, one holding the first unverified
+        // one is not (the region is a down-set of boxes), and only the rest
+        // is asked.
+        let final_box = self.mon.timing_box();
+        let split = match (verifier, final_box) {
+            (Some(v), Some(b)) if !v(&b) => Some(self.box_history.partition_point(|(_, b)| v(b))),
+            _ => None,
+        };
+        let last_ok = split
+            .and_then(|i| i.checked_sub(1))
+            .map(|i| self.box_history[i].1);
+        let first_bad = split.and_then(|i| self.box_history.get(i)).map(|e| e.1);
         let verified = |b: &Option<TimingBox>| match (verifier, b) {
-            (Some(v), Some(b)) => v(b),
+            (Some(v), Some(b)) => {
+                if split.is_none() || last_ok.is_some_and(|ok| inside(b, &ok)) {
+                    true
+                } else if first_bad.is_some_and(|bad| inside(&bad, b)) {
+                    false
+                } else {
+                    v(b)
+                }
+            }
             _ => false,
         };
-        let tau_star_known = self.scn.tau_star().is_some();
+        // The theorem covers a run only where its tau* is sufficient.
+        let tau_star_known = self.scn.tau_star().is_some() && premise.theorem_sufficient;
         let mut excursions = Vec::with_capacity(self.seen.len());
         for s in &self.seen {
             let mut row = s.row;
@@ -580,27 +608,29 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             .iter()
             .min_by_key(|e| (e.level as u8, e.step))
             .copied();
-        let final_box = self.mon.timing_box();
-        let region_break = match verifier {
-            Some(v) if final_box.is_some_and(|b| !v(&b)) => {
-                // The box only grows: the first k whose box is not verified.
-                let i = self.box_history.partition_point(|(_, b)| v(b));
-                self.box_history.get(i).map(|&(k, b)| {
-                    let (component, steps) =
-                        if i > 0 && b.period_max == self.box_history[i - 1].1.period_max {
-                            (crate::rows::Component::Delay, b.delay_max)
-                        } else {
-                            (crate::rows::Component::Period, b.period_max)
-                        };
-                    PremiseBreak {
-                        against: Against::VerifiedRegion,
-                        k: Some(k),
-                        component,
-                        steps,
-                        seconds: steps as f64 * h,
-                    }
-                })
-            }
+        let region_break = match (verifier, split) {
+            (Some(v), Some(i)) => self.box_history.get(i).map(|&(k, b)| {
+                // The delay broke it when the same periods with the delays
+                // before it (none, at first) are verified.
+                let before = last_ok.map_or((0, 0), |p| (p.delay_min, p.delay_max));
+                let same_periods = TimingBox {
+                    delay_min: before.0.min(b.delay_min),
+                    delay_max: before.1.min(b.delay_max),
+                    ..b
+                };
+                let (component, steps) = if v(&same_periods) {
+                    (crate::rows::Component::Delay, b.delay_max)
+                } else {
+                    (crate::rows::Component::Period, b.period_max)
+                };
+                PremiseBreak {
+                    against: Against::VerifiedRegion,
+                    k: Some(k),
+                    component,
+                    steps,
+                    seconds: steps as f64 * h,
+                }
+            }),
             _ => None,
         };
         let verdict = Verdict::judge(VerdictInputs {
@@ -618,6 +648,7 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
                 .map(|b| PremiseBreak::theorem(b, h)),
             verified_region: region_break,
             region_known: verifier.is_some(),
+            theorem_sufficient: premise.theorem_sufficient,
             timing_box: final_box,
             h,
         });

@@ -19,3 +19,4 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod verify;

@@ -43,6 +43,41 @@ pub enum Command {
     Bench(tauguard_bench::BenchCommand),
     /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
     Tune(TuneArgs),
+    /// The timing for which each set is invariant for every admissible plant
+    /// (Assumption 3): exact limits with zero delay, the largest delay for a
+    /// period, a contract box, the verified region.
+    Verify(VerifyArgs),
+}
+
+/// `tauguard verify`.
+#[derive(Debug, clap::Args)]
+pub struct VerifyArgs {
+    /// Scenario file or built-in name.
+    pub scenario: PathBuf,
+    /// The period to give the largest delay for, seconds (default: tau).
+    #[arg(long)]
+    pub period: Option<f64>,
+    /// A constant delay to check at the period, seconds (default: the
+    /// scenario's deadline offset, or 0).
+    #[arg(long, conflicts_with = "contract")]
+    pub delay: Option<f64>,
+    /// A contract box `T_MIN,T_MAX,D_MIN,D_MAX` (seconds; the timing may vary
+    /// from sample to sample inside it) to check instead.
+    #[arg(long, value_name = "T_MIN,T_MAX,D_MIN,D_MAX")]
+    pub contract: Option<String>,
+    /// From every x0 of Assumption 4 (Div 3 u Div 4) instead of the
+    /// scenario's own x0.
+    #[arg(long)]
+    pub every_x0: bool,
+    /// Draw the verified region (region.svg) into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+    /// Periods of the region's grid.
+    #[arg(long, default_value_t = 12)]
+    pub grid: usize,
+    /// Print JSON instead of the tables.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `tauguard sim`.

@@ -21,6 +21,7 @@ fn main() -> ExitCode {
         cli::Command::Soak(a) => command::soak::run(a),
         cli::Command::Replay(a) => command::replay::run(a),
         cli::Command::Sweep(a) => command::sweep::run(a),
+        cli::Command::Verify(a) => command::verify::run(a),
         cli::Command::Bench(b) => tauguard_bench::run(b),
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),

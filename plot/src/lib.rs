@@ -11,6 +11,8 @@ use plotters::prelude::*;
 use tauguard::rows::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
 
+pub mod region;
+
 pub use plotters::style::{RGBColor, RED};
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {

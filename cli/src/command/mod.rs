@@ -8,6 +8,7 @@ pub mod sim;
 pub mod soak;
 pub mod sweep;
 pub mod tune;
+pub mod verify;
 
 use std::path::Path;
 

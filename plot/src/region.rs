@@ -1,0 +1,140 @@
+//! The (period, delay) plane of a scenario: where each set is verified for
+//! every admissible plant, the theorem's `tau*` (zero delay), the
+//! `period + delay = tau*` line (not a safe criterion, drawn to show it),
+//! and the points a user asks about.
+
+use std::path::Path;
+
+use anyhow::Result;
+use plotters::prelude::*;
+
+use super::{err, into_place, partial};
+
+/// One set's boundary `D_max(T)`: `(T, lower, upper)` seconds.
+pub struct Boundary<'a> {
+    /// The set's name.
+    pub name: &'a str,
+    /// `(period, verified delay, left delay)` per period.
+    pub points: Vec<(f64, f64, f64)>,
+    /// Its color.
+    pub color: RGBColor,
+}
+
+/// Draw the verified region to `path` (SVG). `marks` are `(label, T, D)`.
+pub fn region(
+    path: &Path,
+    title: &str,
+    tau_star: f64,
+    boundaries: &[Boundary<'_>],
+    marks: &[(&str, f64, f64)],
+) -> Result<()> {
+    let us = 1e6;
+    let t_max = boundaries
+        .iter()
+        .flat_map(|b| b.points.iter().map(|p| p.0))
+        .chain(marks.iter().map(|m| m.1))
+        .fold(tau_star, f64::max)
+        * us
+        * 1.05;
+    let d_max = boundaries
+        .iter()
+        .flat_map(|b| b.points.iter().map(|p| p.1.min(p.0)))
+        .chain(marks.iter().map(|m| m.2))
+        .fold(tau_star, f64::max)
+        * us
+        * 1.05;
+    let tmp = partial(path);
+    let root = SVGBackend::new(&tmp, (1120, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (plot_area, legend_area) = root.split_horizontally(760);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..t_max, 0f64..d_max)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("period T (us)")
+        .y_desc("input delay D (us)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .draw()
+        .map_err(err)?;
+    let mut legend: Vec<(String, RGBColor, bool)> = Vec::new();
+    for b in boundaries {
+        let verified: Vec<(f64, f64)> = b
+            .points
+            .iter()
+            .map(|&(t, lo, _)| (t * us, lo.min(t) * us))
+            .collect();
+        let mut area = vec![(verified.first().map_or(0.0, |p| p.0), 0.0)];
+        area.extend(verified.iter().copied());
+        area.push((verified.last().map_or(0.0, |p| p.0), 0.0));
+        chart
+            .draw_series(std::iter::once(Polygon::new(area, b.color.mix(0.15))))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(verified, b.color.stroke_width(2)))
+            .map_err(err)?;
+        legend.push((format!("{}: verified below", b.name), b.color, false));
+    }
+    // The theorem: zero delay, T < tau*.
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, 0.0), (tau_star * us, 0.0)],
+            BLACK.stroke_width(5),
+        )))
+        .map_err(err)?;
+    legend.push((
+        format!("theorem: D = 0, T < tau* = {:.1} us", tau_star * us),
+        BLACK,
+        false,
+    ));
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, tau_star * us), (tau_star * us, 0.0)],
+            6,
+            4,
+            RGBColor(120, 120, 120).stroke_width(1),
+        ))
+        .map_err(err)?;
+    legend.push((
+        "T + D = tau* (not a criterion)".into(),
+        RGBColor(120, 120, 120),
+        false,
+    ));
+    for (label, t, d) in marks {
+        chart
+            .draw_series(std::iter::once(Cross::new(
+                (t * us, d * us),
+                7,
+                RED.stroke_width(2),
+            )))
+            .map_err(err)?;
+        legend.push((label.to_string(), RED, true));
+    }
+    for (i, (text, color, cross)) in legend.iter().enumerate() {
+        let y = 40 + 24 * i as i32;
+        if *cross {
+            legend_area
+                .draw(&Cross::new((14, y), 6, color.stroke_width(2)))
+                .map_err(err)?;
+        } else {
+            legend_area
+                .draw(&PathElement::new(
+                    vec![(4, y), (24, y)],
+                    color.stroke_width(3),
+                ))
+                .map_err(err)?;
+        }
+        legend_area
+            .draw(&Text::new(text.clone(), (30, y - 7), ("sans-serif", 13)))
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    drop(chart);
+    drop(root);
+    into_place(path)
+}

@@ -55,3 +55,41 @@ fn the_counterexample_to_tau_star_is_reported_and_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--contract 1e-4,2e-4: four numbers"), "{err}");
 }
+
+#[test]
+fn check_and_tune_warn_when_tau_star_is_not_sufficient() {
+    let _g = process_lock();
+    let out = run_tauguard(&["check", "tau-star-insufficient"], Duration::from_secs(60));
+    assert_code(&out, 0);
+    let all = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        all.contains("does not keep Div 4 for every admissible plant"),
+        "{all}"
+    );
+    // the verified zero-delay Div 4 limit beside tau*: 0.01/(2 * 1.5^2)
+    assert!(all.contains("Div 4 2.2222e-3 s (0.907 tau*)"), "{all}");
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--c1", "0.51", "--g2", "2", "--dbar", "0.5",
+        ],
+        Duration::from_secs(30),
+    );
+    assert_code(&out, 0);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("WARNING: tau* = 2.450740e-3 does not keep Div 4"),
+        "{text}"
+    );
+    // samg1's bounds are not in that regime: no warning
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--c1", "5", "--g2", "1.5", "--dbar", "4.4",
+        ],
+        Duration::from_secs(30),
+    );
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("WARNING"));
+}

@@ -16,10 +16,38 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     print::warnings(&scn);
     print::theory_of(&scn);
+    print_verified(&scn);
     println!("ok: {} is a valid scenario", a.scenario.display());
     match &a.from {
         None => Ok(ExitCode::SUCCESS),
         Some(dir) => from_run(&scn, dir),
+    }
+}
+
+/// The zero-delay limits verified for every admissible plant, beside tau*.
+fn print_verified(scn: &Scenario) {
+    let (Some(p), Some(ts)) = (premise::problem(scn), scn.tau_star()) else {
+        return;
+    };
+    match tauguard_verify::period_limits(&p) {
+        Ok(limits) => {
+            let parts: Vec<String> = limits
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{} {:.4e} s ({:.3} tau*)",
+                        l.set.name(),
+                        l.value,
+                        l.value / ts
+                    )
+                })
+                .collect();
+            println!(
+                "  verified for every admissible plant from x0, zero delay: {} (tauguard verify: with delay)",
+                parts.join(", ")
+            );
+        }
+        Err(e) => println!("  no verified limits: {e}"),
     }
 }
 

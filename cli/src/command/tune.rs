@@ -106,5 +106,20 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
             ExitCode::from(1)
         });
     }
+    if let Some(d) = a.dbar {
+        // Whether tau* keeps Div 4 for every plant with these bounds (the
+        // exact zero-delay limit depends on g2 and dbar only).
+        if let Some(w) = tauguard::premise::tau_star_warning(
+            tauguard::control::LawConfig::Bfa { eps },
+            eps,
+            c1,
+            g2,
+            g2,
+            d,
+        ) {
+            println!();
+            println!("WARNING: {w}");
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }

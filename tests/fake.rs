@@ -70,7 +70,9 @@ pub fn lockstep_controller(
             }
             break;
         }
-        let mut c = ControlCommand::answering(st.seq, -st.x / (0.01 - st.x.abs()), &st, 0, 0);
+        let tag = msg::run_tag(run.as_str());
+        let mut c =
+            ControlCommand::answering(st.seq, -st.sigma / (0.01 - st.sigma.abs()), &st, 0, 0, tag);
         misbehave(st.seq, &mut c);
         if link.send(c).is_err() {
             break;
@@ -106,7 +108,8 @@ pub fn lockstep_plant(
         st.seq = k;
         st.step = k * 138;
         st.t = st.step as f64 * 1e-6;
-        st.x = states(k);
+        let x = states(k);
+        st.set_state(x, &tauguard::plant::StateVec::scalar(x));
         link.send(st).unwrap();
         got.push(
             link.recv_until(Duration::from_secs(5), |c| c.k == k)
@@ -161,10 +164,11 @@ pub fn realtime_controller(
         if !skip(k) {
             let c = ControlCommand::answering(
                 k,
-                -latest.x / (0.01 - latest.x.abs()),
+                -latest.sigma / (0.01 - latest.sigma.abs()),
                 &latest,
                 now,
                 mono_ns(),
+                msg::run_tag(run.as_str()),
             );
             for _ in 0..if twice(k) { 2 } else { 1 } {
                 link.send(c).unwrap();

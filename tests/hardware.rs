@@ -308,7 +308,7 @@ fn a_peer_with_another_message_type_is_a_layout_error() {
     let t = output_text(&out);
     assert!(
         t.contains("state service exists with a different message type or size")
-            && t.contains("another message layout than v1"),
+            && t.contains("another message layout than v2"),
         "{t}"
     );
 }

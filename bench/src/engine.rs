@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use serde_json::json;
-use tauguard::control::{ControlLaw, Law};
+use tauguard::control::Law;
 use tauguard::engine;
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::theory::sign;
@@ -21,12 +21,12 @@ use tauguard::launch::this_executable as self_role;
 /// `g(t)` and `delta(t)` evaluated by libm at every step.
 fn naive(scn: &Scenario) -> (u64, f64) {
     let m = scn.plant;
-    let mut law = Law(scn.law);
+    let law = Law(scn.law);
     let mut x = m.x0;
     let mut n = 0u64;
     let mut max_abs = 0.0f64;
     for k in 0..scn.samples {
-        let u = law.step(x);
+        let u = law.eval(x);
         let held = sign(x);
         for _ in 0..scn.steps_in_sample(k) {
             let t = n as f64 * m.h;

@@ -413,18 +413,29 @@ impl Recorder {
 fn encode(s: &PlantState, b: &mut [u8; RAW_BYTES]) {
     b[0..4].copy_from_slice(&s.layout_version.to_ne_bytes());
     b[4..8].copy_from_slice(&s.flags.to_ne_bytes());
-    let words = [
+    let head = [
         s.seq,
         s.step,
         s.t.to_bits(),
-        s.x.to_bits(),
+        s.sigma.to_bits(),
         s.u_applied.to_bits(),
         s.u_k,
         s.mono_ns,
         s.t0_ns,
+        s.u_effect_step,
+        s.sigma_min.to_bits(),
+        s.sigma_max.to_bits(),
+        s.first_exit[0],
+        s.first_exit[1],
+        s.first_exit[2],
     ];
-    for (c, w) in b[8..].chunks_exact_mut(8).zip(words) {
+    for (c, w) in b[8..120].chunks_exact_mut(8).zip(head) {
         c.copy_from_slice(&w.to_ne_bytes());
+    }
+    b[120..124].copy_from_slice(&s.dim.to_ne_bytes());
+    b[124..128].copy_from_slice(&s.reserved.to_ne_bytes());
+    for (c, x) in b[128..].chunks_exact_mut(8).zip(s.x) {
+        c.copy_from_slice(&x.to_bits().to_ne_bytes());
     }
 }
 
@@ -851,7 +862,7 @@ pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
                 c.k = s.seq;
                 c.state_seq = s.seq;
                 c.state_step = s.step;
-                c.x_sampled = s.x;
+                c.sigma_sampled = s.sigma;
                 link.send(c)?;
             }
         }
@@ -905,6 +916,7 @@ mod tests {
         encode(&s, &mut b);
         assert_eq!(seq_of(&b), s.seq);
         assert_eq!(&b[..4], &s.layout_version.to_ne_bytes());
-        assert_eq!(&b[64..], &s.t0_ns.to_ne_bytes());
+        assert_eq!(&b[64..72], &s.t0_ns.to_ne_bytes());
+        assert_eq!(&b[120..124], &s.dim.to_ne_bytes());
     }
 }

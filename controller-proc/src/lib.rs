@@ -9,36 +9,54 @@ mod realtime;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use tauguard::control::{Controller, Sample};
+use tauguard::transport::PlantState;
+
 pub use tauguard::Mode;
 
-/// The scenario's control law as the controller evaluates it: never on a
-/// non-finite state (the safe command is sent instead, and counted).
-pub struct Law {
-    law: tauguard::control::Law,
+/// A controller as the controller process runs it: never on a non-finite
+/// sample (the safe command is sent instead, and counted). Any
+/// [`Controller`] goes here; the process's default is the scenario's law.
+pub struct Control<C: Controller = tauguard::control::Law> {
+    ctrl: C,
     safe: f64,
-    /// States that were not finite.
+    h: f64,
+    /// Samples that were not finite.
     pub non_finite_states: u64,
 }
 
-impl Law {
-    /// The law of `scn`.
-    pub fn new(scn: &tauguard::Scenario) -> Self {
-        Law {
-            law: tauguard::control::Law(scn.law),
+impl Control {
+    /// The scenario's law.
+    pub fn of(scn: &tauguard::Scenario) -> Self {
+        Control::new(tauguard::control::Law(scn.law), scn)
+    }
+}
+
+impl<C: Controller> Control<C> {
+    /// `ctrl`, with `scn`'s safe command and plant step.
+    pub fn new(ctrl: C, scn: &tauguard::Scenario) -> Self {
+        Control {
+            ctrl,
             safe: scn.safe_command,
+            h: scn.plant.h,
             non_finite_states: 0,
         }
     }
 
-    /// `u_k` for the sampled state `x`.
+    /// `u_k` for sample `k`, the state `st`.
     #[inline]
-    pub fn compute(&mut self, x: f64) -> f64 {
-        use tauguard::control::ControlLaw;
-        if x.is_finite() {
-            self.law.step(x)
-        } else {
-            self.non_finite_states += 1;
-            self.safe
+    pub fn compute(&mut self, k: u64, st: &PlantState) -> f64 {
+        match st.state() {
+            Some(x) if st.sigma.is_finite() && x.is_finite() => self.ctrl.step(&Sample {
+                k,
+                t: st.step as f64 * self.h,
+                sigma: st.sigma,
+                state: &x,
+            }),
+            _ => {
+                self.non_finite_states += 1;
+                self.safe
+            }
         }
     }
 }

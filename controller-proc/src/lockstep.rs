@@ -11,7 +11,8 @@ use tauguard::shell::{self, io, ProcessArgs};
 use tauguard::timing;
 use tauguard::transport::{msg, ControlCommand, WaitError};
 
-use crate::{Law, TransportFaults};
+use crate::{Control, TransportFaults};
+use tauguard::control::Controller;
 
 /// Header of `controller.csv`.
 pub const CONTROLLER_HEADER: &str = "k,t_k,x_k,u_k,compute_ns";
@@ -22,15 +23,20 @@ fn row(log: &mut CsvStream, r: (u64, f64, f64, f64, u64)) {
     let _ = writeln!(log.row(), "{k},{t},{x},{u},{ns}");
 }
 
-/// Run the lockstep controller.
+/// Run the lockstep controller with the scenario's law.
 pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
+    run_with(args, Control::of(&args.scenario))
+}
+
+/// Run the lockstep controller with `law`.
+pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Result<(), Failure> {
     let scn = &args.scenario;
     let pin = scn.controller_core.map(timing::pin_to_core);
     let mut sh = shell::open_controller(args)?;
     let timeout = secs(args.peer_timeout);
     let mut log =
         CsvStream::create(&args.out.join("controller.csv"), CONTROLLER_HEADER).map_err(io)?;
-    let mut law = Law::new(scn);
+    let tag = tauguard::transport::msg::run_tag(&args.run_id);
     let mut faults = TransportFaults::new(scn);
     let mut compute = NsHistogram::new();
     let mut expect = 0u64;
@@ -61,8 +67,8 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
                 ),
             ));
         }
-        let u = law.compute(st.x);
-        let c = ControlCommand::answering(st.seq, u, &st, got, timing::mono_ns());
+        let u = law.compute(st.seq, &st);
+        let c = ControlCommand::answering(st.seq, u, &st, got, timing::mono_ns(), tag);
         if let Err(e) = faults.send(&mut sh.link, c) {
             break End::Failed(e.into());
         }
@@ -75,7 +81,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
                 break End::Failed(io(e));
             }
         }
-        pending = Some((st.seq, st.t, st.x, u, took));
+        pending = Some((st.seq, st.t, st.sigma, u, took));
         expect += 1;
         if sh.stop.requested() {
             break End::interrupted(&sh.stop, false, expect.checked_sub(1), 0);

@@ -22,14 +22,20 @@ use tauguard::timing::mono_ns;
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::transport::{msg, ControlCommand, WaitError};
 
-use crate::{Law, TransportFaults};
+use crate::{Control, TransportFaults};
+use tauguard::control::Controller;
 
 /// Ticks without a new plant state after which the state counts as stale:
 /// the controller then publishes nothing and checks the plant's liveness.
 const STALE_TICKS: u64 = 10;
 
-/// Run the realtime controller.
+/// Run the realtime controller with the scenario's law.
 pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
+    run_with(args, Control::of(&args.scenario))
+}
+
+/// Run the realtime controller with `law`.
+pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Result<(), Failure> {
     let scn = &args.scenario;
     std::fs::create_dir_all(&args.out).map_err(io)?;
     let mut rec = Recorder::<TickRow>::spawn(
@@ -73,7 +79,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
     // Sample indices of the run: deadlines t0 + k tau before the end.
     let k_end = (end_ns - t0).div_ceil(tau_ns);
     let silence_ns = (args.peer_timeout * 1e9) as u64;
-    let mut law = Law::new(scn);
+    let tag = tauguard::transport::msg::run_tag(&args.run_id);
     let mut mon = TickMonitor::new(tau_ns);
     let mut latest = first;
     let mut k = 0u64;
@@ -206,8 +212,8 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
             k += 1;
             continue;
         }
-        let u = law.compute(latest.x);
-        let c = ControlCommand::answering(answer, u, &latest, wake, mono_ns());
+        let u = law.compute(answer, &latest);
+        let c = ControlCommand::answering(answer, u, &latest, wake, mono_ns(), tag);
         if let Err(e) = faults.send(&mut sh.link, c) {
             end = End::Failed(e.into());
             break;
@@ -220,7 +226,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
             c.publish_ns,
             state_time,
             latest.step,
-            latest.x,
+            latest.sigma,
             u,
         ));
 

@@ -1,20 +1,79 @@
-//! The paper's control laws (BFA, BFSAT, linear saturated), each evaluated
-//! once per sample. Pure maths: no allocation, no I/O, no clock.
+//! The controller side as a contract ([`Controller`]: `u_k` from a sample,
+//! and what the monitor needs to know of it) and the paper's control laws
+//! (BFA, BFSAT, linear saturated) as one implementation of it. Pure maths:
+//! no allocation, no I/O, no clock.
+//!
+//! # For controller authors
+//! Implement [`Controller`] for your law: `step` is the hot path (called
+//! once per period inside the deadline); it must not allocate, log or make
+//! syscalls. The same type runs in the in-process engine, in the controller
+//! process, and on a microcontroller (this crate is `no_std`).
 
+use crate::state::StateVec;
 use crate::theory::sign;
 
-/// A sampled control law: `u_k = law(x_k)`, held by the caller until the next
-/// sample.
-///
-/// `step` is the hot path (called once per period inside the controller's
-/// deadline); it must not allocate, log or make syscalls.
-pub trait ControlLaw {
-    /// Compute `u_k` from the sampled state `x_k`.
-    fn step(&mut self, x: f64) -> f64;
+/// A sample as a controller sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample<'a> {
+    /// Sample index.
+    pub k: u64,
+    /// Sampling instant `t_k` on the plant's clock, seconds.
+    pub t: f64,
+    /// The sliding variable `sigma_k = s(x_k)` (the state, for a scalar plant).
+    pub sigma: f64,
+    /// The full sampled state.
+    pub state: &'a StateVec,
+}
 
-    /// The law's gain `k(x)` in `u = -k(x) x` at `x`, when it has one
-    /// (for BFA `1/(eps - |x|)`; for the linear law `k`).
-    fn gain(&self, x: f64) -> Option<f64>;
+/// The sets a controller claims to keep the sliding variable in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Claim {
+    /// None: the monitor watches no set.
+    None,
+    /// The barrier `|sigma| < eps`.
+    Barrier {
+        /// Barrier half-width.
+        eps: f64,
+    },
+    /// The paper's divisions: the barrier, Div 3 u Div 4 and the final set
+    /// Div 4, for actuator capacity `c1` (the final set's bound also needs
+    /// the plant's disturbance bound, which the scenario declares).
+    Divisions {
+        /// Barrier half-width.
+        eps: f64,
+        /// Actuator capacity.
+        c1: f64,
+    },
+}
+
+/// What the monitor needs to know of a controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Declaration {
+    /// The sets it claims to keep.
+    pub claim: Claim,
+    /// Its sampling bound, when it declares one (for the paper's laws the
+    /// runtime derives `tau*` from the scenario's bounds instead).
+    pub tau_star: Option<f64>,
+}
+
+/// A sampled controller: `u_k` from sample `k`, held by zero-order hold
+/// until the next command takes effect.
+pub trait Controller {
+    /// Compute `u_k` from the sample (hot path: no allocation, logging or
+    /// syscalls).
+    fn step(&mut self, s: &Sample<'_>) -> f64;
+
+    /// What it claims, for the monitor.
+    fn declaration(&self) -> Declaration;
+}
+
+impl<C: Controller + ?Sized> Controller for &mut C {
+    fn step(&mut self, s: &Sample<'_>) -> f64 {
+        (**self).step(s)
+    }
+    fn declaration(&self) -> Declaration {
+        (**self).declaration()
+    }
 }
 
 /// Which law a scenario asks for, with its parameters.
@@ -84,13 +143,15 @@ pub fn linear_sat(x: f64, k: f64, c1: f64) -> f64 {
     (-k * x).clamp(-c1, c1)
 }
 
-/// The law a scenario selected, dispatched without a vtable.
+/// The paper's laws as a [`Controller`], dispatched without a vtable: `u`
+/// from the sliding variable.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Law(pub LawConfig);
 
-impl ControlLaw for Law {
+impl Law {
+    /// `u_k` for the sampled sliding variable `x`.
     #[inline]
-    fn step(&mut self, x: f64) -> f64 {
+    pub fn eval(&self, x: f64) -> f64 {
         match self.0 {
             LawConfig::Bfa { eps } => bfa(x, eps),
             LawConfig::Bfsat { eps, c1 } => bfsat(x, eps, c1),
@@ -98,13 +159,36 @@ impl ControlLaw for Law {
         }
     }
 
-    fn gain(&self, x: f64) -> Option<f64> {
+    /// The law's gain `k(x)` in `u = -k(x) x` at `x`, when it has one
+    /// (for BFA `1/(eps - |x|)`; for the linear law `k`).
+    pub fn gain(&self, x: f64) -> Option<f64> {
         match self.0 {
             LawConfig::Bfa { eps } => (x.abs() < eps).then(|| 1.0 / (eps - x.abs())),
             LawConfig::Bfsat { eps, c1 } => {
                 (x.abs() < c1 / (c1 + 1.0) * eps).then(|| 1.0 / (eps - x.abs()))
             }
             LawConfig::Linear { k, .. } => Some(k),
+        }
+    }
+}
+
+impl Controller for Law {
+    #[inline]
+    fn step(&mut self, s: &Sample<'_>) -> f64 {
+        self.eval(s.sigma)
+    }
+
+    fn declaration(&self) -> Declaration {
+        let claim = match self.0 {
+            LawConfig::Bfa { eps } => Claim::Barrier { eps },
+            LawConfig::Bfsat { eps, c1 } => Claim::Divisions { eps, c1 },
+            // The linear law has no barrier of its own: the scenario's eps
+            // and c1 give the sets it is judged by.
+            LawConfig::Linear { .. } => Claim::None,
+        };
+        Declaration {
+            claim,
+            tau_star: None,
         }
     }
 }
@@ -171,12 +255,19 @@ mod tests {
 
     #[test]
     fn law_dispatch_and_gain() {
-        let mut l = Law(LawConfig::Bfa { eps: 0.5 });
-        assert_eq!(l.step(0.25), bfa(0.25, 0.5));
+        let l = Law(LawConfig::Bfa { eps: 0.5 });
+        assert_eq!(l.eval(0.25), bfa(0.25, 0.5));
         assert_eq!(l.gain(0.25), Some(4.0));
         assert_eq!(l.gain(0.6), None);
         let mut l = Law(LawConfig::Linear { k: 17.0, c1: 7.5 });
-        assert_eq!(l.step(0.25), -4.25);
+        let state = StateVec::scalar(0.25);
+        let s = Sample {
+            k: 0,
+            t: 0.0,
+            sigma: 0.25,
+            state: &state,
+        };
+        assert_eq!(l.step(&s), -4.25, "the trait evaluates the law on sigma");
         assert_eq!(l.gain(0.25), Some(17.0));
         let l = Law(LawConfig::Bfsat { eps: 0.01, c1: 5.0 });
         assert_eq!(l.gain(0.009), None);

@@ -17,4 +17,5 @@ pub mod math;
 pub mod monitor;
 pub mod observe;
 pub mod plant;
+pub mod state;
 pub mod theory;

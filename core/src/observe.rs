@@ -91,6 +91,29 @@ impl Decimator {
     }
 }
 
+/// What happened to the sliding variable since the last publication of the
+/// state: its extremes and the first step each set was left (what the wire
+/// carries so that an observer reading only some states loses no excursion).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SincePublished {
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// First step each level (`Level::ALL` order) was left, `u64::MAX` none.
+    pub first_exit: [Tick; 3],
+}
+
+impl SincePublished {
+    fn empty() -> Self {
+        SincePublished {
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+            first_exit: [u64::MAX; 3],
+        }
+    }
+}
+
 /// The per-step body of every plant loop.
 #[derive(Debug, Clone)]
 pub struct StepObserver {
@@ -102,6 +125,7 @@ pub struct StepObserver {
     point: Option<TrajectoryPoint>,
     left: u8,
     left_at: Tick,
+    since: SincePublished,
 }
 
 impl StepObserver {
@@ -116,6 +140,7 @@ impl StepObserver {
             point: None,
             left: 0,
             left_at: 0,
+            since: SincePublished::empty(),
         }
     }
 
@@ -135,11 +160,28 @@ impl StepObserver {
         if let Some(p) = self.dec.push(|| n as f64 * h, x, self.u) {
             self.point = Some(p);
         }
+        self.since.min = self.since.min.min(x);
+        self.since.max = self.since.max.max(x);
         if left != 0 {
             self.left = left;
             self.left_at = n;
+            for (i, e) in self.since.first_exit.iter_mut().enumerate() {
+                if left & (1 << i) != 0 && *e == u64::MAX {
+                    *e = n;
+                }
+            }
         }
         left != 0 || self.point.is_some()
+    }
+
+    /// What happened since the last call (the state is being published),
+    /// the state `x` now included; starts over.
+    #[inline]
+    pub fn take_since_published(&mut self, x: f64) -> SincePublished {
+        let mut s = core::mem::replace(&mut self.since, SincePublished::empty());
+        s.min = s.min.min(x);
+        s.max = s.max.max(x);
+        s
     }
 
     /// The trajectory point that became ready, if any.

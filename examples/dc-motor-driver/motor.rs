@@ -139,10 +139,10 @@ impl Sensor for DcMotor {
             return Err(MotorError(format!("speed diverged at tick {}", self.tick)));
         }
         // The controller sees what the encoder measured, when it measured it.
-        Ok(Measurement {
-            tick: self.encoder.0,
-            x: self.encoder.1 - self.p.w_ref,
-        })
+        Ok(Measurement::scalar(
+            self.encoder.0,
+            self.encoder.1 - self.p.w_ref,
+        ))
     }
 }
 

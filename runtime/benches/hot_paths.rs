@@ -16,8 +16,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_main, Criterion, Throughput};
-use tauguard::control::{bfa, bfsat, linear_sat, ControlLaw, Law, LawConfig};
-use tauguard::plant::{DisturbanceModel, GainModel, Integrator, PlantModel, SimPlant};
+use tauguard::control::{bfa, bfsat, linear_sat, Law, LawConfig};
+use tauguard::plant::{DisturbanceModel, GainModel, Integrator, PaperModel, SimPlant};
 use tauguard::theory::sign;
 use tauguard::Scenario;
 
@@ -85,8 +85,8 @@ fn law_inputs() -> [f64; N_INPUTS] {
 }
 
 /// The samg1 plant model with `integrator`.
-fn samg1_model(integrator: Integrator) -> PlantModel {
-    PlantModel {
+fn samg1_model(integrator: Integrator) -> PaperModel {
+    PaperModel {
         gain: GAIN,
         disturbance: DIST,
         integrator,
@@ -155,7 +155,7 @@ fn control_laws(c: &mut Criterion) {
         group.bench_function(name, |b| {
             b.iter(|| {
                 for &x in &xs {
-                    black_box(black_box(&mut law).step(black_box(x)));
+                    black_box(black_box(&mut law).eval(black_box(x)));
                 }
             })
         });

@@ -56,7 +56,7 @@ pub fn run_with(
     progress: impl FnMut(f64),
 ) -> RunResult {
     let start = std::time::Instant::now();
-    let mut src = InProcess::new(Law(scn.law), scn.safe_command);
+    let mut src = InProcess::new(Law(scn.law), scn.plant.h, scn.safe_command);
     // The simulated device cannot fail, so neither can the loop's start.
     let mut lp = match PlantLoop::new(scn, sim_device(scn), MemoryRecords::default()) {
         Ok(lp) => lp,

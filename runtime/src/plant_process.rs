@@ -73,12 +73,14 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
                 secs(args.peer_timeout),
                 scn.plant.h,
                 scn.safe_command,
+                crate::transport::msg::run_tag(&args.run_id),
             );
             let end = run_periodic(&mut lp, &mut src, &sh.stop, |_| {});
             side.handshake_rtt_ns = Some(src.rtt.percentiles());
             lp.counters.duplicate_commands += src.dropped.duplicate;
             lp.counters.out_of_order_commands += src.dropped.out_of_order;
             lp.counters.unexpected_commands += src.dropped.unexpected;
+            lp.counters.foreign_commands += src.foreign;
             let hist = src.rtt.clone();
             side.hlog.push(("handshake_rtt_ns".into(), hist));
             let seq = lp.command().1.map_or(0, |k| k + 1);
@@ -92,6 +94,7 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
                 peer_timeout: args.peer_timeout,
                 costs: RealtimeCosts::default(),
                 seq: 0,
+                run_tag: crate::transport::msg::run_tag(&args.run_id),
             };
             let end = rt.run(&mut lp);
             let h_ns = (scn.plant.h * 1e9).round() as u64;

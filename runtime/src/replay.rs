@@ -17,7 +17,7 @@ use crate::Scenario;
 /// Re-run `scn` with the recorded `timing` over `total_steps` plant steps.
 pub fn replay(scn: &Scenario, timing: &[TimingRow], total_steps: u64) -> RunResult {
     let start = std::time::Instant::now();
-    let mut law = InProcess::new(Law(scn.law), scn.safe_command);
+    let mut law = InProcess::new(Law(scn.law), scn.plant.h, scn.safe_command);
     let mut lp = match PlantLoop::new(scn, sim_device(scn), MemoryRecords::default()) {
         Ok(lp) => lp,
         Err(e) => unreachable!("the simulated plant failed: {e}"),

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{ControlLaw, Law, LawConfig};
+use crate::control::{Law, LawConfig};
 use crate::invariance::{InvarianceWatch, Level};
 use crate::rows::{Component, SampleRecord};
 use crate::scenario::{LawKind, Scenario};
@@ -569,6 +569,10 @@ pub struct Counters {
     pub dropped_by_faults: u64,
     /// Samples with an injected fault.
     pub faults_injected: u64,
+    /// Commands carrying another run's tag (not this run's controller):
+    /// refused, never applied.
+    #[serde(default)]
+    pub foreign_commands: u64,
 }
 
 /// The watchdog's record (realtime).

@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::control::LawConfig;
-use crate::plant::{DisturbanceModel, GainModel, Integrator, PlantModel};
+use crate::plant::{DisturbanceModel, GainModel, Integrator, PaperModel};
 use crate::theory::{self, Divisions};
 use crate::timing::rt::RtKnobs;
 use crate::timing::wait::WaitKind;
@@ -333,7 +333,7 @@ pub struct Scenario {
     /// Sampling period, seconds.
     pub tau: f64,
     /// The plant model.
-    pub plant: PlantModel,
+    pub plant: PaperModel,
     /// The theory's bounds.
     pub bounds: Bounds,
     /// `tau / h`, exact.
@@ -951,7 +951,7 @@ impl ScenarioFile {
             eps: ctl.eps,
             c1: ctl.c1,
             tau: ctl.tau,
-            plant: PlantModel {
+            plant: PaperModel {
                 gain: pl.gain,
                 disturbance: pl.disturbance,
                 integrator: pl.integrator,

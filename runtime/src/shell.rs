@@ -123,7 +123,7 @@ impl Shell<PlantLink> {
         fin.seq = seq;
         fin.step = step;
         fin.t = t;
-        fin.x = x;
+        fin.set_state(x, &tauguard_core::state::StateVec::scalar(x));
         fin.mono_ns = timing::mono_ns();
         fin.t0_ns = t0_ns;
         let _ = self.link.send(fin);

@@ -113,10 +113,7 @@ impl Sensor for SimDevice {
         while self.plant.steps() < now {
             self.step_once();
         }
-        Ok(Measurement {
-            tick: self.plant.steps(),
-            x: self.plant.x(),
-        })
+        Ok(Measurement::scalar(self.plant.steps(), self.plant.x()))
     }
 }
 
@@ -162,7 +159,7 @@ impl Device for SimDevice {
                 break;
             }
         }
-        Ok((n, Measurement { tick: n, x }))
+        Ok((n, Measurement::scalar(n, x)))
     }
 }
 
@@ -170,10 +167,10 @@ impl Device for SimDevice {
 mod tests {
     use super::*;
     use crate::invariance::InvarianceWatch;
-    use crate::plant::{DisturbanceModel, GainModel, PlantModel};
+    use crate::plant::{DisturbanceModel, GainModel, PaperModel};
 
-    fn model(integrator: Integrator) -> PlantModel {
-        PlantModel {
+    fn model(integrator: Integrator) -> PaperModel {
+        PaperModel {
             gain: GainModel::Switching { g1: 1.0, g2: 1.5 },
             disturbance: DisturbanceModel::Paper { dbar: 4.4 },
             integrator,

@@ -17,6 +17,7 @@
 //! [`SimPlant`] a device.
 
 use crate::observe::StepObserver;
+use crate::state::StateVec;
 
 /// Plant time: steps of `h` since step 0.
 pub type Tick = u64;
@@ -26,8 +27,34 @@ pub type Tick = u64;
 pub struct Measurement {
     /// The tick the value belongs to (a sensor may lag the loop's tick).
     pub tick: Tick,
-    /// The output `x` (relative degree one).
+    /// The sliding variable `sigma = s(x)` the invariance watch holds
+    /// against the sets (relative degree one; the state itself for the
+    /// paper's scalar plant).
     pub x: f64,
+    /// The full state (dimension 1 for a scalar plant).
+    pub state: StateVec,
+}
+
+impl Measurement {
+    /// A scalar plant's reading: the state is the sliding variable.
+    #[inline]
+    pub fn scalar(tick: Tick, x: f64) -> Self {
+        Measurement {
+            tick,
+            x,
+            state: StateVec::scalar(x),
+        }
+    }
+
+    /// A vector plant's reading: its sliding variable and its state.
+    #[inline]
+    pub fn vector(tick: Tick, sigma: f64, state: StateVec) -> Self {
+        Measurement {
+            tick,
+            x: sigma,
+            state,
+        }
+    }
 }
 
 /// What kind of failure a device reports.
@@ -98,7 +125,7 @@ pub trait Device: Sensor + Actuator {
         to: Tick,
         obs: &mut StepObserver,
     ) -> Result<(Tick, Measurement), <Self as Sensor>::Error> {
-        let mut reached = (from, Measurement { tick: from, x: 0.0 });
+        let mut reached = (from, Measurement::scalar(from, 0.0));
         for n in from..to {
             let m = self.read(n + 1)?;
             reached = (n + 1, m);

@@ -3,11 +3,14 @@
 //! hardware) offers to tauguard's loops.
 
 pub mod device;
+pub mod dynamics;
 pub mod io;
 pub mod model;
 pub mod sim;
 
+pub use crate::state::StateVec;
 pub use device::SimDevice;
+pub use dynamics::{ModelDevice, PlantModel};
 pub use io::{Actuator, Device, Measurement, PlantError, PlantErrorKind, Sensor, Tick};
 pub use model::{DisturbanceModel, Forcing, GainModel};
-pub use sim::{Integrator, PlantModel, SimPlant};
+pub use sim::{Integrator, PaperModel, SimPlant};

@@ -18,7 +18,7 @@ pub enum Integrator {
 /// Everything that defines a simulated plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct PlantModel {
+pub struct PaperModel {
     /// Input gain `g(t)`.
     pub gain: GainModel,
     /// Disturbance `delta(t)`.
@@ -37,7 +37,7 @@ pub struct PlantModel {
 /// drift and both processes of a lockstep run compute the same bits).
 #[derive(Debug, Clone)]
 pub struct SimPlant {
-    model: PlantModel,
+    model: PaperModel,
     forcing: Forcing,
     x: f64,
     n: u64,
@@ -45,7 +45,7 @@ pub struct SimPlant {
 
 impl SimPlant {
     /// A plant at `x0`, step 0.
-    pub fn new(model: PlantModel) -> Self {
+    pub fn new(model: PaperModel) -> Self {
         let spacing = match model.integrator {
             Integrator::Euler => model.h,
             Integrator::Rk4 => model.h * 0.5,
@@ -77,7 +77,7 @@ impl SimPlant {
     }
 
     /// The model this plant integrates.
-    pub fn model(&self) -> &PlantModel {
+    pub fn model(&self) -> &PaperModel {
         &self.model
     }
 
@@ -193,7 +193,7 @@ mod tests {
     /// form `x0 + g (u t + A/w (cos p - cos(w t + p)))`.
     fn error_at_one_second(integrator: Integrator, h: f64) -> f64 {
         let (g, a, w, p, u, x0) = (1.5, 2.0, 5.0, 0.4, -0.7, 0.1);
-        let model = PlantModel {
+        let model = PaperModel {
             gain: GainModel::Constant { g },
             disturbance: DisturbanceModel::Sine {
                 amplitude: a,
@@ -241,7 +241,7 @@ mod tests {
     #[test]
     fn prepared_hold_gives_the_same_bits_as_stepping() {
         for integrator in [Integrator::Euler, Integrator::Rk4] {
-            let model = PlantModel {
+            let model = PaperModel {
                 gain: GainModel::Switching { g1: 1.0, g2: 1.5 },
                 disturbance: DisturbanceModel::Paper { dbar: 4.4 },
                 integrator,
@@ -269,7 +269,7 @@ mod tests {
 
     #[test]
     fn time_is_step_count_times_h() {
-        let model = PlantModel {
+        let model = PaperModel {
             gain: GainModel::Constant { g: 1.0 },
             disturbance: DisturbanceModel::Zero,
             integrator: Integrator::Euler,

@@ -11,6 +11,8 @@ use crate::plant::Tick;
 use crate::stop::StopFlag;
 use crate::timing::mono_ns;
 use crate::transport::{msg, PlantLink, PlantState, WaitError};
+use tauguard_core::observe::SincePublished;
+use tauguard_core::state::StateVec;
 
 /// Commands the lockstep plant dropped, by why.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -34,6 +36,14 @@ pub struct LinkSource<'a> {
     /// The last command received and its k (published with each state).
     last_u: f64,
     last_k: Option<u64>,
+    /// What the sliding variable did since the previous state, and the
+    /// effect step of the command in force: set by the loop before each
+    /// request.
+    since: Option<SincePublished>,
+    effect_step: Option<Tick>,
+    tag: u64,
+    /// Commands of another run (a wrong run tag), refused.
+    pub foreign: u64,
     /// Publish of `x_k` to receipt of `u_k`.
     pub rtt: NsHistogram,
     /// Commands dropped.
@@ -41,19 +51,25 @@ pub struct LinkSource<'a> {
 }
 
 impl<'a> LinkSource<'a> {
-    /// A source over `link`; a silent peer is hung after `timeout`.
+    /// A source over `link` for the run of `run_tag`; a silent peer is hung
+    /// after `timeout`.
     pub fn new(
         link: &'a mut PlantLink,
         stop: StopFlag,
         timeout: Duration,
         h: f64,
         safe: f64,
+        run_tag: u64,
     ) -> Self {
         LinkSource {
             link,
             stop,
             timeout,
             h,
+            since: None,
+            effect_step: None,
+            tag: run_tag,
+            foreign: 0,
             sent_ns: 0,
             step: 0,
             last_u: safe,
@@ -65,14 +81,25 @@ impl<'a> LinkSource<'a> {
 }
 
 impl CommandSource for LinkSource<'_> {
-    fn request(&mut self, k: u64, step: Tick, x: f64) -> Result<(), End> {
+    fn since(&mut self, since: SincePublished, effect_step: Option<Tick>) {
+        self.since = Some(since);
+        self.effect_step = effect_step;
+    }
+
+    fn request(&mut self, k: u64, step: Tick, sigma: f64, x: &StateVec) -> Result<(), End> {
         let mut m = PlantState::new();
         m.seq = k;
         m.step = step;
         m.t = step as f64 * self.h;
-        m.x = x;
+        m.set_state(sigma, x);
+        if let Some(s) = self.since.take() {
+            m.sigma_min = s.min;
+            m.sigma_max = s.max;
+            m.first_exit = s.first_exit;
+        }
         m.u_applied = self.last_u;
         m.u_k = self.last_k.unwrap_or(msg::NO_COMMAND);
+        m.u_effect_step = self.effect_step.unwrap_or(msg::NO_COMMAND);
         self.sent_ns = mono_ns();
         m.mono_ns = self.sent_ns;
         self.step = step;
@@ -82,7 +109,12 @@ impl CommandSource for LinkSource<'_> {
     fn receive(&mut self, k: u64) -> Result<f64, End> {
         let last = self.last_k;
         let d = &mut self.dropped;
+        let (tag, foreign) = (self.tag, &mut self.foreign);
         let got = self.link.recv_until(self.timeout, |c| {
+            if c.run_tag != tag {
+                *foreign += 1;
+                return false;
+            }
             let ok = c.k == k || c.flags & msg::CMD_FINAL != 0;
             if !ok {
                 if Some(c.k) == last {

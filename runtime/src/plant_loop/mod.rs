@@ -30,6 +30,7 @@ use crate::rows::{
 use crate::Scenario;
 use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
 use tauguard_core::observe::{StepObserver, TrajectoryPoint};
+use tauguard_core::state::StateVec;
 
 /// A command waiting for its effect step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,6 +97,8 @@ pub struct PlantLoop<'s, D: Device, R: Records> {
     /// The current tick and the state there.
     n: Tick,
     x: f64,
+    /// The full state there.
+    state: StateVec,
     /// The tick the state `x` belongs to (a lagging sensor's is earlier).
     x_tick: Tick,
     /// The value applied now (the safe command under the watchdog).
@@ -181,7 +184,8 @@ impl<R> LoopResult<R> {
 impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
     /// A loop at step 0 over `dev`, the safe command in force.
     pub fn new(scn: &'s Scenario, mut dev: D, rec: R) -> Result<Self, Failure> {
-        let x0 = dev.read(0).map_err(device_failure)?.x;
+        let m0 = dev.read(0).map_err(device_failure)?;
+        let x0 = m0.x;
         dev.hold_safe(scn.safe_command, 0).map_err(device_failure)?;
         let mut obs = StepObserver::new(
             InvarianceWatch::new(scn.eps, scn.divisions()),
@@ -208,6 +212,7 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             queue: VecDeque::new(),
             n: 0,
             x: x0,
+            state: m0.state,
             x_tick: 0,
             u: scn.safe_command,
             u_k: None,
@@ -241,6 +246,24 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
     #[inline]
     pub fn x(&self) -> f64 {
         self.x
+    }
+
+    /// The full state at the current tick.
+    #[inline]
+    pub fn state(&self) -> &StateVec {
+        &self.state
+    }
+
+    /// The step the command in force took effect (`None`: the safe command
+    /// since step 0).
+    pub fn effect_step(&self) -> Option<Tick> {
+        self.u_k.map(|_| self.mon.current().effect_step)
+    }
+
+    /// The extremes of the sliding variable and the sets left since the last
+    /// call, for the state about to be published.
+    pub fn since_published(&mut self) -> tauguard_core::observe::SincePublished {
+        self.obs.take_since_published(self.x)
     }
 
     /// The tick the current state belongs to (earlier than [`Self::n`] for a
@@ -447,6 +470,7 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             }
             self.n = reached;
             self.x = m.x;
+            self.state = m.state;
             self.x_tick = m.tick;
             self.events();
         }

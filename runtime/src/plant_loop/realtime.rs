@@ -89,28 +89,39 @@ pub struct Realtime<'a, K: Clock> {
     pub costs: RealtimeCosts,
     /// Publication counter.
     pub seq: u64,
+    /// The run's tag: commands carrying another are refused.
+    pub run_tag: u64,
 }
 
 impl<K: Clock> Realtime<'_, K> {
     fn publish<D: Device, R: Records>(
         &mut self,
-        lp: &PlantLoop<'_, D, R>,
+        lp: &mut PlantLoop<'_, D, R>,
         seq: u64,
         step: Tick,
-        x: f64,
+        sample: bool,
         now: u64,
     ) -> Result<(), End> {
         let (u, k) = lp.command();
         let mut m = PlantState::new();
         if lp.safe() {
-            m.flags = msg::STATE_SAFE;
+            m.flags |= msg::STATE_SAFE;
+        }
+        if sample {
+            m.flags |= msg::STATE_SAMPLE;
         }
         m.seq = seq;
         m.step = step;
         m.t = step as f64 * lp.scn.plant.h;
-        m.x = x;
+        let state = *lp.state();
+        m.set_state(lp.x(), &state);
+        let since = lp.since_published();
+        m.sigma_min = since.min;
+        m.sigma_max = since.max;
+        m.first_exit = since.first_exit;
         m.u_applied = u;
         m.u_k = k.unwrap_or(msg::NO_COMMAND);
+        m.u_effect_step = lp.effect_step().unwrap_or(msg::NO_COMMAND);
         m.mono_ns = now;
         m.t0_ns = self.costs.t0_ns;
         self.costs.published += 1;
@@ -139,6 +150,10 @@ impl<K: Clock> Realtime<'_, K> {
                 }
                 continue;
             }
+            if c.run_tag != self.run_tag {
+                lp.counters.foreign_commands += 1;
+                continue;
+            }
             if last_k.is_some_and(|l| c.k <= l) {
                 if Some(c.k) == *last_k {
                     lp.counters.duplicate_commands += 1;
@@ -162,13 +177,13 @@ impl<K: Clock> Realtime<'_, K> {
                 }
                 effect = effect.max(due);
             }
-            lp.on_sample(c.k, c.state_step, c.x_sampled);
+            lp.on_sample(c.k, c.state_step, c.sigma_sampled);
             lp.queue(Pending {
                 k: c.k,
                 sample_step: c.state_step,
                 effect_step: effect,
                 u: c.u,
-                x_sampled: c.x_sampled,
+                x_sampled: c.sigma_sampled,
                 pick_ns: now,
                 transport_ns: now.saturating_sub(c.publish_ns),
             });
@@ -188,7 +203,7 @@ impl<K: Clock> Realtime<'_, K> {
         let t0 = self.clock.now_ns() + START_DELAY_NS;
         self.costs.t0_ns = t0;
         // The first state tells the controller when step 0 is.
-        if let Err(e) = self.publish(lp, 0, 0, lp.x(), t0) {
+        if let Err(e) = self.publish(lp, 0, 0, false, t0) {
             return e;
         }
         self.seq = 1;
@@ -225,7 +240,7 @@ impl<K: Clock> Realtime<'_, K> {
             if latch && n.is_multiple_of(m) {
                 // Deadline actuation: sample k is the state of step k m.
                 let k = n / m;
-                if let Err(e) = self.publish(lp, k, n, lp.x(), now) {
+                if let Err(e) = self.publish(lp, k, n, true, now) {
                     return e;
                 }
             }
@@ -261,7 +276,8 @@ impl<K: Clock> Realtime<'_, K> {
                 let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
                 let b = if measure { self.clock.now_ns() } else { 0 };
                 let seq = self.seq;
-                if let Err(e) = self.publish(lp, seq, lp.x_tick(), lp.x(), now) {
+                let step = lp.x_tick();
+                if let Err(e) = self.publish(lp, seq, step, false, now) {
                     return e;
                 }
                 self.seq += 1;

@@ -6,49 +6,66 @@
 //! realtime run's `timing.csv`, for replay).
 
 use super::{Pending, PlantLoop};
-use crate::control::{ControlLaw, Law};
+use crate::control::{Controller, Law, Sample};
 use crate::outcome::End;
 use crate::plant::{Device, Tick};
 use crate::records::Records;
 use crate::rows::{Status, TimingRow};
 use crate::stop::StopFlag;
+use tauguard_core::observe::SincePublished;
+use tauguard_core::state::StateVec;
 
 /// Where `u_k` comes from.
 pub trait CommandSource {
-    /// Sample `k`, the state `x` at `step`, was taken: compute `u_k` or ask
-    /// for it (the plant evaluates its forcing after this, while it waits).
-    fn request(&mut self, k: u64, step: Tick, x: f64) -> Result<(), End>;
+    /// Sample `k` was taken at `step`: the sliding variable `sigma` of the
+    /// state `x`. Compute `u_k` or ask for it (the plant evaluates its
+    /// forcing after this, while it waits).
+    fn request(&mut self, k: u64, step: Tick, sigma: f64, x: &StateVec) -> Result<(), End>;
+    /// What the sliding variable did since the previous sample, and the
+    /// effect step of the command in force (a source that publishes states
+    /// reports them; default: nothing).
+    fn since(&mut self, since: SincePublished, effect_step: Option<Tick>) {
+        let _ = (since, effect_step);
+    }
     /// The command `u_k`.
     fn receive(&mut self, k: u64) -> Result<f64, End>;
 }
 
-/// A control law in the plant's own process.
+/// A controller in the plant's own process (the paper's law by default).
 #[derive(Debug, Clone)]
-pub struct InProcess {
-    law: Law,
+pub struct InProcess<C: Controller = Law> {
+    ctrl: C,
     safe: f64,
+    h: f64,
     u: f64,
-    /// States that were not finite: the law was not evaluated on them.
+    /// States that were not finite: the controller was not run on them.
     pub non_finite_states: u64,
 }
 
-impl InProcess {
-    /// The law, and the command to send instead of evaluating it on a
-    /// non-finite state (as the controller process does).
-    pub fn new(law: Law, safe: f64) -> Self {
+impl<C: Controller> InProcess<C> {
+    /// The controller, the plant step `h` (for `t_k`), and the command to
+    /// send instead of running it on a non-finite state (as the controller
+    /// process does).
+    pub fn new(ctrl: C, h: f64, safe: f64) -> Self {
         InProcess {
-            law,
+            ctrl,
             safe,
+            h,
             u: safe,
             non_finite_states: 0,
         }
     }
 
-    /// `u_k` for `x`.
+    /// `u_k` for sample `k` taken at `step`.
     #[inline]
-    pub fn compute(&mut self, x: f64) -> f64 {
-        if x.is_finite() {
-            self.law.step(x)
+    pub fn compute(&mut self, k: u64, step: Tick, sigma: f64, x: &StateVec) -> f64 {
+        if sigma.is_finite() && x.is_finite() {
+            self.ctrl.step(&Sample {
+                k,
+                t: step as f64 * self.h,
+                sigma,
+                state: x,
+            })
         } else {
             self.non_finite_states += 1;
             self.safe
@@ -56,10 +73,10 @@ impl InProcess {
     }
 }
 
-impl CommandSource for InProcess {
+impl<C: Controller> CommandSource for InProcess<C> {
     #[inline]
-    fn request(&mut self, _k: u64, _step: Tick, x: f64) -> Result<(), End> {
-        self.u = self.compute(x);
+    fn request(&mut self, k: u64, step: Tick, sigma: f64, x: &StateVec) -> Result<(), End> {
+        self.u = self.compute(k, step, sigma, x);
         Ok(())
     }
     #[inline]
@@ -98,7 +115,9 @@ pub fn run_periodic<D: Device, R: Records, C: CommandSource>(
         let len = (m + f.stretch_steps).min(total - n);
         lp.note_faults(k, n, f);
         lp.on_sample(k, lp.x_tick(), x);
-        if let Err(e) = src.request(k, n, x) {
+        let state = *lp.state();
+        src.since(lp.since_published(), lp.effect_step());
+        if let Err(e) = src.request(k, n, x, &state) {
             return e;
         }
         lp.dev.prepare(n, len, x);
@@ -135,9 +154,9 @@ pub fn run_periodic<D: Device, R: Records, C: CommandSource>(
 /// command computed in process from the state at the step the controller
 /// sampled, applied at the step it took effect; the watchdog's safe command
 /// where it engaged. Superseded commands never drove a step and are skipped.
-pub fn run_recorded<D: Device, R: Records>(
+pub fn run_recorded<D: Device, R: Records, C: Controller>(
     lp: &mut PlantLoop<'_, D, R>,
-    law: &mut InProcess,
+    law: &mut InProcess<C>,
     timing: &[TimingRow],
     total_steps: Tick,
 ) -> End {
@@ -184,7 +203,8 @@ pub fn run_recorded<D: Device, R: Records>(
                 continue;
             }
             lp.on_sample(r.k, tick, x);
-            let u = law.compute(x);
+            let state = *lp.state();
+            let u = law.compute(r.k, tick, x, &state);
             lp.queue(Pending {
                 k: r.k,
                 sample_step: tick,

@@ -7,7 +7,12 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message layouts below. Bump it on any change to them; a
 /// peer with another version is refused (see [`super::ChannelError::LayoutVersion`]).
-pub const LAYOUT_VERSION: u32 = 1;
+/// 1: scalar state; 2: the state vector, the sliding variable, the effect
+/// step of the command in force, the extremes and set exits since the
+/// previous publication, the run tag on commands.
+pub const LAYOUT_VERSION: u32 = 2;
+
+pub use tauguard_core::state::MAX_DIM;
 
 /// `PlantState::flags`: the run is over; no further states follow.
 pub const STATE_FINAL: u32 = 1;
@@ -15,6 +20,9 @@ pub const STATE_FINAL: u32 = 1;
 pub const STATE_SAFE: u32 = 2;
 /// `PlantState::flags` with [`STATE_FINAL`]: the run was interrupted.
 pub const STATE_STOP: u32 = 4;
+/// `PlantState::flags`: a latched sample of deadline actuation (`seq` is
+/// the sample index `k`, `step` is `k tau/h`).
+pub const STATE_SAMPLE: u32 = 8;
 
 /// `ControlCommand::flags`: the controller stops; no further commands follow.
 pub const CMD_FINAL: u32 = 1;
@@ -22,7 +30,8 @@ pub const CMD_FINAL: u32 = 1;
 /// interrupted: the plant stops the run too.
 pub const CMD_STOP: u32 = 2;
 
-/// "No command yet" in [`PlantState::u_k`].
+/// "No command yet" in [`PlantState::u_k`] and [`PlantState::u_effect_step`];
+/// "no exit" in [`PlantState::first_exit`].
 pub const NO_COMMAND: u64 = u64::MAX;
 
 /// The plant's state, published by the plant side.
@@ -31,12 +40,12 @@ pub const NO_COMMAND: u64 = u64::MAX;
 /// realtime mode it publishes its latest state continuously (`seq` counts
 /// publications) and the controller samples the newest.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("tauguard::PlantState")]
 pub struct PlantState {
     /// Must equal [`LAYOUT_VERSION`].
     pub layout_version: u32,
-    /// [`STATE_FINAL`], [`STATE_SAFE`].
+    /// [`STATE_FINAL`], [`STATE_SAFE`], [`STATE_STOP`], [`STATE_SAMPLE`].
     pub flags: u32,
     /// Publication sequence number (lockstep: the sample index k).
     pub seq: u64,
@@ -44,8 +53,8 @@ pub struct PlantState {
     pub step: u64,
     /// Plant time of `x`, seconds.
     pub t: f64,
-    /// The state.
-    pub x: f64,
+    /// The sliding variable `sigma = s(x)` (the state of a scalar plant).
+    pub sigma: f64,
     /// The command in effect when `x` was taken.
     pub u_applied: f64,
     /// Sample index of that command, or [`NO_COMMAND`].
@@ -55,6 +64,45 @@ pub struct PlantState {
     /// Realtime: CLOCK_MONOTONIC of plant step 0, ns (simulated time
     /// `t` corresponds to `t0_ns + t * 1e9`); 0 in lockstep.
     pub t0_ns: u64,
+    /// The step the command in force took effect, or [`NO_COMMAND`].
+    pub u_effect_step: u64,
+    /// The smallest `sigma` over the steps since the previous publication.
+    pub sigma_min: f64,
+    /// The largest `sigma` over the steps since the previous publication.
+    pub sigma_max: f64,
+    /// The first step since the previous publication at which each set was
+    /// left (barrier, Div 3 u Div 4, Div 4), or [`NO_COMMAND`].
+    pub first_exit: [u64; 3],
+    /// Dimension of `x`, `1..=MAX_DIM`.
+    pub dim: u32,
+    /// Padding (0).
+    pub reserved: u32,
+    /// The full state, its first `dim` components.
+    pub x: [f64; MAX_DIM],
+}
+
+impl Default for PlantState {
+    fn default() -> Self {
+        PlantState {
+            layout_version: 0,
+            flags: 0,
+            seq: 0,
+            step: 0,
+            t: 0.0,
+            sigma: 0.0,
+            u_applied: 0.0,
+            u_k: 0,
+            mono_ns: 0,
+            t0_ns: 0,
+            u_effect_step: 0,
+            sigma_min: 0.0,
+            sigma_max: 0.0,
+            first_exit: [0; 3],
+            dim: 0,
+            reserved: 0,
+            x: [0.0; MAX_DIM],
+        }
+    }
 }
 
 /// A control command `u_k`, published by the controller side.
@@ -64,7 +112,7 @@ pub struct PlantState {
 pub struct ControlCommand {
     /// Must equal [`LAYOUT_VERSION`].
     pub layout_version: u32,
-    /// [`CMD_FINAL`].
+    /// [`CMD_FINAL`], [`CMD_STOP`].
     pub flags: u32,
     /// Sample index.
     pub k: u64,
@@ -72,24 +120,57 @@ pub struct ControlCommand {
     pub u: f64,
     /// `seq` of the [`PlantState`] it was computed from.
     pub state_seq: u64,
-    /// `step` of that state.
+    /// `step` of that state: the echo that lets the plant measure the
+    /// command's delay and age on its own clock.
     pub state_step: u64,
-    /// `x` of that state (the sample `x_k`).
-    pub x_sampled: f64,
+    /// `sigma` of that state (the sampled sliding variable).
+    pub sigma_sampled: f64,
     /// CLOCK_MONOTONIC of the controller's wake-up for sample k, ns.
     pub wake_ns: u64,
     /// CLOCK_MONOTONIC at publication, ns.
     pub publish_ns: u64,
+    /// The run's tag ([`run_tag`] of the run id): a command of another run
+    /// is refused.
+    pub run_tag: u64,
+}
+
+/// The tag of a run id carried by every command (FNV-1a, 64 bit).
+pub fn run_tag(run_id: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in run_id.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
 }
 
 impl PlantState {
-    /// A state message of the current layout.
+    /// A state message of the current layout (a scalar state of 0, no
+    /// command, no exit).
     pub fn new() -> Self {
         PlantState {
             layout_version: LAYOUT_VERSION,
             u_k: NO_COMMAND,
+            u_effect_step: NO_COMMAND,
+            first_exit: [NO_COMMAND; 3],
+            dim: 1,
             ..Default::default()
         }
+    }
+
+    /// Set the state: its vector and its sliding variable; the extremes
+    /// cover just this state until [`PlantState::since`] widens them.
+    pub fn set_state(&mut self, sigma: f64, x: &tauguard_core::state::StateVec) {
+        self.sigma = sigma;
+        self.sigma_min = sigma;
+        self.sigma_max = sigma;
+        self.dim = x.dim() as u32;
+        self.x = x.raw();
+    }
+
+    /// The state vector (`None` for a `dim` out of range).
+    pub fn state(&self) -> Option<tauguard_core::state::StateVec> {
+        tauguard_core::state::StateVec::from_raw(self.dim as usize, self.x)
     }
 }
 
@@ -103,16 +184,24 @@ impl ControlCommand {
     }
 
     /// Command `u` for sample `k`, computed from state `st` after a wake-up
-    /// at `wake_ns`, published at `publish_ns`.
-    pub fn answering(k: u64, u: f64, st: &PlantState, wake_ns: u64, publish_ns: u64) -> Self {
+    /// at `wake_ns`, published at `publish_ns`, for the run of `run_tag`.
+    pub fn answering(
+        k: u64,
+        u: f64,
+        st: &PlantState,
+        wake_ns: u64,
+        publish_ns: u64,
+        run_tag: u64,
+    ) -> Self {
         ControlCommand {
             k,
             u,
             state_seq: st.seq,
             state_step: st.step,
-            x_sampled: st.x,
+            sigma_sampled: st.sigma,
             wake_ns,
             publish_ns,
+            run_tag,
             ..ControlCommand::new()
         }
     }
@@ -127,23 +216,30 @@ mod tests {
     /// this repository: a change here must change the layout version.
     #[test]
     fn the_wire_layout_is_the_documented_one() {
-        assert_eq!(LAYOUT_VERSION, 1);
-        assert_eq!(size_of::<PlantState>(), 72);
+        assert_eq!(LAYOUT_VERSION, 2);
+        assert_eq!(size_of::<PlantState>(), 192);
         assert_eq!(
             [
                 offset_of!(PlantState, flags),
                 offset_of!(PlantState, seq),
                 offset_of!(PlantState, step),
                 offset_of!(PlantState, t),
-                offset_of!(PlantState, x),
+                offset_of!(PlantState, sigma),
                 offset_of!(PlantState, u_applied),
                 offset_of!(PlantState, u_k),
                 offset_of!(PlantState, mono_ns),
                 offset_of!(PlantState, t0_ns),
+                offset_of!(PlantState, u_effect_step),
+                offset_of!(PlantState, sigma_min),
+                offset_of!(PlantState, sigma_max),
+                offset_of!(PlantState, first_exit),
+                offset_of!(PlantState, dim),
+                offset_of!(PlantState, reserved),
+                offset_of!(PlantState, x),
             ],
-            [4, 8, 16, 24, 32, 40, 48, 56, 64]
+            [4, 8, 16, 24, 32, 40, 48, 56, 64, 72, 80, 88, 96, 120, 124, 128]
         );
-        assert_eq!(size_of::<ControlCommand>(), 64);
+        assert_eq!(size_of::<ControlCommand>(), 72);
         assert_eq!(
             [
                 offset_of!(ControlCommand, flags),
@@ -151,11 +247,14 @@ mod tests {
                 offset_of!(ControlCommand, u),
                 offset_of!(ControlCommand, state_seq),
                 offset_of!(ControlCommand, state_step),
-                offset_of!(ControlCommand, x_sampled),
+                offset_of!(ControlCommand, sigma_sampled),
                 offset_of!(ControlCommand, wake_ns),
                 offset_of!(ControlCommand, publish_ns),
+                offset_of!(ControlCommand, run_tag),
             ],
-            [4, 8, 16, 24, 32, 40, 48, 56]
+            [4, 8, 16, 24, 32, 40, 48, 56, 64]
         );
+        assert_ne!(run_tag("a"), run_tag("b"));
+        assert_eq!(run_tag("tauguard"), run_tag("tauguard"));
     }
 }

@@ -123,6 +123,12 @@ pub struct RunArgs {
     /// An argument for --plant-command (repeat for several).
     #[arg(long)]
     pub plant_arg: Vec<String>,
+    /// Start this program as the controller side (a user's controller in
+    /// any language, docs/CONTROLLER.md) instead of the built-in one; words
+    /// separated by spaces are its arguments (`"python3 my_law.py"`);
+    /// overrides the scenario's [controller] command.
+    #[arg(long)]
+    pub controller_command: Option<String>,
 }
 
 /// `tauguard sweep`.

@@ -130,6 +130,13 @@ pub struct ControllerSection {
     /// Realtime setup knobs of the controller process.
     #[serde(default)]
     pub rt: RtKnobs,
+    /// An external controller process to start instead of the built-in one
+    /// (its program; docs/CONTROLLER.md is its side of the wire).
+    #[serde(default)]
+    pub command: Option<String>,
+    /// Its arguments (before tauguard's own).
+    #[serde(default)]
+    pub args: Vec<String>,
 }
 
 /// What the realtime controller does when it wakes after its next
@@ -370,6 +377,8 @@ pub struct Scenario {
     pub faults: crate::faults::FaultsSection,
     /// The external driver's command line, when the scenario names one.
     pub driver_command: Option<Vec<String>>,
+    /// The external controller's command line, when the scenario names one.
+    pub controller_command: Option<Vec<String>>,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
     /// The file as given, for the run folder's copy.
@@ -823,6 +832,22 @@ impl ScenarioFile {
                 );
             }
         }
+        if ctl.command.as_ref().is_some_and(|c| c.trim().is_empty()) {
+            c.fail(
+                "controller.command",
+                "\"\"",
+                "must be a non-empty string (the controller's program)",
+                None,
+            );
+        }
+        if ctl.command.is_none() && !ctl.args.is_empty() {
+            c.fail(
+                "controller.args",
+                format!("{:?}", ctl.args),
+                "needs controller.command (the program they are for)",
+                None,
+            );
+        }
         let watchdog_periods = pl.watchdog_periods.unwrap_or(10);
         if watchdog_periods == 0 {
             c.fail("plant.watchdog_periods", 0, "must be >= 1", None);
@@ -976,6 +1001,10 @@ impl ScenarioFile {
             actuation,
             faults: self.faults,
             driver_command,
+            controller_command: match &ctl.command {
+                Some(c) => Some(std::iter::once(c.clone()).chain(ctl.args.iter().cloned()).collect()),
+                None => None,
+            },
             warnings,
             file: self.clone(),
         })

@@ -54,6 +54,23 @@ fn plant_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
     self_role("plant")
 }
 
+/// The controller side to start: --controller-command, the scenario's
+/// [controller] command, or this executable's built-in controller.
+fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
+    let words: Option<Vec<String>> = match &a.controller_command {
+        Some(c) => Some(c.split_whitespace().map(str::to_string).collect()),
+        None => scn.controller_command.clone(),
+    };
+    match words {
+        Some(w) if !w.is_empty() => Ok(ProcessCommand {
+            program: resolve(std::path::Path::new(&w[0])),
+            args: w[1..].iter().map(Into::into).collect(),
+        }),
+        Some(_) => anyhow::bail!("--controller-command: empty (give the program to start)"),
+        None => self_role("controller"),
+    }
+}
+
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
     let scn = crate::command::load_scenario(&a.scenario)?;
@@ -66,7 +83,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         dir: dir.clone(),
         mode: a.mode,
         plant: plant_side(&a, &scn)?,
-        controller: self_role("controller")?,
+        controller: controller_side(&a, &scn)?,
         peer_timeout: a.peer_timeout,
     };
     let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;

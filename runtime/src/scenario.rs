@@ -1002,7 +1002,11 @@ impl ScenarioFile {
             faults: self.faults,
             driver_command,
             controller_command: match &ctl.command {
-                Some(c) => Some(std::iter::once(c.clone()).chain(ctl.args.iter().cloned()).collect()),
+                Some(c) => Some(
+                    std::iter::once(c.clone())
+                        .chain(ctl.args.iter().cloned())
+                        .collect(),
+                ),
                 None => None,
             },
             warnings,

@@ -13,7 +13,9 @@
 //!   `(x_{k-1}, x_k)` and, at the Div 4 corner, a cone argument ([`pairs`]).
 //! - [`tau_star_check`]: is the paper's `tau*` sufficient for Div 4.
 //! - [`mod@adversary`]: the admissible `(g, delta)` that realise the extremes,
-//!   and the policies choosing them, for a falsifying plant model.
+//!   and the policies choosing them, for a falsifying plant model;
+//!   [`device::AdversarialPlant`] is that model as a plant device, for the
+//!   real plant loop.
 //!
 //! Everything is rigorous in the sense of outward-rounded interval
 //! arithmetic ([`interval`]); each limit carries its bracket.
@@ -22,6 +24,7 @@
 
 pub mod adversary;
 pub mod delay;
+pub mod device;
 mod exact;
 pub mod interval;
 pub mod limit;
@@ -31,6 +34,7 @@ pub mod witness;
 pub mod zero_delay;
 
 pub use adversary::{adversary, decide, realise, Policy, Push, Realisation};
+pub use device::{AdversarialPlant, LoopTiming, Seen};
 pub use delay::{
     delay_limit, delay_limits, region, verify_box, BoxReport, Region, RegionPoint, Verdict,
 };

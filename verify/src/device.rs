@@ -323,10 +323,10 @@ mod tests {
 
     #[test]
     fn a_piece_does_not_freeze_below_half_an_ulp_per_step() {
-        // Up from just below b4 with u = -4.4 + 1e-12: rate 1.5e-12, so
-        // h rate = 1.5e-18 per step, below half an ulp of x (8.7e-19 ...
-        // 1.7e-18): step by step the state would not move; per piece it
-        // moves by 1.5e-15 in 1000 steps.
+        // Up from just below b4 with u = -4.4 + 1e-13: rate 1.5e-13, so
+        // h rate = 1.5e-19 per step, below half an ulp of x (8.7e-19):
+        // step by step the state would not move; per piece it
+        // moves by 1.5e-16 in 1000 steps.
         let t = LoopTiming {
             h: 1e-6,
             period_steps: 1000,
@@ -334,15 +334,15 @@ mod tests {
         };
         let x0 = 0.008;
         let mut d = AdversarialPlant::new(samg1(), Plan::Policy(Policy::Up), x0, t);
-        d.hold_safe(-4.4 + 1e-12, 0).unwrap();
+        d.hold_safe(-4.4 + 1e-13, 0).unwrap();
         let x = d.read(1000).unwrap().x;
-        let want = x0 + 1e-3 * 1.5 * (4.4 + (-4.4 + 1e-12));
+        let want = x0 + 1e-3 * 1.5 * (4.4 + (-4.4 + 1e-13));
         assert_eq!(x, want);
-        assert!(x - x0 > 1e-15);
+        assert!(x - x0 > 1e-16);
         // the same steps accumulated one at a time do not move at all
         let mut y = x0;
         for _ in 0..1000 {
-            y += 1e-6 * (1.5 * (4.4 + (-4.4 + 1e-12)));
+            y += 1e-6 * (1.5 * (4.4 + (-4.4 + 1e-13)));
         }
         assert_eq!(y, x0);
     }

@@ -10,6 +10,7 @@ mod delay;
 mod driver;
 mod exit_codes;
 mod fake;
+mod falsify;
 mod faults;
 mod hardware;
 mod invariance;

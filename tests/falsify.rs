@@ -535,24 +535,43 @@ fn delay_periods(name: &str) -> [f64; 3] {
     }
 }
 
-#[test]
-fn with_delay_every_set_is_kept_at_099x_and_left_at_101x_in_the_loop() {
+/// Every set of case `name` with delay, from its own x0.
+fn with_delay(name: &str) {
     let _g = process_lock();
-    for c in cases() {
-        let p =
-            c.p.with_initial(Initial::Interval { lo: c.x0, hi: c.x0 })
-                .unwrap();
-        for (set, t) in Set::ALL.into_iter().zip(delay_periods(c.name)) {
-            let l = delay_limit(&p, t, set, res()).unwrap();
-            assert!(l.relative_gap() < 0.12, "{} {set}: {l:?}", c.name);
-            // at least 400 plant steps of delay: 1% is 4 steps
-            let steps = ((400.0 * t / l.lower).ceil() as u64).max(1000);
-            let r = agree(c.name, &p, &l, Some(t), steps);
-            if !fixed_point(&p, set) {
-                assert_eq!(r.left_at, 1.01, "{} {set}", c.name);
-            }
+    let c = cases().into_iter().find(|c| c.name == name).unwrap();
+    let p =
+        c.p.with_initial(Initial::Interval { lo: c.x0, hi: c.x0 })
+            .unwrap();
+    for (set, t) in Set::ALL.into_iter().zip(delay_periods(c.name)) {
+        let l = delay_limit(&p, t, set, res()).unwrap();
+        assert!(l.relative_gap() < 0.12, "{} {set}: {l:?}", c.name);
+        // at least 400 plant steps of delay: 1% is 4 steps
+        let steps = ((400.0 * t / l.lower).ceil() as u64).max(1000);
+        let r = agree(c.name, &p, &l, Some(t), steps);
+        if !fixed_point(&p, set) {
+            assert_eq!(r.left_at, 1.01, "{} {set}", c.name);
         }
     }
+}
+
+#[test]
+fn with_delay_samg1_keeps_each_set_at_099x_and_leaves_at_101x_in_the_loop() {
+    with_delay("samg1");
+}
+
+#[test]
+fn with_delay_lvb_bfa_keeps_each_set_at_099x_and_leaves_at_101x_in_the_loop() {
+    with_delay("lvb-bfa");
+}
+
+#[test]
+fn with_delay_lvb_linear_keeps_each_set_at_099x_and_leaves_at_101x_in_the_loop() {
+    with_delay("lvb-linear");
+}
+
+#[test]
+fn with_delay_bfsat_keeps_each_set_at_099x_and_leaves_at_101x_in_the_loop() {
+    with_delay("bfsat");
 }
 
 #[test]

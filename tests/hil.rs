@@ -13,6 +13,7 @@ mod fake;
 mod falsify;
 mod faults;
 mod hardware;
+mod held_verified;
 mod invariance;
 mod knobs;
 mod lockstep;

@@ -318,7 +318,10 @@ mod tests {
         // a late write and a foreign sample are counted
         d.write(-1.0, 0.5, 15).unwrap();
         let s = d.seen();
-        assert_eq!((s.samples, s.off_schedule_writes, s.foreign_samples), (2, 1, 1));
+        assert_eq!(
+            (s.samples, s.off_schedule_writes, s.foreign_samples),
+            (2, 1, 1)
+        );
     }
 
     #[test]

@@ -34,10 +34,10 @@ pub mod witness;
 pub mod zero_delay;
 
 pub use adversary::{adversary, decide, realise, Policy, Push, Realisation};
-pub use device::{AdversarialPlant, LoopTiming, Seen};
 pub use delay::{
     delay_limit, delay_limits, region, verify_box, BoxReport, Region, RegionPoint, Verdict,
 };
+pub use device::{AdversarialPlant, LoopTiming, Seen};
 pub use limit::{AtLimit, Limit, Method};
 pub use pairs::Resolution;
 pub use problem::{Initial, Problem, ProblemError, Set, TimingBox, TimingError, VerifyError};

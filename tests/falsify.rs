@@ -252,6 +252,8 @@ struct Found {
     excursion: Option<f64>,
     /// The interval in which it leaves (a trajectory witness).
     sample: Option<u64>,
+    /// When, after that interval's sample.
+    exit_after: Option<f64>,
 }
 
 fn witness_for(p: &Problem, set: Set, period: f64, delay: f64) -> Found {
@@ -264,6 +266,7 @@ fn witness_for(p: &Problem, set: Set, period: f64, delay: f64) -> Found {
             x0: t.x0,
             excursion: Some(t.excursion),
             sample: Some(t.sample),
+            exit_after: Some(t.exit_after),
         },
         SetVerdict::NotVerified {
             witness: Witness::Corner { x0, push, .. },
@@ -276,6 +279,7 @@ fn witness_for(p: &Problem, set: Set, period: f64, delay: f64) -> Found {
             x0: *x0,
             excursion: None,
             sample: None,
+            exit_after: None,
         },
         v => panic!(
             "verify gives no witness for {set} at period {period:e}, delay {delay:e}, beyond its own witnessed limit: {v:?}"
@@ -408,13 +412,23 @@ fn agree(name: &str, p: &Problem, l: &Limit, period: Option<f64>, steps: u64) ->
         _ => {
             assert!(
                 r.left(set),
-                "DISAGREEMENT {name} {set}: verify's witness ({:?} from x0 = {:e}) leaves at {} (1.01x its limit {:e}), but the loop keeps it (|x| - bound <= {:e}): verify's witness or the loop (device, watch) is wrong",
+                "DISAGREEMENT {name} {set}: verify's witness ({:?} from x0 = {:e}) leaves at {} (1.01x its limit {:e}), but the loop keeps it (|x| - bound <= {:e}): verify certifies the exit in interval arithmetic, so the loop is wrong (the device does not realise the plan, or the watch misses the exit)",
                 w.plan,
                 w.x0,
                 timing(m, d),
                 l.upper,
                 r.excess[set.index()]
             );
+            // and at the plant step verify's witness crosses (its crossing
+            // time is interpolated: within a step)
+            if let (Some(k), Some(after)) = (w.sample, w.exit_after) {
+                let want = k * m + (after / h).ceil() as u64;
+                let got = r.exit[set.index()].unwrap();
+                assert!(
+                    got.abs_diff(want) <= 1,
+                    "DISAGREEMENT {name} {set}: verify's witness crosses in interval {k}, {after:e} s after its sample (plant step {want}), the loop at step {got}"
+                );
+            }
             if let Some(c) = w.excursion {
                 assert!(
                     r.excess[set.index()] >= 0.999 * c - 4.0 * ulp(b),

@@ -188,7 +188,7 @@ fn in_loop(
     };
     let dev = AdversarialPlant::new(*p, plan.clone(), x0, t);
     let mut lp = PlantLoop::new(&scn, dev, MemoryRecords::default()).expect("the loop starts");
-    let mut src = InProcess::new(Law(scn.law), scn.safe_command);
+    let mut src = InProcess::new(Law(scn.law), scn.plant.h, scn.safe_command);
     let end = run_periodic(&mut lp, &mut src, &StopFlag::never(), |_| {});
     assert!(matches!(end, tauguard::outcome::End::Completed), "{end:?}");
     let seen = lp.dev.seen();

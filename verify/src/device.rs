@@ -216,10 +216,7 @@ impl Sensor for AdversarialPlant {
         while self.n < now {
             self.step();
         }
-        Ok(Measurement {
-            tick: self.n,
-            x: self.x,
-        })
+        Ok(Measurement::scalar(self.n, self.x))
     }
 }
 
@@ -275,13 +272,7 @@ impl Device for AdversarialPlant {
                 break;
             }
         }
-        Ok((
-            self.n,
-            Measurement {
-                tick: self.n,
-                x: self.x,
-            },
-        ))
+        Ok((self.n, Measurement::scalar(self.n, self.x)))
     }
 }
 

@@ -1001,14 +1001,11 @@ impl ScenarioFile {
             actuation,
             faults: self.faults,
             driver_command,
-            controller_command: match &ctl.command {
-                Some(c) => Some(
-                    std::iter::once(c.clone())
-                        .chain(ctl.args.iter().cloned())
-                        .collect(),
-                ),
-                None => None,
-            },
+            controller_command: ctl.command.as_ref().map(|c| {
+                std::iter::once(c.clone())
+                    .chain(ctl.args.iter().cloned())
+                    .collect()
+            }),
             warnings,
             file: self.clone(),
         })

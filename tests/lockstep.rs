@@ -38,6 +38,7 @@ fn loop_fields(v: &serde_json::Value) -> serde_json::Value {
             "verdict",
             "interrupted",
             "recorded",
+            "observer",
         ]
         .contains(&k.as_str())
     });
@@ -102,6 +103,25 @@ fn every_shipped_scenario_is_bit_identical_to_the_engine() {
             Some(rows),
             jb["samples"].as_u64(),
             "{name}: controller.csv rows"
+        );
+        // tauguard's observer, from the wire alone (the plant's feed and
+        // the commands), judged the run as the plant loop did.
+        let o = &jb["observer"];
+        assert_eq!(o["agrees"], true, "{name}: observer {o}");
+        assert_eq!(o["verdict"], jb["verdict"]["kind"], "{name}");
+        assert_eq!(o["judged"], false, "{name}");
+        assert_eq!(o["feed"]["gaps"], 0, "{name}");
+        assert_eq!(o["feed"]["foreign"], 0, "{name}");
+        assert_eq!(o["feed"]["foreign_commands"], 0, "{name}");
+        // The safe command's interval from step 0, then one per command.
+        assert_eq!(
+            o["feed"]["reports"].as_u64(),
+            jb["samples"].as_u64().map(|n| n + 1),
+            "{name}: one report per interval"
+        );
+        assert_eq!(
+            o["feed"]["commands"], jb["samples"],
+            "{name}: every command seen"
         );
     }
 }

@@ -145,6 +145,33 @@ impl InvarianceWatch {
         }
         started
     }
+
+    /// Take in one interval of steps seen only through its account (an
+    /// observer of the wire): the largest `|x|`, the excursions of each
+    /// level that started in it and the first step of each
+    /// ([`Level::ALL`] order, `u64::MAX` none), and its non-finite steps.
+    /// The counts are the plant's; this watch keeps their sum.
+    pub fn take_account(
+        &mut self,
+        max_abs_x: f64,
+        exits: [u32; 3],
+        first_exit: [u64; 3],
+        non_finite: u32,
+    ) {
+        // NaN never wins a max: a NaN state is counted in non_finite.
+        if max_abs_x > self.max_abs_x {
+            self.max_abs_x = max_abs_x;
+        }
+        self.non_finite_steps += u64::from(non_finite);
+        for (i, l) in self.levels[..self.count].iter_mut().enumerate() {
+            if exits[i] > 0 {
+                l.excursions += u64::from(exits[i]);
+                if first_exit[i] != u64::MAX {
+                    l.first_exit_step.get_or_insert(first_exit[i]);
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -307,6 +307,33 @@ impl TimingMonitor {
         self.first_over.map(|s| self.current.effect_step + s)
     }
 
+    /// The timing box with the interval in force as if it closed at `n`
+    /// (its period so far: the age less the delay).
+    pub fn open_box(&self, n: Tick) -> Option<TimingBox> {
+        let cur = self.current;
+        let b = self.timing_box();
+        if cur.k.is_none() {
+            return b;
+        }
+        let age = n.saturating_sub(cur.sample_step);
+        let delay = cur.effect_step.saturating_sub(cur.sample_step);
+        let period = age.saturating_sub(delay);
+        Some(match b {
+            None => TimingBox {
+                period_min: u64::MAX,
+                period_max: period,
+                delay_min: delay,
+                delay_max: delay,
+            },
+            Some(mut b) => {
+                b.period_max = b.period_max.max(period);
+                b.delay_min = b.delay_min.min(delay);
+                b.delay_max = b.delay_max.max(delay);
+                b
+            }
+        })
+    }
+
     /// Count the open interval as soon as its hold passed `tau*` at step
     /// `n`. Returns true the one time it does. Cheap: one comparison
     /// almost always.
@@ -383,6 +410,25 @@ impl TimingMonitor {
         let delay = effect_step.saturating_sub(sample_step);
         if delay > 0 {
             self.counts.delayed += 1;
+            // The hold in force was already noted past tau* while this
+            // command was in flight (sampled before): its delay is the
+            // cause, as `close` says of a long hold that ends with a late
+            // command. Sampled after, the period was long.
+            let cur = self.current;
+            if let Some(t) = self.theorem.filter(|t| {
+                self.open_counted
+                    && t.k == cur.k
+                    && t.component == Component::Period
+                    && t.at_step >= cur.effect_step
+                    && sample_step < t.at_step
+            }) {
+                self.theorem = Some(TheoremBreak {
+                    k: Some(k),
+                    component: Component::Delay,
+                    steps: delay,
+                    at_step: t.at_step,
+                });
+            }
             self.note_theorem(Some(k), Component::Delay, delay, effect_step);
         }
         let ended = Interval {
@@ -428,6 +474,35 @@ mod tests {
             tau: 138e-6,
             tau_star: Some(0.01 / 72.25),
         })
+    }
+
+    #[test]
+    fn a_hold_noted_open_past_tau_star_is_blamed_on_the_late_command_that_ends_it() {
+        // Command 0, sampled at 0, takes effect at 208 (> tau* = 138.41):
+        // the safe command's open hold passes tau* at 139, noted there.
+        let mut m = samg1();
+        assert_eq!(m.open_deadline(), Some(139));
+        assert!(m.check_open(139));
+        let t = m.theorem_break().unwrap();
+        assert_eq!(
+            (t.k, t.component, t.at_step),
+            (None, Component::Period, 139)
+        );
+        m.on_effect(0, 0, 208);
+        let t = m.theorem_break().unwrap();
+        assert_eq!(
+            (t.k, t.component, t.steps, t.at_step),
+            (Some(0), Component::Delay, 208, 139)
+        );
+        // Counted once, open.
+        assert_eq!(m.counts().over_tau_star, 1);
+        // A long period ended by an on-time command stays a period break.
+        let mut m = samg1();
+        m.on_effect(0, 0, 0);
+        assert!(m.check_open(139));
+        m.on_effect(1, 300, 301);
+        let t = m.theorem_break().unwrap();
+        assert_eq!((t.k, t.component), (Some(0), Component::Period));
     }
 
     #[test]
@@ -502,10 +577,12 @@ mod tests {
         let c = m.on_effect(1, 138, 993_238);
         assert!(c.over_tau_star);
         assert_eq!(m.counts().over_tau_star, 1);
+        // u_1 was sampled at 138, before the hold passed tau*: its delay
+        // is the cause, from step 139.
         let b = m.theorem_break().unwrap();
         assert_eq!(
             (b.k, b.component, b.at_step),
-            (Some(0), Component::Period, 139)
+            (Some(1), Component::Delay, 139)
         );
     }
 

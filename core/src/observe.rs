@@ -102,6 +102,12 @@ pub struct SincePublished {
     pub max: f64,
     /// First step each level (`Level::ALL` order) was left, `u64::MAX` none.
     pub first_exit: [Tick; 3],
+    /// The sliding variable at each first exit (0 none).
+    pub exit_x: [f64; 3],
+    /// Excursions of each level that started (saturating).
+    pub exits: [u32; 3],
+    /// Steps whose sliding variable was NaN or infinite (saturating).
+    pub non_finite: u32,
 }
 
 impl SincePublished {
@@ -110,6 +116,9 @@ impl SincePublished {
             min: f64::INFINITY,
             max: f64::NEG_INFINITY,
             first_exit: [u64::MAX; 3],
+            exit_x: [0.0; 3],
+            exits: [0; 3],
+            non_finite: 0,
         }
     }
 }
@@ -126,6 +135,7 @@ pub struct StepObserver {
     left: u8,
     left_at: Tick,
     since: SincePublished,
+    interval: SincePublished,
 }
 
 impl StepObserver {
@@ -141,6 +151,7 @@ impl StepObserver {
             left: 0,
             left_at: 0,
             since: SincePublished::empty(),
+            interval: SincePublished::empty(),
         }
     }
 
@@ -162,12 +173,26 @@ impl StepObserver {
         }
         self.since.min = self.since.min.min(x);
         self.since.max = self.since.max.max(x);
+        self.interval.min = self.interval.min.min(x);
+        self.interval.max = self.interval.max.max(x);
+        if !x.is_finite() {
+            self.since.non_finite = self.since.non_finite.saturating_add(1);
+            self.interval.non_finite = self.interval.non_finite.saturating_add(1);
+        }
         if left != 0 {
             self.left = left;
             self.left_at = n;
-            for (i, e) in self.since.first_exit.iter_mut().enumerate() {
-                if left & (1 << i) != 0 && *e == u64::MAX {
-                    *e = n;
+            for acc in [&mut self.since, &mut self.interval] {
+                for (i, e) in acc.first_exit.iter_mut().enumerate() {
+                    if left & (1 << i) != 0 && *e == u64::MAX {
+                        *e = n;
+                        acc.exit_x[i] = x;
+                    }
+                }
+                for (i, c) in acc.exits.iter_mut().enumerate() {
+                    if left & (1 << i) != 0 {
+                        *c = c.saturating_add(1);
+                    }
                 }
             }
         }
@@ -196,6 +221,13 @@ impl StepObserver {
     pub fn take_left(&mut self) -> Option<(u8, Tick)> {
         let l = core::mem::take(&mut self.left);
         (l != 0).then_some((l, self.left_at))
+    }
+
+    /// What happened since the last call (a command's interval closes);
+    /// starts over. Empty extremes (`min > max`) when no step was observed.
+    #[inline]
+    pub fn take_interval(&mut self) -> SincePublished {
+        core::mem::replace(&mut self.interval, SincePublished::empty())
     }
 
     /// The point of the partial last stride, at tick `n` with state `x`.

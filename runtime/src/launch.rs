@@ -112,6 +112,12 @@ pub struct LaunchOutcome {
     pub first_failure: Option<Role>,
     /// The run was interrupted (a signal to the launcher or to a process).
     pub interrupted: bool,
+    /// The run as tauguard's observer of the wire judged it (none when its
+    /// ports could not open: `observer_error` says why).
+    #[serde(skip)]
+    pub observed: Option<std::sync::Arc<crate::observer::Observed>>,
+    /// Why there is no observation.
+    pub observer_error: Option<String>,
 }
 
 impl LaunchOutcome {
@@ -210,6 +216,22 @@ pub fn launch_with_stop(
     let scenario = spec.dir.join("scenario.toml");
     crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
     let run = RunId::fresh(&scn.name);
+    // The observer's ports open before the processes start, so that
+    // nothing they publish is missed. It polls seldom (the feed is 4096
+    // deep), off the plant's core: a wake-up is a late step of the plant.
+    let observer_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let observer = crate::observer::spawn(
+        scn.clone(),
+        run.clone(),
+        match spec.mode {
+            Mode::Lockstep => crate::report::RunMode::Lockstep,
+            Mode::Realtime => crate::report::RunMode::Realtime,
+        },
+        scn.housekeeping_core(),
+        observer_done.clone(),
+        Duration::from_millis(50),
+    );
+    let _observer_stops = SetOnDrop(observer_done.clone());
     let start = Instant::now();
     let mut plant = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
     let mut controller = match spawn(Role::Controller, &spec.controller, &scenario, &run, spec) {
@@ -252,6 +274,15 @@ pub fn launch_with_stop(
             how: describe(role, &d.0, d.2),
         }
     };
+    observer_done.store(true, std::sync::atomic::Ordering::Release);
+    let (observed, observer_error) = match observer {
+        Ok(h) => match h.join() {
+            Ok(Some(o)) => (Some(std::sync::Arc::new(o)), None),
+            Ok(None) => (None, Some("the observer's ports closed".to_string())),
+            Err(_) => (None, Some("the observer panicked".to_string())),
+        },
+        Err(e) => (None, Some(e.to_string())),
+    };
     let first_failure = blame(first_failure, &done);
     let p = outcome(Role::Plant, &plant, done[0]);
     let c = outcome(Role::Controller, &controller, done[1]);
@@ -265,7 +296,18 @@ pub fn launch_with_stop(
         controller: c,
         first_failure,
         interrupted,
+        observed,
+        observer_error,
     })
+}
+
+/// Sets its flag when dropped: the observer stops on every way out.
+struct SetOnDrop(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Drop for SetOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, std::sync::atomic::Ordering::Release);
+    }
 }
 
 type Ended = (ExitStatus, f64, bool);
@@ -415,9 +457,20 @@ fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
         processes: None,
         plant: None,
         controller: None,
+        observer: None,
     };
     r.compose_line();
     r
+}
+
+/// Whether the observer's verdict is the plant side's: kind, first exit,
+/// premise breaks and timing box (the line may differ in wall timings).
+fn agrees(plant: &crate::report::Verdict, observer: &crate::report::Verdict) -> bool {
+    plant.kind == observer.kind
+        && plant.first_exit == observer.first_exit
+        && plant.theorem == observer.theorem
+        && plant.verified_region == observer.verified_region
+        && plant.timing_box == observer.timing_box
 }
 
 /// Gather the processes' reports into the run's `summary.json` and return
@@ -441,7 +494,35 @@ pub fn gather(
             None
         });
     let had_plant = plant.is_some();
-    let mut r = plant.unwrap_or_else(|| partial_report(scn, dir, mode));
+    let observed = outcome.observed.as_deref().filter(|o| o.feed.reports > 0);
+    // A plant side that records nothing (a driver in any language) is
+    // judged by the observer alone: its records become the run's.
+    let judged = !had_plant && observed.is_some() && !dir.join("samples.csv").exists();
+    let mut r = match (plant, observed) {
+        (Some(p), _) => p,
+        (None, Some(o)) if judged => {
+            o.result.rec.write(dir, &o.result.excursions)?;
+            let end = if o.ended {
+                crate::outcome::End::Completed
+            } else {
+                crate::outcome::End::Failed(crate::exit::Failure::new(
+                    exit::PEER_LOST,
+                    "the plant side's feed stopped before the run's end",
+                ))
+            };
+            crate::report::RunReport::from_loop(scn, &o.result, &end, None)
+        }
+        (None, _) => partial_report(scn, dir, mode),
+    };
+    r.observer = observed.map(|o| crate::report::ObserverSide {
+        verdict: o.result.verdict.kind,
+        judged,
+        agrees: (had_plant).then(|| agrees(&r.verdict, &o.result.verdict)),
+        feed: o.feed,
+    });
+    if let Some(e) = &outcome.observer_error {
+        r.summary.warnings.push(format!("no observer: {e}"));
+    }
     if !outcome.ok() && r.ending.failure.is_none() && r.ending.interrupted.is_none() {
         r.ending.failure = Some(format!("{}; {}", outcome.plant.how, outcome.controller.how));
     }

@@ -48,7 +48,10 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         overflow,
         scn.faults.any(),
     )
-    .map_err(io)?;
+    .map_err(io)?
+    .with_feed(crate::transport::feed::FeedPublisher::open(
+        &crate::transport::RunId::new(&args.run_id)?,
+    )?);
     let (pin, certificate, _rt_guard) = match mode {
         Mode::Realtime => {
             let (p, c, g) = shell::realtime_setup(scn.plant_core, &scn.plant_rt)?;
@@ -57,6 +60,7 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         Mode::Lockstep => (scn.plant_core.map(crate::timing::pin_to_core), None, None),
     };
     let mut lp = PlantLoop::new(scn, dev, rec)?;
+    lp.set_run_tag(crate::transport::msg::run_tag(&args.run_id));
     let start = Instant::now();
     let mut side = PlantSide {
         pin,

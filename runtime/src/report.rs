@@ -758,6 +758,25 @@ pub struct RunReport {
     pub controller: Option<ControllerSide>,
     /// When the plant died before its report: what its records hold.
     pub recorded: Option<Recorded>,
+    /// What tauguard's observer of the wire judged (launched runs).
+    #[serde(default)]
+    pub observer: Option<ObserverSide>,
+}
+
+/// What tauguard's observer judged from the plant side's feed and the
+/// commands, whoever wrote the plant side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObserverSide {
+    /// Its verdict.
+    pub verdict: VerdictKind,
+    /// Whether the run's report is the observer's (the plant side wrote
+    /// none, as a driver that records nothing).
+    pub judged: bool,
+    /// Whether it agrees with the plant side's own verdict (kind, first
+    /// exit, premise breaks and timing box); none when there was none.
+    pub agrees: Option<bool>,
+    /// What it counted of the wire.
+    pub feed: crate::observer::FeedCounts,
 }
 
 impl RunReport {
@@ -786,6 +805,7 @@ impl RunReport {
             plant,
             controller: None,
             recorded: None,
+            observer: None,
         };
         report.compose_line();
         report

@@ -17,16 +17,12 @@ use std::collections::VecDeque;
 use crate::exit::{self, Failure};
 use crate::faults::FaultPlan;
 use crate::invariance::{InvarianceWatch, Level};
+use crate::judge::{Seen, EXCURSIONS_KEPT};
 use crate::monitor::{TimingHistograms, TimingTables};
 use crate::plant::{Device, PlantError, PlantErrorKind, Tick};
 use crate::records::Records;
-use crate::report::{
-    Against, Counters, ExcursionCounts, PremiseBreak, RunMode, SampleStats, SetExit, Summary,
-    Verdict, VerdictInputs, Watchdog,
-};
-use crate::rows::{
-    Classification, ExcursionRow, FaultRow, SampleRecord, SampleRow, TimingRow, ViolationRow,
-};
+use crate::report::{Counters, ExcursionCounts, RunMode, SampleStats, Summary, Verdict, Watchdog};
+use crate::rows::{ExcursionRow, FaultRow, SampleRecord, SampleRow, TimingRow, ViolationRow};
 use crate::Scenario;
 use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
 use tauguard_core::observe::{StepObserver, TrajectoryPoint};
@@ -50,26 +46,6 @@ pub struct Pending {
     /// Controller publish to plant pick-up, ns (realtime; else 0).
     pub transport_ns: u64,
 }
-
-/// An excursion as the loop saw it; classified when the run is judged.
-#[derive(Debug, Clone, Copy)]
-struct Seen {
-    row: ExcursionRow,
-    /// The timing box when it happened (with the open interval).
-    timing_box: Option<TimingBox>,
-}
-
-/// Whether box `a` lies inside box `b`.
-fn inside(a: &TimingBox, b: &TimingBox) -> bool {
-    a.period_min >= b.period_min
-        && a.period_max <= b.period_max
-        && a.delay_min >= b.delay_min
-        && a.delay_max <= b.delay_max
-}
-
-/// At most this many excursions are kept for `excursions.csv`; the counts
-/// go on.
-const EXCURSIONS_KEPT: usize = 100_000;
 
 /// A device failure, as an exit code and a message, with its kind.
 pub fn device_failure<E: PlantError>(e: E) -> Failure {
@@ -115,9 +91,10 @@ pub struct PlantLoop<'s, D: Device, R: Records> {
     /// The watchdog.
     pub watchdog: Watchdog,
     safe: bool,
+    safe_in_interval: bool,
+    run_tag: u64,
     hist: TimingHistograms,
     seen: Vec<Seen>,
-    excursions: ExcursionCounts,
     /// (k, box) each time the timing box grew.
     box_history: Vec<(u64, TimingBox)>,
     plan: FaultPlan,
@@ -227,13 +204,19 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
                 ..Default::default()
             },
             safe: false,
+            safe_in_interval: false,
+            run_tag: 0,
             hist: TimingHistograms::default(),
             seen: Vec::new(),
-            excursions: ExcursionCounts::default(),
             box_history: Vec::new(),
             plan: scn.fault_plan(),
             divisions: scn.divisions(),
         })
+    }
+
+    /// The run's tag, carried by the monitor's feed.
+    pub fn set_run_tag(&mut self, tag: u64) {
+        self.run_tag = tag;
     }
 
     /// The current tick.
@@ -353,6 +336,32 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             self.rec
                 .timing(TimingRow::of(&i, h, hold_wall_ns, self.transport_ns));
         }
+        let since = self.obs.take_interval();
+        let mut flags = 0;
+        if i.cut() {
+            flags |= crate::transport::msg::FEED_CUT;
+        }
+        if std::mem::take(&mut self.safe_in_interval) {
+            flags |= crate::transport::msg::FEED_SAFE;
+        }
+        self.rec.interval(crate::transport::msg::IntervalReport {
+            layout_version: crate::transport::LAYOUT_VERSION,
+            flags,
+            k: i.cmd.k.unwrap_or(crate::transport::msg::NO_COMMAND),
+            sample_step: i.cmd.sample_step,
+            effect_step: i.cmd.effect_step,
+            end_step: i.end_step,
+            sigma_sampled: self.cur_x_sampled,
+            sigma_min: since.min,
+            sigma_max: since.max,
+            first_exit: since.first_exit,
+            exit_sigma: since.exit_x,
+            exits: since.exits,
+            non_finite: since.non_finite,
+            u: self.cur_u,
+            run_tag: self.run_tag,
+            sigma_end: self.x,
+        });
         self.hist.record(&c, h, hold_wall_ns);
         if c.over_tau_star {
             self.rec.violation(ViolationRow::of(&c, h, self.x));
@@ -437,6 +446,7 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             .hold_safe(self.scn.safe_command, self.n)
             .map_err(device_failure)?;
         self.safe = true;
+        self.safe_in_interval = true;
         self.u = self.scn.safe_command;
         self.obs.set_command(self.u);
         self.watchdog.engaged += 1;
@@ -489,52 +499,12 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
                 if left & (1 << i) == 0 {
                     continue;
                 }
-                let b = self.mon.timing_box();
-                let row = ExcursionRow {
-                    step,
-                    t: step as f64 * self.scn.plant.h,
-                    level: *level,
-                    x: self.x,
-                    classification: Classification::AssumptionBroken,
-                    open_hold_steps: self.mon.open_hold(step),
-                    open_age_steps: self.mon.open_age(step),
-                    theorem_break: self.mon.theorem_break().map(|t| (t.k, t.component)),
-                    period_max_steps: b.map_or(0, |b| b.period_max),
-                    delay_max_steps: b.map_or(0, |b| b.delay_max),
-                };
                 if self.seen.len() < EXCURSIONS_KEPT {
-                    self.seen.push(Seen {
-                        row,
-                        timing_box: self.open_box(step),
-                    });
+                    self.seen
+                        .push(Seen::at(&self.mon, self.scn.plant.h, step, *level, self.x));
                 }
             }
         }
-    }
-
-    /// The timing box with the open interval as if it closed at `n`.
-    fn open_box(&self, n: Tick) -> Option<TimingBox> {
-        let cur = self.mon.current();
-        let mut b = self.mon.timing_box();
-        if cur.k.is_some() {
-            let age = n.saturating_sub(cur.sample_step);
-            let delay = cur.effect_step.saturating_sub(cur.sample_step);
-            b = Some(match b {
-                None => TimingBox {
-                    period_min: u64::MAX,
-                    period_max: age.saturating_sub(delay),
-                    delay_min: delay,
-                    delay_max: delay,
-                },
-                Some(mut b) => {
-                    b.period_max = b.period_max.max(age.saturating_sub(delay));
-                    b.delay_min = b.delay_min.min(delay);
-                    b.delay_max = b.delay_max.max(delay);
-                    b
-                }
-            });
-        }
-        b
     }
 
     /// Advance to `end` (the next tick the schedule needs), applying the
@@ -546,7 +516,11 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             if self.n >= end {
                 return Ok(());
             }
+            // Stop where the hold in force passes tau*, so the break is
+            // noted at its own step whatever the schedule (the observer of
+            // the wire notes it there too).
             let to = self.next_due().map_or(end, |d| d.min(end));
+            let to = self.mon.open_deadline().map_or(to, |d| d.min(to));
             self.run_to(to)?;
         }
     }
@@ -559,8 +533,6 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
         wall_seconds: f64,
         premise: &crate::premise::Premise,
     ) -> LoopResult<R> {
-        let verifier = premise.region.as_deref();
-        let h = self.scn.plant.h;
         let n = self.n;
         let x = self.x;
         if let Some(p) = self.obs.flush(n, x) {
@@ -575,49 +547,6 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
         };
         self.close(c, wall);
 
-        // The region: the box only grows, so the first box of the history
-        // the region does not contain splits it in two; a box inside the
-        // last verified one is verified, one holding the first unverified
-        // one is not (the region is a down-set of boxes), and only the rest
-        // is asked.
-        let final_box = self.mon.timing_box();
-        let split = match (verifier, final_box) {
-            (Some(v), Some(b)) if !v(&b) => Some(self.box_history.partition_point(|(_, b)| v(b))),
-            _ => None,
-        };
-        let last_ok = split
-            .and_then(|i| i.checked_sub(1))
-            .map(|i| self.box_history[i].1);
-        let first_bad = split.and_then(|i| self.box_history.get(i)).map(|e| e.1);
-        let verified = |b: &Option<TimingBox>| match (verifier, b) {
-            (Some(v), Some(b)) => {
-                if split.is_none() || last_ok.is_some_and(|ok| inside(b, &ok)) {
-                    true
-                } else if first_bad.is_some_and(|bad| inside(&bad, b)) {
-                    false
-                } else {
-                    v(b)
-                }
-            }
-            _ => false,
-        };
-        // The theorem covers a run only where its tau* is sufficient.
-        let tau_star_known = self.scn.tau_star().is_some() && premise.theorem_sufficient;
-        let mut excursions = Vec::with_capacity(self.seen.len());
-        for s in &self.seen {
-            let mut row = s.row;
-            let inside_theorem = tau_star_known && row.theorem_break.is_none();
-            row.classification = if inside_theorem || verified(&s.timing_box) {
-                Classification::ModelError
-            } else {
-                Classification::AssumptionBroken
-            };
-            match row.classification {
-                Classification::AssumptionBroken => self.excursions.assumption_broken += 1,
-                Classification::ModelError => self.excursions.model_error += 1,
-            }
-            excursions.push(row);
-        }
         let summary = self.stats.summarize(
             self.scn,
             mode,
@@ -627,66 +556,25 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             n,
             wall_seconds,
         );
-        // The first exit: the outermost set left, at its first exit step.
-        let first = excursions
-            .iter()
-            .min_by_key(|e| (e.level as u8, e.step))
-            .copied();
-        let region_break = match (verifier, split) {
-            (Some(v), Some(i)) => self.box_history.get(i).map(|&(k, b)| {
-                // The delay broke it when the same periods with the delays
-                // before it (none, at first) are verified.
-                let before = last_ok.map_or((0, 0), |p| (p.delay_min, p.delay_max));
-                let same_periods = TimingBox {
-                    delay_min: before.0.min(b.delay_min),
-                    delay_max: before.1.min(b.delay_max),
-                    ..b
-                };
-                let (component, steps) = if v(&same_periods) {
-                    (crate::rows::Component::Delay, b.delay_max)
-                } else {
-                    (crate::rows::Component::Period, b.period_max)
-                };
-                PremiseBreak {
-                    against: Against::VerifiedRegion,
-                    k: Some(k),
-                    component,
-                    steps,
-                    seconds: steps as f64 * h,
-                }
-            }),
-            _ => None,
-        };
-        let verdict = Verdict::judge(VerdictInputs {
-            summary: &summary,
-            first_exit: first.map(|e| SetExit {
-                level: e.level,
-                step: e.step,
-                t: e.t,
-            }),
-            first_exit_assumption_broken: first
-                .is_some_and(|e| e.classification == Classification::AssumptionBroken),
-            theorem: self
-                .mon
-                .theorem_break()
-                .map(|b| PremiseBreak::theorem(b, h)),
-            verified_region: region_break,
-            region_known: verifier.is_some(),
-            theorem_sufficient: premise.theorem_sufficient,
-            timing_box: final_box,
-            h,
-        });
+        let j = crate::judge::judge(
+            self.scn,
+            premise,
+            &self.mon,
+            &self.box_history,
+            &self.seen,
+            &summary,
+        );
         let timing = self
             .hist
             .tables(self.mon.counts(), self.counters.superseded);
         LoopResult {
             rec: self.rec,
             summary,
-            verdict,
+            verdict: j.verdict,
             timing,
             hist: self.hist,
-            excursions,
-            excursion_counts: self.excursions,
+            excursions: j.excursions,
+            excursion_counts: j.counts,
             counters: self.counters,
             watchdog: self.watchdog,
             end_step: n,

@@ -29,6 +29,11 @@ pub trait Records {
     fn trajectory(&mut self, p: TrajectoryPoint);
     /// A fault injected (`faults.csv`).
     fn fault(&mut self, r: FaultRow);
+    /// A command's interval closed: what the monitor's feed carries.
+    /// Default: nothing.
+    fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
+        let _ = r;
+    }
 }
 
 /// Every row, kept in memory.
@@ -44,6 +49,8 @@ pub struct MemoryRecords {
     pub trajectory: Vec<TrajectoryPoint>,
     /// `faults.csv`.
     pub faults: Vec<FaultRow>,
+    /// The monitor's feed, when asked for ([`MemoryRecords::keeping_feed`]).
+    pub feed: Option<Vec<crate::transport::msg::IntervalReport>>,
 }
 
 impl Records for MemoryRecords {
@@ -62,9 +69,22 @@ impl Records for MemoryRecords {
     fn fault(&mut self, r: FaultRow) {
         self.faults.push(r);
     }
+    fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
+        if let Some(f) = &mut self.feed {
+            f.push(r);
+        }
+    }
 }
 
 impl MemoryRecords {
+    /// Records that keep the monitor's feed too (one report per command).
+    pub fn keeping_feed() -> Self {
+        MemoryRecords {
+            feed: Some(Vec::new()),
+            ..Default::default()
+        }
+    }
+
     /// Write the files a [`FileRecords`] would have written, atomically.
     pub fn write(&self, dir: &Path, excursions: &[ExcursionRow]) -> io::Result<()> {
         use crate::rows::csv;
@@ -100,6 +120,8 @@ impl MemoryRecords {
 
 /// Rows streamed into a run folder by writer threads.
 pub struct FileRecords {
+    feed: Option<crate::transport::feed::FeedPublisher>,
+    feed_errors: u64,
     samples: Recorder<SampleRow>,
     timing: Recorder<TimingRow>,
     violations: Recorder<ViolationRow>,
@@ -121,6 +143,8 @@ impl FileRecords {
         faults: bool,
     ) -> io::Result<FileRecords> {
         Ok(FileRecords {
+            feed: None,
+            feed_errors: 0,
             samples: Recorder::spawn(&dir.join("samples.csv"), 1 << 16, core, overflow)?,
             timing: Recorder::spawn(&dir.join("timing.csv"), 1 << 16, core, overflow)?,
             violations: Recorder::spawn(&dir.join("violations.csv"), 1 << 14, core, overflow)?,
@@ -136,6 +160,17 @@ impl FileRecords {
                 None
             },
         })
+    }
+
+    /// Publish every closed interval on the monitor's feed too.
+    pub fn with_feed(mut self, feed: crate::transport::feed::FeedPublisher) -> Self {
+        self.feed = Some(feed);
+        self
+    }
+
+    /// Reports the feed could not publish.
+    pub fn feed_errors(&self) -> u64 {
+        self.feed_errors
     }
 
     /// Stop the writers, wait until every row is on disk, and write
@@ -174,6 +209,13 @@ impl Records for FileRecords {
     fn fault(&mut self, r: FaultRow) {
         if let Some(f) = &mut self.faults {
             f.push(r);
+        }
+    }
+    fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
+        if let Some(f) = &self.feed {
+            if f.send(r).is_err() {
+                self.feed_errors += 1;
+            }
         }
     }
 }

@@ -6,6 +6,7 @@
 //! runs and tests never collide. Stale resources of dead processes are
 //! removed when a side starts. Nothing here waits without a timeout.
 
+pub mod feed;
 pub mod msg;
 
 use std::time::{Duration, Instant};
@@ -164,6 +165,12 @@ impl Versioned for PlantState {
     }
 }
 
+impl Versioned for msg::IntervalReport {
+    fn layout_version(&self) -> u32 {
+        self.layout_version
+    }
+}
+
 impl Versioned for ControlCommand {
     fn layout_version(&self) -> u32 {
         self.layout_version
@@ -199,7 +206,7 @@ pub fn cleanup_dead_nodes() -> usize {
 
 /// Open (or create) one of the run's services with the settings both sides
 /// share. The only place those settings are written.
-fn service<T: Versioned>(
+pub(crate) fn service<T: Versioned>(
     node: &Node<ipc::Service>,
     run: &RunId,
     channel: &'static str,
@@ -258,20 +265,25 @@ pub type PlantLink = Link<PlantState, ControlCommand>;
 /// The controller side: publishes [`ControlCommand`], receives [`PlantState`].
 pub type ControllerLink = Link<ControlCommand, PlantState>;
 
+/// A node of this process in `role`.
+pub(crate) fn node(role: &str) -> Result<Node<ipc::Service>, ChannelError> {
+    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config())
+        // tauguard handles SIGINT/SIGTERM itself.
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|_| ChannelError::Node)
+}
+
 fn open_link<Out: Versioned, In: Versioned>(
     run: &RunId,
     role: &str,
     out_name: &'static str,
     in_name: &'static str,
 ) -> Result<Link<Out, In>, ChannelError> {
-    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&config())
-        // tauguard handles SIGINT/SIGTERM itself.
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|_| ChannelError::Node)?;
+    let node = node(role)?;
     let out_svc = service::<Out>(&node, run, out_name)?;
     let in_svc = service::<In>(&node, run, in_name)?;
     let publisher = out_svc

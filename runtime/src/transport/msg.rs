@@ -134,6 +134,60 @@ pub struct ControlCommand {
     pub run_tag: u64,
 }
 
+/// `IntervalReport::flags`: the run ended while the command was in force
+/// (`end_step` is the end of the run).
+pub const FEED_CUT: u32 = 1;
+/// `IntervalReport::flags`: the watchdog's safe command took over during the
+/// interval.
+pub const FEED_SAFE: u32 = 2;
+
+/// What the monitor needs of one command's interval, published by the plant
+/// side on the run's feed service (`tauguard/<ID>/feed`) when the next
+/// command takes effect (or the run ends): the plant's own account of when
+/// the command acted and what the sliding variable did meanwhile, so that
+/// tauguard's observer judges any plant, whoever wrote it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("tauguard::IntervalReport")]
+pub struct IntervalReport {
+    /// Must equal [`LAYOUT_VERSION`].
+    pub layout_version: u32,
+    /// [`FEED_CUT`], [`FEED_SAFE`].
+    pub flags: u32,
+    /// The command's sample index; [`NO_COMMAND`] for the safe command in
+    /// force from tick 0 until the first command.
+    pub k: u64,
+    /// The tick of the state it was computed from (its `state_step` echo).
+    pub sample_step: u64,
+    /// The tick it took effect.
+    pub effect_step: u64,
+    /// The tick the next command took effect (or the run ended).
+    pub end_step: u64,
+    /// The sampled sliding variable it was computed from.
+    pub sigma_sampled: f64,
+    /// The smallest sliding variable over the ticks `(effect, end]`.
+    pub sigma_min: f64,
+    /// The largest.
+    pub sigma_max: f64,
+    /// The first tick in `(effect, end]` at which the barrier, Div 3 u Div 4
+    /// and Div 4 were left, [`NO_COMMAND`] none.
+    pub first_exit: [u64; 3],
+    /// The sliding variable at each of those first exits (0 none).
+    pub exit_sigma: [f64; 3],
+    /// How many excursions of each of those sets started in `(effect, end]`
+    /// (a step outside after a step inside, once the set was entered by a
+    /// sample, as docs/HARDWARE.md defines it).
+    pub exits: [u32; 3],
+    /// Ticks in `(effect, end]` whose sliding variable was NaN or infinite.
+    pub non_finite: u32,
+    /// The command.
+    pub u: f64,
+    /// The run's tag ([`run_tag`]).
+    pub run_tag: u64,
+    /// The sliding variable at `end_step`.
+    pub sigma_end: f64,
+}
+
 /// The tag of a run id carried by every command (FNV-1a, 64 bit).
 pub fn run_tag(run_id: &str) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -253,6 +307,27 @@ mod tests {
                 offset_of!(ControlCommand, run_tag),
             ],
             [4, 8, 16, 24, 32, 40, 48, 56, 64]
+        );
+        assert_eq!(size_of::<IntervalReport>(), 152);
+        assert_eq!(
+            [
+                offset_of!(IntervalReport, flags),
+                offset_of!(IntervalReport, k),
+                offset_of!(IntervalReport, sample_step),
+                offset_of!(IntervalReport, effect_step),
+                offset_of!(IntervalReport, end_step),
+                offset_of!(IntervalReport, sigma_sampled),
+                offset_of!(IntervalReport, sigma_min),
+                offset_of!(IntervalReport, sigma_max),
+                offset_of!(IntervalReport, first_exit),
+                offset_of!(IntervalReport, exit_sigma),
+                offset_of!(IntervalReport, exits),
+                offset_of!(IntervalReport, non_finite),
+                offset_of!(IntervalReport, u),
+                offset_of!(IntervalReport, run_tag),
+                offset_of!(IntervalReport, sigma_end),
+            ],
+            [4, 8, 16, 24, 32, 40, 48, 56, 64, 88, 112, 124, 128, 136, 144]
         );
         assert_ne!(run_tag("a"), run_tag("b"));
         assert_eq!(run_tag("tauguard"), run_tag("tauguard"));

@@ -1,0 +1,175 @@
+//! The judgement of a run from what its monitor saw: every excursion
+//! classified against the theorem and the verified region, and the verdict.
+//! Written once, for the plant loop and for the observer of the wire.
+
+use crate::invariance::Level;
+use crate::premise::Premise;
+use crate::report::{
+    Against, ExcursionCounts, PremiseBreak, SetExit, Summary, Verdict, VerdictInputs,
+};
+use crate::rows::{Classification, Component, ExcursionRow};
+use crate::Scenario;
+use tauguard_core::monitor::{TimingBox, TimingMonitor};
+
+/// At most this many excursions are kept for `excursions.csv`; the counts
+/// go on.
+pub const EXCURSIONS_KEPT: usize = 100_000;
+
+/// An excursion as the monitor saw it when it started; classified when the
+/// run is judged.
+#[derive(Debug, Clone, Copy)]
+pub struct Seen {
+    /// The row, not yet classified.
+    pub row: ExcursionRow,
+    /// The timing box then, the interval in force included.
+    pub timing_box: Option<TimingBox>,
+}
+
+impl Seen {
+    /// The excursion of `level` starting at `step` with sliding variable
+    /// `x`, as `mon` stands at that step.
+    pub fn at(mon: &TimingMonitor, h: f64, step: u64, level: Level, x: f64) -> Seen {
+        let b = mon.timing_box();
+        Seen {
+            row: ExcursionRow {
+                step,
+                t: step as f64 * h,
+                level,
+                x,
+                classification: Classification::AssumptionBroken,
+                open_hold_steps: mon.open_hold(step),
+                open_age_steps: mon.open_age(step),
+                theorem_break: mon.theorem_break().map(|t| (t.k, t.component)),
+                period_max_steps: b.map_or(0, |b| b.period_max),
+                delay_max_steps: b.map_or(0, |b| b.delay_max),
+            },
+            timing_box: mon.open_box(step),
+        }
+    }
+}
+
+/// Whether box `a` lies inside box `b`.
+fn inside(a: &TimingBox, b: &TimingBox) -> bool {
+    a.period_min >= b.period_min
+        && a.period_max <= b.period_max
+        && a.delay_min >= b.delay_min
+        && a.delay_max <= b.delay_max
+}
+
+/// What the judgement gives.
+pub struct Judgement {
+    /// The excursions, classified.
+    pub excursions: Vec<ExcursionRow>,
+    /// Their counts by classification.
+    pub counts: ExcursionCounts,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// Judge a finished run: `mon` closed its last interval, `box_history` is
+/// (k, box) each time the timing box grew, `seen` the excursions in order.
+pub fn judge(
+    scn: &Scenario,
+    premise: &Premise,
+    mon: &TimingMonitor,
+    box_history: &[(u64, TimingBox)],
+    seen: &[Seen],
+    summary: &Summary,
+) -> Judgement {
+    let verifier = premise.region.as_deref();
+    let h = scn.plant.h;
+    // The region: the box only grows, so the first box of the history the
+    // region does not contain splits it in two; a box inside the last
+    // verified one is verified, one holding the first unverified one is not
+    // (the region is a down-set of boxes), and only the rest is asked.
+    let final_box = mon.timing_box();
+    let split = match (verifier, final_box) {
+        (Some(v), Some(b)) if !v(&b) => Some(box_history.partition_point(|(_, b)| v(b))),
+        _ => None,
+    };
+    let last_ok = split
+        .and_then(|i| i.checked_sub(1))
+        .map(|i| box_history[i].1);
+    let first_bad = split.and_then(|i| box_history.get(i)).map(|e| e.1);
+    let verified = |b: &Option<TimingBox>| match (verifier, b) {
+        (Some(v), Some(b)) => {
+            if split.is_none() || last_ok.is_some_and(|ok| inside(b, &ok)) {
+                true
+            } else if first_bad.is_some_and(|bad| inside(&bad, b)) {
+                false
+            } else {
+                v(b)
+            }
+        }
+        _ => false,
+    };
+    // The theorem covers a run only where its tau* is sufficient.
+    let tau_star_known = scn.tau_star().is_some() && premise.theorem_sufficient;
+    let mut counts = ExcursionCounts::default();
+    let mut excursions = Vec::with_capacity(seen.len());
+    for s in seen {
+        let mut row = s.row;
+        let inside_theorem = tau_star_known && row.theorem_break.is_none();
+        row.classification = if inside_theorem || verified(&s.timing_box) {
+            Classification::ModelError
+        } else {
+            Classification::AssumptionBroken
+        };
+        match row.classification {
+            Classification::AssumptionBroken => counts.assumption_broken += 1,
+            Classification::ModelError => counts.model_error += 1,
+        }
+        excursions.push(row);
+    }
+    // The first exit: the outermost set left, at its first exit step.
+    let first = excursions
+        .iter()
+        .min_by_key(|e| (e.level as u8, e.step))
+        .copied();
+    let region_break = match (verifier, split) {
+        (Some(v), Some(i)) => box_history.get(i).map(|&(k, b)| {
+            // The delay broke it when the same periods with the delays
+            // before it (none, at first) are verified.
+            let before = last_ok.map_or((0, 0), |p| (p.delay_min, p.delay_max));
+            let same_periods = TimingBox {
+                delay_min: before.0.min(b.delay_min),
+                delay_max: before.1.min(b.delay_max),
+                ..b
+            };
+            let (component, steps) = if v(&same_periods) {
+                (Component::Delay, b.delay_max)
+            } else {
+                (Component::Period, b.period_max)
+            };
+            PremiseBreak {
+                against: Against::VerifiedRegion,
+                k: Some(k),
+                component,
+                steps,
+                seconds: steps as f64 * h,
+            }
+        }),
+        _ => None,
+    };
+    let verdict = Verdict::judge(VerdictInputs {
+        summary,
+        first_exit: first.map(|e| SetExit {
+            level: e.level,
+            step: e.step,
+            t: e.t,
+        }),
+        first_exit_assumption_broken: first
+            .is_some_and(|e| e.classification == Classification::AssumptionBroken),
+        theorem: mon.theorem_break().map(|b| PremiseBreak::theorem(b, h)),
+        verified_region: region_break,
+        region_known: verifier.is_some(),
+        theorem_sufficient: premise.theorem_sufficient,
+        timing_box: final_box,
+        h,
+    });
+    Judgement {
+        excursions,
+        counts,
+        verdict,
+    }
+}

@@ -1,0 +1,519 @@
+//! tauguard's observer: the monitor of a run computed from the wire alone
+//! (the plant side's feed of closed intervals, and the commands), so that a
+//! plant or controller written in any language is judged by tauguard, never
+//! by itself. It runs in the launcher.
+//!
+//! It calls the same timing monitor in the same order as the plant loop
+//! (every command's effect, the step a hold passes tau*, the first step of
+//! each set left in an interval, the end), so its samples, timing and
+//! violations rows, holds and verdict are the plant loop's exactly. It sees
+//! the first excursion of each set per interval, with the count of the
+//! others: `excursions.csv` holds those first ones.
+
+use crate::invariance::{InvarianceWatch, Level};
+use crate::judge::{Seen, EXCURSIONS_KEPT};
+use crate::monitor::TimingHistograms;
+use crate::plant_loop::LoopResult;
+use crate::premise::Premise;
+use crate::records::{MemoryRecords, Records};
+use crate::report::{Counters, RunMode, SampleStats, Watchdog};
+use crate::rows::{SampleRecord, SampleRow, TimingRow, ViolationRow};
+use crate::transport::feed::ObserverPorts;
+use crate::transport::msg::{self, IntervalReport, NO_COMMAND};
+use crate::Scenario;
+use serde::{Deserialize, Serialize};
+use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
+
+/// What the observer counted of the wire itself.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FeedCounts {
+    /// Interval reports of this run taken.
+    pub reports: u64,
+    /// Reports that did not start where the previous one ended (reports
+    /// lost on the feed, or a plant side that does not report every
+    /// command's interval).
+    pub gaps: u64,
+    /// Reports of another run, refused.
+    pub foreign: u64,
+    /// Reports after the last one (the plant side said the run ended).
+    pub after_end: u64,
+    /// Commands of this run seen on the command service.
+    pub commands: u64,
+    /// Commands of another run seen there.
+    pub foreign_commands: u64,
+    /// Commands that were not finite.
+    pub non_finite_commands: u64,
+    /// Intervals in which the watchdog's safe command took over.
+    pub watchdog_intervals: u64,
+}
+
+/// The observer of one run.
+pub struct Observer<'s> {
+    scn: &'s Scenario,
+    tag: u64,
+    mon: TimingMonitor,
+    watch: InvarianceWatch,
+    stats: SampleStats,
+    rec: MemoryRecords,
+    hist: TimingHistograms,
+    seen: Vec<Seen>,
+    box_history: Vec<(u64, TimingBox)>,
+    /// The report of the interval in force in the monitor.
+    current: Option<IntervalReport>,
+    feed: FeedCounts,
+    ended: bool,
+    divisions: Option<crate::theory::Divisions>,
+}
+
+impl<'s> Observer<'s> {
+    /// An observer of `scn`'s run `run_id`.
+    pub fn new(scn: &'s Scenario, run_id: &str) -> Self {
+        Observer {
+            scn,
+            tag: msg::run_tag(run_id),
+            mon: TimingMonitor::new(Limits {
+                h: scn.plant.h,
+                tau: scn.tau,
+                tau_star: scn.tau_star(),
+            }),
+            watch: InvarianceWatch::new(scn.eps, scn.divisions()),
+            stats: SampleStats::new(scn),
+            rec: MemoryRecords::default(),
+            hist: TimingHistograms::default(),
+            seen: Vec::new(),
+            box_history: Vec::new(),
+            current: None,
+            feed: FeedCounts::default(),
+            ended: false,
+            divisions: scn.divisions(),
+        }
+    }
+
+    /// Whether the plant side said the run ended (its last report came).
+    pub fn ended(&self) -> bool {
+        self.ended
+    }
+
+    /// Whether any report of this run came.
+    pub fn saw_run(&self) -> bool {
+        self.feed.reports > 0
+    }
+
+    /// What it counted of the wire.
+    pub fn feed(&self) -> FeedCounts {
+        self.feed
+    }
+
+    /// Take whatever is waiting on the ports; returns whether anything was.
+    pub fn poll(&mut self, ports: &ObserverPorts) -> bool {
+        let mut any = false;
+        while let Ok(Some(c)) = ports.try_command() {
+            any = true;
+            if c.flags & msg::CMD_FINAL != 0 {
+                // The controller's goodbye, not a command.
+            } else if c.run_tag != self.tag {
+                self.feed.foreign_commands += 1;
+            } else {
+                self.feed.commands += 1;
+                self.feed.non_finite_commands += u64::from(!c.u.is_finite());
+            }
+        }
+        loop {
+            match ports.try_report() {
+                Ok(Some(r)) => {
+                    any = true;
+                    self.report(&r);
+                }
+                // A report of another layout: counted as foreign, never read.
+                Err(crate::transport::ChannelError::LayoutVersion { .. }) => {
+                    any = true;
+                    self.feed.foreign += 1;
+                }
+                _ => break,
+            }
+        }
+        any
+    }
+
+    /// One closed interval, in the order the plant side published them.
+    pub fn report(&mut self, r: &IntervalReport) {
+        if r.run_tag != self.tag {
+            self.feed.foreign += 1;
+            return;
+        }
+        if self.ended {
+            self.feed.after_end += 1;
+            return;
+        }
+        let h = self.scn.plant.h;
+        let expected_start = self.current.map_or(0, |c| c.end_step);
+        if r.effect_step != expected_start {
+            self.feed.gaps += 1;
+        }
+        self.feed.reports += 1;
+        if r.flags & msg::FEED_SAFE != 0 {
+            self.feed.watchdog_intervals += 1;
+        }
+        if r.k == NO_COMMAND {
+            // The safe command from tick 0: the initial state arms the sets,
+            // as sample 0 does in the plant loop.
+            self.watch.on_sample(0, 0.0, r.sigma_sampled);
+        } else {
+            let c = self.mon.on_effect(r.k, r.sample_step, r.effect_step);
+            self.closed(c);
+            self.watch
+                .on_sample(r.k, r.sample_step as f64 * h, r.sigma_sampled);
+        }
+        self.current = Some(*r);
+        self.events(r);
+        let max_abs = if r.sigma_min <= r.sigma_max {
+            r.sigma_min.abs().max(r.sigma_max.abs())
+        } else {
+            0.0
+        };
+        self.watch
+            .take_account(max_abs, r.exits, r.first_exit, r.non_finite);
+        // The trajectory: one envelope point per interval.
+        self.rec
+            .trajectory(tauguard_core::observe::TrajectoryPoint {
+                t: r.end_step as f64 * h,
+                x: r.sigma_end,
+                x_min: r.sigma_min.min(r.sigma_end),
+                x_max: r.sigma_max.max(r.sigma_end),
+                u: r.u,
+            });
+        if r.flags & msg::FEED_CUT != 0 {
+            self.mon.check_open(r.end_step);
+            let c = self.mon.on_end(r.end_step);
+            self.closed(c);
+            self.ended = true;
+        }
+    }
+
+    /// What happened inside the interval of `r`, in step order: the step
+    /// its hold passed tau* and the first exit of each set.
+    fn events(&mut self, r: &IntervalReport) {
+        let h = self.scn.plant.h;
+        let mut exits: Vec<(u64, usize)> = (0..Level::ALL.len())
+            .filter(|&i| r.first_exit[i] != NO_COMMAND && r.first_exit[i] <= r.end_step)
+            .map(|i| (r.first_exit[i], i))
+            .collect();
+        exits.sort_unstable();
+        // Before the next command took effect: at its effect step the close
+        // counts a long hold itself (and the next command's delay first).
+        let last_open = if r.flags & msg::FEED_CUT != 0 {
+            r.end_step
+        } else {
+            r.end_step.saturating_sub(1)
+        };
+        for (step, i) in exits {
+            // The plant loop stops where the hold passes tau* and notes it
+            // there, and notes it before an exit at that step.
+            if let Some(d) = self.mon.open_deadline().filter(|&d| d <= step) {
+                self.mon.check_open(d);
+            }
+            if self.seen.len() < EXCURSIONS_KEPT {
+                self.seen
+                    .push(Seen::at(&self.mon, h, step, Level::ALL[i], r.exit_sigma[i]));
+            }
+        }
+        if let Some(d) = self.mon.open_deadline() {
+            if d <= last_open {
+                self.mon.check_open(d);
+            }
+        }
+    }
+
+    /// Record the interval `c` closed (the one of [`Self::current`] before
+    /// the newest report).
+    fn closed(&mut self, c: Closed) {
+        let h = self.scn.plant.h;
+        let i = c.interval;
+        let Some(prev) = self.current else {
+            return;
+        };
+        if let Some(k) = i.cmd.k {
+            let r = SampleRecord {
+                k,
+                t: i.cmd.sample_step as f64 * h,
+                x: prev.sigma_sampled,
+                u: prev.u,
+                steps: i.hold(),
+            };
+            self.stats.add(&r);
+            self.rec.sample(SampleRow(
+                r,
+                self.divisions.map(|d| d.classify(r.x).number()),
+            ));
+            self.rec.timing(TimingRow::of(&i, h, 0, 0));
+        }
+        self.hist.record(&c, h, 0);
+        if c.over_tau_star {
+            self.rec.violation(ViolationRow::of(&c, h, prev.sigma_end));
+        }
+        if let (Some(b), Some(k)) = (c.box_grew, i.cmd.k) {
+            self.box_history.push((k, b));
+        }
+    }
+
+    /// Judge the run as the wire showed it; `wall_seconds` is the run's.
+    pub fn finish(
+        self,
+        mode: RunMode,
+        wall_seconds: f64,
+        premise: &Premise,
+    ) -> (LoopResult<MemoryRecords>, FeedCounts) {
+        let end_step = self.current.map_or(0, |c| c.end_step);
+        let final_x = self.current.map_or(f64::NAN, |c| c.sigma_end);
+        let summary = self.stats.summarize(
+            self.scn,
+            mode,
+            &self.watch,
+            self.mon.counts(),
+            final_x,
+            end_step,
+            wall_seconds,
+        );
+        let j = crate::judge::judge(
+            self.scn,
+            premise,
+            &self.mon,
+            &self.box_history,
+            &self.seen,
+            &summary,
+        );
+        let timing = self.hist.tables(self.mon.counts(), 0);
+        let counters = Counters {
+            non_finite_commands: self.feed.non_finite_commands,
+            foreign_commands: self.feed.foreign_commands,
+            ..Counters::default()
+        };
+        (
+            LoopResult {
+                rec: self.rec,
+                summary,
+                verdict: j.verdict,
+                timing,
+                hist: self.hist,
+                excursions: j.excursions,
+                excursion_counts: j.counts,
+                counters,
+                watchdog: Watchdog {
+                    periods: self.scn.watchdog_periods,
+                    safe_command: self.scn.safe_command,
+                    ..Default::default()
+                },
+                end_step,
+            },
+            self.feed,
+        )
+    }
+}
+
+/// A run as the observer judged it.
+pub struct Observed {
+    /// Its result, as a plant loop's.
+    pub result: LoopResult<MemoryRecords>,
+    /// What it counted of the wire.
+    pub feed: FeedCounts,
+    /// Whether the plant side said the run ended.
+    pub ended: bool,
+}
+
+impl std::fmt::Debug for Observed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Observed")
+            .field("verdict", &self.result.verdict.kind)
+            .field("feed", &self.feed)
+            .field("ended", &self.ended)
+            .finish()
+    }
+}
+
+/// Take what waits on `ports` every `every` until `done` is set (both
+/// processes ended), then what is left.
+pub fn watch(
+    obs: &mut Observer<'_>,
+    ports: &ObserverPorts,
+    done: &std::sync::atomic::AtomicBool,
+    every: std::time::Duration,
+) {
+    use std::sync::atomic::Ordering;
+    while !done.load(Ordering::Acquire) {
+        obs.poll(ports);
+        std::thread::sleep(every);
+    }
+    obs.poll(ports);
+}
+
+/// Start the observer of `run` on a thread of its own (pinned to `core`):
+/// its ports are open when this returns, so that nothing the processes
+/// publish is missed. It takes the wire every `every` until `done` is set,
+/// then judges the run against `scn`'s premise.
+pub fn spawn(
+    scn: Scenario,
+    run: crate::transport::RunId,
+    mode: RunMode,
+    core: Option<usize>,
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    every: std::time::Duration,
+) -> Result<std::thread::JoinHandle<Option<Observed>>, crate::transport::ChannelError> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let handle = std::thread::Builder::new()
+        .name("tauguard-observer".into())
+        .spawn(move || {
+            if let Some(c) = core {
+                crate::timing::pin_to_core(c);
+            }
+            let start = std::time::Instant::now();
+            // iceoryx2's ports stay on the thread that opened them.
+            let ports = match ObserverPorts::open(&run) {
+                Ok(p) => {
+                    let _ = ready_tx.send(Ok(()));
+                    p
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return None;
+                }
+            };
+            let mut obs = Observer::new(&scn, run.as_str());
+            watch(&mut obs, &ports, &done, every);
+            let ended = obs.ended();
+            let premise = Premise::of(&scn);
+            let (result, feed) = obs.finish(mode, start.elapsed().as_secs_f64(), &premise);
+            Some(Observed {
+                result,
+                feed,
+                ended,
+            })
+        })
+        .map_err(|_| crate::transport::ChannelError::Node)?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(handle),
+        Ok(Err(e)) => {
+            let _ = handle.join();
+            Err(e)
+        }
+        Err(_) => Err(crate::transport::ChannelError::Node),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The observer of the wire against the plant loop itself: fed the
+    //! reports a loop published, it must judge the run as the loop did.
+
+    use super::*;
+    use crate::control::Law;
+    use crate::engine::sim_device;
+    use crate::plant_loop::sampled::{run_periodic, InProcess};
+    use crate::plant_loop::PlantLoop;
+    use crate::stop::StopFlag;
+
+    /// `name` cut to about `steps` plant steps, with `extra` appended.
+    fn scenario(name: &str, steps: f64, extra: &str) -> Scenario {
+        let text = crate::scenario::BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .unwrap()
+            .1;
+        let base = Scenario::parse(text, name).unwrap();
+        let duration = (steps * base.plant.h).min(base.duration);
+        let text: String = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("duration") {
+                    format!("duration = {duration:e}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        Scenario::parse(&format!("{text}\n{extra}\n"), name).unwrap()
+    }
+
+    fn without_wall(s: &crate::report::Summary) -> crate::report::Summary {
+        let mut s = s.clone();
+        s.wall_seconds = 0.0;
+        s.steps_per_second = 0.0;
+        s.realtime_factor = 0.0;
+        s
+    }
+
+    /// Run `scn` in process keeping the feed, observe it, compare.
+    fn agree(scn: &Scenario) {
+        let premise = Premise::of(scn);
+        let mut src = InProcess::new(Law(scn.law), scn.plant.h, scn.safe_command);
+        let mut lp = PlantLoop::new(scn, sim_device(scn), MemoryRecords::keeping_feed()).unwrap();
+        lp.set_run_tag(msg::run_tag("obs"));
+        run_periodic(&mut lp, &mut src, &StopFlag::never(), |_| {});
+        let plant = lp.finish(RunMode::Sim, 0.0, &premise);
+        let feed = plant.rec.feed.clone().unwrap();
+        let mut o = Observer::new(scn, "obs");
+        // One report of another run, refused and counted.
+        let mut foreign = feed[0];
+        foreign.run_tag ^= 1;
+        o.report(&foreign);
+        for r in &feed {
+            o.report(r);
+        }
+        assert!(o.ended(), "{}: the last report ends the run", scn.name);
+        let (obs, counts) = o.finish(RunMode::Sim, 0.0, &premise);
+        let what = &scn.name;
+        assert_eq!(counts.reports as usize, feed.len(), "{what}");
+        assert_eq!((counts.gaps, counts.foreign), (0, 1), "{what}");
+        assert_eq!(obs.rec.samples, plant.rec.samples, "{what}: samples");
+        assert_eq!(obs.rec.timing, plant.rec.timing, "{what}: timing");
+        assert_eq!(
+            obs.rec.violations, plant.rec.violations,
+            "{what}: violations"
+        );
+        assert_eq!(
+            without_wall(&obs.summary),
+            without_wall(&plant.summary),
+            "{what}: summary"
+        );
+        assert_eq!(obs.verdict, plant.verdict, "{what}: verdict");
+        assert_eq!(obs.end_step, plant.end_step, "{what}");
+        assert_eq!(
+            obs.excursion_counts, plant.excursion_counts,
+            "{what}: excursion classes"
+        );
+        // The observer sees the first excursion of each set per interval:
+        // each of its rows is one of the loop's, and the first of each set
+        // is the loop's first.
+        for e in &obs.excursions {
+            assert!(plant.excursions.contains(e), "{what}: {e:?}");
+        }
+        for level in Level::ALL {
+            let first = |v: &[crate::rows::ExcursionRow]| {
+                v.iter().find(|e| e.level == level).map(|e| e.step)
+            };
+            assert_eq!(first(&obs.excursions), first(&plant.excursions), "{what}");
+        }
+    }
+
+    #[test]
+    fn the_observer_judges_every_builtin_as_the_loop_does() {
+        for (name, _) in crate::scenario::BUILTIN {
+            agree(&scenario(name, 300_000.0, ""));
+        }
+    }
+
+    #[test]
+    fn the_observer_judges_faulted_timing_as_the_loop_does() {
+        for extra in [
+            "[faults]\ndelay = { every = 1, by = 0.2 }",
+            "[faults]\ndelay = { every = 7, by = 0.6 }\ndrop = { every = 11 }",
+            "[faults]\nstretch = { every = 50, by = 1e6 }",
+            "[faults]\nstretch = { every = 9, by = 0.5 }",
+            "[faults]\ndrop = { every = 1 }",
+        ] {
+            for name in ["samg1", "lvb-bfa", "tau-star-insufficient"] {
+                agree(&scenario(name, 400_000.0, extra));
+            }
+        }
+    }
+}

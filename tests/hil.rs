@@ -17,6 +17,7 @@ mod held_verified;
 mod invariance;
 mod knobs;
 mod lockstep;
+mod python;
 mod realtime;
 mod records;
 mod reliability;

@@ -529,7 +529,7 @@ pub fn gather(
     for n in notes {
         r.summary.warnings.push(format!("unreadable report: {n}"));
     }
-    r.complete = outcome.ok() && had_plant && r.complete;
+    r.complete = outcome.ok() && (had_plant || judged) && r.complete;
     r.interrupted = r.interrupted || outcome.interrupted;
     r.run_id = Some(outcome.run_id.clone());
     r.processes = Some(Processes {

@@ -1,0 +1,260 @@
+//! Python on the wire (examples/python/, iceoryx2's own Python bindings
+//! from PyPI): the BFA controller is byte-identical to the built-in one in
+//! lockstep, and the plant driver, which records nothing, is judged by
+//! tauguard's observer. The virtual environment is made here when missing:
+//! a machine without python3 fails these tests, it does not skip them.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use crate::util::*;
+
+/// The version of the Rust crate, so both sides speak one iceoryx2.
+const ICEORYX2: &str = "iceoryx2==0.10.0";
+
+/// `target/pyenv` with iceoryx2 installed (made once, under a lock of its
+/// own so that test binaries running at once do not race).
+fn python() -> PathBuf {
+    let env = root().join("target").join("pyenv-iceoryx2-0.10.0");
+    let py = env.join("bin").join("python3");
+    std::fs::create_dir_all(root().join("target")).unwrap();
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(root().join("target").join("pyenv.lock"))
+        .unwrap();
+    let _g = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
+        .unwrap_or_else(|(_, e)| panic!("pyenv lock: {e}"));
+    let ready = env.join(".ready");
+    if !ready.exists() {
+        let ok = |c: &mut Command, what: &str| {
+            let o = c
+                .output()
+                .unwrap_or_else(|e| panic!("{what}: {e} (is python3 installed?)"));
+            assert!(
+                o.status.success(),
+                "{what}: {}\n{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            );
+        };
+        ok(
+            Command::new("python3").args(["-m", "venv"]).arg(&env),
+            "python3 -m venv",
+        );
+        ok(
+            Command::new(&py).args(["-m", "pip", "install", "--quiet", ICEORYX2]),
+            "pip install iceoryx2",
+        );
+        std::fs::write(&ready, ICEORYX2).unwrap();
+    }
+    py
+}
+
+fn example(name: &str) -> String {
+    root()
+        .join("examples/python")
+        .join(name)
+        .canonicalize()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn the_python_structures_have_the_rust_layout() {
+    use std::mem::{offset_of, size_of};
+    use tauguard::transport::msg::IntervalReport;
+    use tauguard::transport::{ControlCommand, PlantState};
+    let py = python();
+    let o = Command::new(&py)
+        .current_dir(root().join("examples/python"))
+        .args([
+            "-c",
+            "import ctypes, json, tauguard_wire as w\n\
+             print(json.dumps({c.__name__: [ctypes.sizeof(c)] + [getattr(c, f[0]).offset for f in c._fields_] \
+             for c in (w.PlantState, w.ControlCommand, w.IntervalReport)}))",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    macro_rules! layout {
+        ($t:ty; $($f:ident),*) => { serde_json::json!([size_of::<$t>(), $(offset_of!($t, $f)),*]) };
+    }
+    assert_eq!(
+        got["PlantState"],
+        layout!(PlantState; layout_version, flags, seq, step, t, sigma, u_applied, u_k,
+            mono_ns, t0_ns, u_effect_step, sigma_min, sigma_max, first_exit, dim, reserved, x)
+    );
+    assert_eq!(
+        got["ControlCommand"],
+        layout!(ControlCommand; layout_version, flags, k, u, state_seq, state_step,
+            sigma_sampled, wake_ns, publish_ns, run_tag)
+    );
+    assert_eq!(
+        got["IntervalReport"],
+        layout!(IntervalReport; layout_version, flags, k, sample_step, effect_step, end_step,
+            sigma_sampled, sigma_min, sigma_max, first_exit, exit_sigma, exits, non_finite,
+            u, run_tag, sigma_end)
+    );
+}
+
+#[test]
+fn the_python_controller_in_lockstep_is_byte_identical_to_the_built_in_one() {
+    let py = python();
+    let _g = process_lock();
+    let dir = fresh_dir("python-controller");
+    let cmd = format!("{} {}", py.display(), example("bfa_controller.py"));
+    for name in ["samg1", "lvb-linear", "ic-0.201"] {
+        let sim = dir.join(format!("{name}-sim"));
+        let o = run_tauguard(
+            &[
+                "sim",
+                scenario(name).to_str().unwrap(),
+                "--out",
+                sim.to_str().unwrap(),
+                "--no-plot",
+            ],
+            Duration::from_secs(120),
+        );
+        assert_code(&o, 0);
+        let run = dir.join(format!("{name}-python"));
+        let o = run_tauguard(
+            &[
+                "run",
+                scenario(name).to_str().unwrap(),
+                "--mode",
+                "lockstep",
+                "--controller-command",
+                &cmd,
+                "--out",
+                run.to_str().unwrap(),
+                "--no-plot",
+            ],
+            Duration::from_secs(240),
+        );
+        assert_code(&o, 0);
+        let a = std::fs::read(sim.join("samples.csv")).unwrap();
+        let b = std::fs::read(run.join("samples.csv")).unwrap();
+        assert!(a.len() > 1000, "{name}");
+        assert!(
+            a == b,
+            "{name}: the Python controller's samples.csv differs"
+        );
+        // It was Python that answered: the built-in controller writes these.
+        assert!(!run.join("controller.csv").exists(), "{name}");
+        let s = json(&run.join("summary.json"));
+        assert_eq!(s["complete"], true, "{name}");
+        assert_eq!(s["observer"]["agrees"], true, "{name}");
+        assert_eq!(s["observer"]["feed"]["commands"], s["samples"], "{name}");
+    }
+}
+
+/// dc-motor-python (1 s) with the Python driver as the plant side.
+fn python_plant(mode: &str) -> (serde_json::Value, PathBuf) {
+    let py = python();
+    let dir = fresh_dir(&format!("python-plant-{mode}"));
+    let scn = scenario_variant(
+        &dir,
+        "dc-motor-python",
+        "dcpy",
+        &[("duration = 2.0", "duration = 1.0")],
+    );
+    let out = dir.join("run");
+    let o = run_tauguard(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--mode",
+            mode,
+            "--plant-command",
+            py.to_str().unwrap(),
+            "--plant-arg",
+            &example("motor_driver.py"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(180),
+    );
+    assert_code(&o, 0);
+    (json(&out.join("summary.json")), out)
+}
+
+fn judged_by_tauguard(s: &serde_json::Value, out: &Path) {
+    assert_eq!(s["complete"], true);
+    // The driver wrote nothing: what the folder holds is tauguard's.
+    assert!(!out.join("plant.json").exists());
+    assert_eq!(s["observer"]["judged"], true, "{}", s["observer"]);
+    assert!(s["observer"]["agrees"].is_null());
+    assert_eq!(s["observer"]["verdict"], s["verdict"]["kind"]);
+    assert_eq!(s["observer"]["feed"]["gaps"], 0);
+    assert_eq!(s["observer"]["feed"]["foreign"], 0);
+    for f in [
+        "samples.csv",
+        "timing.csv",
+        "violations.csv",
+        "excursions.csv",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let log = std::fs::read_to_string(out.join("plant.log")).unwrap_or_default();
+    assert!(!log.contains("tauguard-plant"), "{log}");
+}
+
+#[test]
+fn the_python_plant_driver_in_lockstep_is_judged_by_tauguard() {
+    let _g = process_lock();
+    let (s, out) = python_plant("lockstep");
+    judged_by_tauguard(&s, &out);
+    assert_eq!(s["mode"], "lockstep");
+    assert_eq!(s["samples"].as_u64(), Some(500), "1 s at tau = 2 ms");
+    assert_eq!(s["controller"]["samples"], s["samples"]);
+    assert_eq!(s["observer"]["feed"]["reports"].as_u64(), Some(501));
+    // The encoder quantizes the speed: the sampled x_k are multiples of 1e-3 rad/s.
+    let recs = read_samples(&out.join("samples.csv")).unwrap();
+    assert_eq!(recs.len(), 500);
+    assert!(
+        recs.iter()
+            .all(|r| ((r.x / 1e-3).round() * 1e-3 - r.x).abs() < 1e-9),
+        "encoder resolution"
+    );
+    // The PWM stage: every command takes effect 2 ticks (20 us) late, as
+    // tauguard measured it on the driver's clock.
+    let t = Csv::read(&out.join("timing.csv"));
+    let applied = t.rows_where("status", "applied");
+    assert_eq!(applied.len(), 499);
+    assert!(applied.iter().all(|r| t.get::<u64>(r, "delay_steps") == 2));
+    assert_eq!(s["timing"]["counts"]["delayed"].as_u64(), Some(500));
+    assert!(
+        s["verdict_line"].as_str().unwrap().contains("Div 4"),
+        "{}",
+        s["verdict_line"]
+    );
+    assert!(s["verdict"]["kind"].as_str().unwrap().starts_with("held"));
+    assert!(s["max_abs_x"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn the_python_plant_driver_in_realtime_is_judged_by_tauguard() {
+    let _g = process_lock();
+    let (s, out) = python_plant("realtime");
+    judged_by_tauguard(&s, &out);
+    let t = Csv::read(&out.join("timing.csv"));
+    let applied = t.rows_where("status", "applied").len() as u64;
+    assert!(applied > 0);
+    // Every delay includes the PWM stage's 2 ticks.
+    assert!(s["timing"]["delay_ns"]["min"].as_u64().unwrap() >= 20_000);
+    // The verdict is the one its counts give (a slow Python loop or a VM
+    // stall may take the timing out of the region: then the excursions are
+    // the timing's), and the motor obeys its declared bounds.
+    assert_realtime_verdict_agrees(&out, &s);
+    assert_eq!(
+        s["excursion_classes"]["model_error"], 0,
+        "{}",
+        s["verdict_line"]
+    );
+}

@@ -9,6 +9,7 @@ mod cli;
 mod delay;
 mod driver;
 mod exit_codes;
+mod external;
 mod fake;
 mod falsify;
 mod faults;

@@ -1,8 +1,8 @@
 //! Python on the wire (examples/python/, iceoryx2's own Python bindings
 //! from PyPI): the BFA controller is byte-identical to the built-in one in
 //! lockstep, and the plant driver, which records nothing, is judged by
-//! tauguard's observer. The virtual environment is made here when missing:
-//! a machine without python3 fails these tests, it does not skip them.
+//! tauguard's observer. The virtual environment is made when missing
+//! (util::python_venv): a machine without python3 fails these tests.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -10,47 +10,9 @@ use std::time::Duration;
 
 use crate::util::*;
 
-/// The version of the Rust crate, so both sides speak one iceoryx2.
-const ICEORYX2: &str = "iceoryx2==0.10.0";
-
-/// `target/pyenv` with iceoryx2 installed (made once, under a lock of its
-/// own so that test binaries running at once do not race).
+/// iceoryx2's Python bindings, the version of the Rust crate.
 fn python() -> PathBuf {
-    let env = root().join("target").join("pyenv-iceoryx2-0.10.0");
-    let py = env.join("bin").join("python3");
-    std::fs::create_dir_all(root().join("target")).unwrap();
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(root().join("target").join("pyenv.lock"))
-        .unwrap();
-    let _g = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
-        .unwrap_or_else(|(_, e)| panic!("pyenv lock: {e}"));
-    let ready = env.join(".ready");
-    if !ready.exists() {
-        let ok = |c: &mut Command, what: &str| {
-            let o = c
-                .output()
-                .unwrap_or_else(|e| panic!("{what}: {e} (is python3 installed?)"));
-            assert!(
-                o.status.success(),
-                "{what}: {}\n{}",
-                String::from_utf8_lossy(&o.stdout),
-                String::from_utf8_lossy(&o.stderr)
-            );
-        };
-        ok(
-            Command::new("python3").args(["-m", "venv"]).arg(&env),
-            "python3 -m venv",
-        );
-        ok(
-            Command::new(&py).args(["-m", "pip", "install", "--quiet", ICEORYX2]),
-            "pip install iceoryx2",
-        );
-        std::fs::write(&ready, ICEORYX2).unwrap();
-    }
-    py
+    python_venv("py-iceoryx2", "iceoryx2==0.10.0", "iceoryx2")
 }
 
 fn example(name: &str) -> String {

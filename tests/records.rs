@@ -251,44 +251,9 @@ fn a_csv_row_cut_mid_field_is_refused() {
     }
 }
 
-/// A Python with HdrHistogram_py (PyPI `hdrhistogram`), in a venv under
-/// target/ made on first use and kept for the next runs.
+/// A Python with HdrHistogram_py (PyPI `hdrhistogram`).
 fn python_hdrhistogram() -> PathBuf {
-    let venv = root().join("target").join("py-hdrhistogram");
-    let python = venv.join("bin").join("python3");
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(root().join("target").join("py-hdrhistogram.lock"))
-        .unwrap();
-    let _lock = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
-        .unwrap_or_else(|(_, e)| panic!("venv lock: {e}"));
-    let ready = || {
-        Command::new(&python)
-            .args(["-c", "import hdrh.log"])
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if !ready() {
-        let _ = std::fs::remove_dir_all(&venv);
-        let st = Command::new("python3")
-            .args(["-m", "venv", venv.to_str().unwrap()])
-            .status()
-            .expect("python3 is needed to read .hlog files independently");
-        assert!(st.success(), "python3 -m venv failed");
-        let out = Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", "hdrhistogram==0.10.8"])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "pip install hdrhistogram failed:\n{}",
-            output_text(&out)
-        );
-        assert!(ready(), "hdrh does not import after pip install");
-    }
-    python
+    python_venv("py-hdrhistogram", "hdrhistogram==0.10.8", "hdrh.log")
 }
 
 const READ_HLOG: &str = r#"

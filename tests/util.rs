@@ -498,3 +498,46 @@ pub fn read_trajectory(path: &Path) -> std::io::Result<Vec<tauguard::rows::Traje
 pub fn read_hlog(path: &Path) -> std::io::Result<Vec<(String, tauguard::histo::NsHistogram)>> {
     tauguard::histo::read_interval_log(path)
 }
+
+/// A Python with `package` (a PyPI requirement, pinned) in a venv
+/// `target/<name>`, made on first use (under a lock, as test binaries run
+/// at once) and kept; `import` must import once it is there. A machine
+/// without python3 fails the tests that need it, it does not skip them.
+pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
+    let venv = root().join("target").join(name);
+    let python = venv.join("bin").join("python3");
+    std::fs::create_dir_all(root().join("target")).unwrap();
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(root().join("target").join(format!("{name}.lock")))
+        .unwrap();
+    let _lock = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
+        .unwrap_or_else(|(_, e)| panic!("venv lock: {e}"));
+    let ready = || {
+        Command::new(&python)
+            .args(["-c", &format!("import {import}")])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !ready() {
+        let _ = std::fs::remove_dir_all(&venv);
+        let st = Command::new("python3")
+            .args(["-m", "venv", venv.to_str().unwrap()])
+            .status()
+            .expect("python3 (with venv) is needed");
+        assert!(st.success(), "python3 -m venv failed");
+        let out = Command::new(&python)
+            .args(["-m", "pip", "install", "--quiet", package])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "pip install {package} failed:\n{}",
+            output_text(&out)
+        );
+        assert!(ready(), "{import} does not import after pip install");
+    }
+    python
+}

@@ -23,4 +23,5 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod vector;
 mod verify;

@@ -33,7 +33,7 @@ pub mod timing;
 pub mod transport;
 
 pub use scenario::Scenario;
-pub use tauguard_core::{control, invariance, plant, theory};
+pub use tauguard_core::{control, invariance, plant, state, theory};
 
 /// Time mode of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -67,6 +67,32 @@ pub fn run_with(
     RunResult { result, end }
 }
 
+/// Run a user's controller `ctrl` against a user's device `dev` (a
+/// [`crate::plant::ModelDevice`] of their [`crate::plant::PlantModel`], or
+/// [`sim_device`] for the paper's plant) in process, at engine speed, with
+/// `scn`'s timing and faults. The sets watched and the bound held against
+/// are the controller's declaration's ([`Scenario::declared_by`]); no
+/// region is verified for a law tauguard does not know, so the verdict
+/// rests on the declared bound alone.
+pub fn run_custom<C: tauguard_core::control::Controller, D: crate::plant::Device>(
+    scn: &Scenario,
+    ctrl: C,
+    dev: D,
+    stop: &StopFlag,
+) -> Result<RunResult, crate::exit::Failure> {
+    let scn = scn.declared_by(ctrl.declaration());
+    let start = std::time::Instant::now();
+    let mut src = InProcess::new(ctrl, scn.plant.h, scn.safe_command);
+    let mut lp = PlantLoop::new(&scn, dev, MemoryRecords::default())?;
+    let end = run_periodic(&mut lp, &mut src, stop, |_| {});
+    let result = lp.finish(
+        RunMode::Sim,
+        start.elapsed().as_secs_f64(),
+        &Premise::theorem_only(),
+    );
+    Ok(RunResult { result, end })
+}
+
 /// Run `scn` in process to its end, judged against its premises (the
 /// theorem and, where one is verified, the region).
 pub fn run_in_process(scn: &Scenario, progress: impl FnMut(f64)) -> RunResult {

@@ -381,6 +381,9 @@ pub struct Scenario {
     pub controller_command: Option<Vec<String>>,
     /// Warnings: the run is allowed but a guarantee is void.
     pub warnings: Vec<String>,
+    /// A user's controller's own sampling bound ([`Scenario::declared_by`]),
+    /// in place of the paper's `tau*`.
+    pub declared_tau_star: Option<f64>,
     /// The file as given, for the run folder's copy.
     #[serde(skip)]
     pub file: ScenarioFile,
@@ -446,10 +449,35 @@ impl Scenario {
             .map(|c1| Divisions::new(self.eps, c1, self.bounds.dbar))
     }
 
-    /// `tau* = eps/(g2 c1 + 1)^2`, when `c1` is known.
+    /// `tau* = eps/(g2 c1 + 1)^2`, when `c1` is known; a user's
+    /// controller's declared bound instead, when it declared one.
     pub fn tau_star(&self) -> Option<f64> {
-        self.c1
-            .map(|c1| theory::tau_star(self.eps, c1, self.bounds.g2))
+        self.declared_tau_star.or_else(|| {
+            self.c1
+                .map(|c1| theory::tau_star(self.eps, c1, self.bounds.g2))
+        })
+    }
+
+    /// This scenario as a user's controller declares it: its sets (the
+    /// barrier's `eps`, and the paper's divisions for its `c1`) are the
+    /// ones watched, its sampling bound the `tau*` the timing is held
+    /// against (none declared: the scenario's own, if any).
+    pub fn declared_by(&self, d: tauguard_core::control::Declaration) -> Scenario {
+        use tauguard_core::control::Claim;
+        let mut s = self.clone();
+        match d.claim {
+            Claim::None => {}
+            Claim::Barrier { eps } => {
+                s.eps = eps;
+                s.c1 = None;
+            }
+            Claim::Divisions { eps, c1 } => {
+                s.eps = eps;
+                s.c1 = Some(c1);
+            }
+        }
+        s.declared_tau_star = d.tau_star.or(s.declared_tau_star);
+        s
     }
 
     /// The scenario as TOML, for the run folder.
@@ -1007,6 +1035,7 @@ impl ScenarioFile {
                     .collect()
             }),
             warnings,
+            declared_tau_star: None,
             file: self.clone(),
         })
     }

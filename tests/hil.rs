@@ -18,6 +18,7 @@ mod held_verified;
 mod invariance;
 mod knobs;
 mod lockstep;
+mod map;
 mod own_law;
 mod python;
 mod realtime;

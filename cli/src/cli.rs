@@ -47,6 +47,33 @@ pub enum Command {
     /// (Assumption 3): exact limits with zero delay, the largest delay for a
     /// period, a contract box, the verified region.
     Verify(VerifyArgs),
+    /// A design-space map: a grid over two knobs (tau, stretch, delay, c1,
+    /// eps, dbar, x0), each cell a run in process, on every core; which
+    /// sets each cell keeps, as CSV, JSON and a heatmap with tau*.
+    Map(MapArgs),
+}
+
+/// `tauguard map`.
+#[derive(Debug, clap::Args)]
+pub struct MapArgs {
+    /// Scenario file or built-in name.
+    #[arg(default_value = "samg1")]
+    pub scenario: PathBuf,
+    /// The x axis, KNOB=LO..HI:N (stretch and delay in fractions of tau*).
+    #[arg(long, default_value = "tau=50e-6..300e-6:26")]
+    pub x: tauguard::map::Axis,
+    /// The y axis, KNOB=LO..HI:N.
+    #[arg(long, default_value = "delay=0..1:21")]
+    pub y: tauguard::map::Axis,
+    /// Simulated seconds per cell (default: the scenario's duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Folder for map.csv, map.json and map.svg.
+    #[arg(long, default_value = "runs/map")]
+    pub out: PathBuf,
 }
 
 /// `tauguard verify`.

@@ -22,6 +22,7 @@ fn main() -> ExitCode {
         cli::Command::Replay(a) => command::replay::run(a),
         cli::Command::Sweep(a) => command::sweep::run(a),
         cli::Command::Verify(a) => command::verify::run(a),
+        cli::Command::Map(a) => command::map::run(a),
         cli::Command::Bench(b) => tauguard_bench::run(b),
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),

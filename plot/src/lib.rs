@@ -11,6 +11,7 @@ use plotters::prelude::*;
 use tauguard::rows::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
 
+pub mod map;
 pub mod region;
 
 pub use plotters::style::{RGBColor, RED};

@@ -16,6 +16,7 @@ pub mod faults;
 pub mod histo;
 pub mod judge;
 pub mod launch;
+pub mod map;
 pub mod monitor;
 pub mod observer;
 pub mod outcome;

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod check;
+pub mod map;
 pub mod replay;
 pub mod report;
 pub mod run;

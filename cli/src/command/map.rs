@@ -57,7 +57,7 @@ pub fn run(a: MapArgs) -> Result<ExitCode> {
     // Progress on one line, about every 2 %.
     let step = (total / 50).max(1);
     let progress = |done: usize, total: usize| {
-        if done % step == 0 || done == total {
+        if done.is_multiple_of(step) || done == total {
             eprint!("\rcells {done}/{total}");
             let _ = std::io::stderr().flush();
         }

@@ -348,3 +348,62 @@ fn the_hlog_files_are_read_alike_by_hdrhistogram_py() {
     }
     assert_eq!(tags, 12);
 }
+
+#[test]
+fn sim_lockstep_and_realtime_write_one_summary_shape() {
+    let _g = process_lock();
+    let dir = fresh_dir("one-shape");
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "shape",
+        &[("duration = 5.0", "duration = 0.2")],
+    );
+    let mut keys = Vec::new();
+    for mode in ["sim", "lockstep", "realtime"] {
+        let out = dir.join(mode);
+        let args: Vec<&str> = if mode == "sim" {
+            vec![
+                "sim",
+                scn.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--no-plot",
+            ]
+        } else {
+            vec![
+                "run",
+                scn.to_str().unwrap(),
+                "--mode",
+                mode,
+                "--out",
+                out.to_str().unwrap(),
+                "--no-plot",
+            ]
+        };
+        let o = run_tauguard(&args, Duration::from_secs(120));
+        assert!(
+            o.status.code().is_some_and(|c| c == 0 || c == 1),
+            "{mode}: {}",
+            output_text(&o)
+        );
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        // One type reads all three.
+        let r: tauguard::report::RunReport = serde_json::from_str(&text)
+            .unwrap_or_else(|e| panic!("{mode}: summary.json is not a RunReport: {e}"));
+        assert_eq!(r.schema, tauguard::rows::RECORDS_SCHEMA, "{mode}");
+        assert!(!r.verdict_line.is_empty(), "{mode}");
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        keys.push((mode, k));
+    }
+    assert_eq!(
+        keys[0].1, keys[1].1,
+        "sim and lockstep summaries differ in shape"
+    );
+    assert_eq!(
+        keys[1].1, keys[2].1,
+        "lockstep and realtime summaries differ in shape"
+    );
+}

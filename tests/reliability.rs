@@ -188,12 +188,15 @@ fn a_run_id_reused_after_kill_9_of_both_sides_starts_over_their_stale_resources(
         procs["plant_pid"].as_u64().unwrap(),
         procs["controller_pid"].as_u64().unwrap(),
     ];
-    // Stopped first, so neither side can clean up after the other.
-    for p in pids {
-        signal(p, Signal::SIGSTOP);
+    // Stopped first, so neither side can clean up after the other, nor the
+    // launcher after both (its observer's node would remove them when it
+    // leaves the run's services): all three are killed.
+    let launcher = u64::from(child.id());
+    for p in [launcher].iter().chain(&pids) {
+        signal(*p, Signal::SIGSTOP);
     }
-    for p in pids {
-        signal(p, Signal::SIGKILL);
+    for p in [launcher].iter().chain(&pids) {
+        signal(*p, Signal::SIGKILL);
     }
     wait_with_watchdog(&mut child, Duration::from_secs(30), "launcher");
     let stale: Vec<PathBuf> = iceoryx2_nodes()
@@ -201,10 +204,11 @@ fn a_run_id_reused_after_kill_9_of_both_sides_starts_over_their_stale_resources(
         .filter(|(_, pid)| pids.contains(&(*pid as u64)))
         .map(|(d, _)| d)
         .collect();
-    assert_eq!(stale.len(), 2, "both killed nodes are left behind");
+    // The plant's link and feed nodes and the controller's.
+    assert_eq!(stale.len(), 3, "the killed nodes are left behind");
     let p = rerun_on_run_id(&dir, procs["run_id"].as_str().unwrap());
     assert!(
-        p["plant"]["stale_nodes_removed"].as_u64().unwrap() >= 2,
+        p["plant"]["stale_nodes_removed"].as_u64().unwrap() >= 3,
         "stale_nodes_removed: {}",
         p["plant"]["stale_nodes_removed"]
     );

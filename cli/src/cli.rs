@@ -43,44 +43,135 @@ pub enum Command {
     Bench(tauguard_bench::BenchCommand),
     /// Solve the paper's three tuning tasks: give two of --eps/--tau/--c1, plus --g2.
     Tune(TuneArgs),
+    /// Compare two run folders: verdicts, counts, percentiles side by side;
+    /// exit 1 when RUN_B regresses past --threshold.
+    Diff(DiffArgs),
+}
+
+/// A scenario and its overrides (sim, run, soak, sweep, check).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML), or a built-in name: samg1, samg1-rt, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201, tau-star-insufficient.
+    pub scenario: PathBuf,
+    /// Override one field of the scenario: `--set controller.tau=1e-4`
+    /// (any dotted path; the value is TOML, or a string). Repeat for
+    /// several; validated like the file.
+    #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_set)]
+    pub set: Vec<(String, String)>,
+    /// Override the scenario's duration, seconds (`--set duration=S`).
+    #[arg(long, value_parser = parse_duration)]
+    pub duration: Option<f64>,
+}
+
+impl ScenarioArgs {
+    /// Every override, `--duration` last.
+    pub fn overrides(&self) -> Vec<(String, String)> {
+        let mut v = self.set.clone();
+        if let Some(d) = self.duration {
+            v.push(("duration".into(), format!("{d:e}")));
+        }
+        v
+    }
+}
+
+fn parse_set(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.trim().to_string())),
+        _ => Err(format!(
+            "{s:?}: expected PATH=VALUE, e.g. controller.tau=1e-4"
+        )),
+    }
+}
+
+fn parse_duration(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{s}: must be a finite number of seconds > 0"));
+    }
+    Ok(v)
+}
+
+/// A positive finite number (sweep steps, minutes).
+fn parse_positive(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{s}: must be a finite number > 0"));
+    }
+    Ok(v)
+}
+
+/// Where a command writes its run folder.
+#[derive(Debug, Clone, clap::Args)]
+pub struct OutArgs {
+    /// Run folder (default: a fresh folder under runs/). It must not exist
+    /// or be empty, unless --force.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Clear a non-empty --out folder first (only a tauguard run folder:
+    /// one with a scenario.toml, summary.json, sweep.json or soak.json).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `tauguard sim`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SimArgs {
-    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
-    pub scenario: PathBuf,
-    /// Run folder (default: a fresh folder under runs/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    /// The scenario.
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
+    /// The run folder.
+    #[command(flatten)]
+    pub out: OutArgs,
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
-    /// Exit 1 when the verdict failed (the state left a set it had entered).
+    /// Exit 1 unless the verdict is HELD or HELD (verified) and the run complete.
     #[arg(long)]
     pub check: bool,
+    /// Print the run's report as JSON on stdout (the tables go nowhere).
+    #[arg(long)]
+    pub json: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `tauguard run`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct RunArgs {
-    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
-    pub scenario: PathBuf,
+    /// The scenario.
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
     /// Time mode.
     #[arg(long, default_value = "lockstep")]
     pub mode: tauguard::Mode,
-    /// Run folder (default: a fresh folder under runs/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    /// The run folder.
+    #[command(flatten)]
+    pub out: OutArgs,
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
-    /// Seconds a process may stay silent before its peer declares it hung.
-    #[arg(long, default_value_t = 2.0)]
+    /// Seconds a process may stay silent before its peer declares it hung
+    /// (finite, > 0, at most a day).
+    #[arg(long, default_value_t = 2.0, value_parser = tauguard::exit::parse_seconds)]
     pub peer_timeout: f64,
-    /// Exit 1 when the verdict failed (the state left a set it had entered).
+    /// Exit 1 unless the verdict is HELD or HELD (verified) and the run complete.
     #[arg(long)]
     pub check: bool,
+    /// Print the run's report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// No live view (it shows on a terminal only).
+    #[arg(long, short)]
+    pub quiet: bool,
     /// Start this program as the plant side (a hardware driver) instead of
     /// the built-in plant; overrides the scenario's [driver] command.
     #[arg(long)]
@@ -92,29 +183,38 @@ pub struct RunArgs {
 
 /// `tauguard sweep`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SweepArgs {
     /// Scenario file or built-in name.
     #[arg(default_value = "samg1")]
     pub scenario: PathBuf,
+    /// Override one field of the scenario (as `sim --set`).
+    #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_set)]
+    pub set: Vec<(String, String)>,
     /// What to grow: `stretch` (every period lasts tau + s tau*) or `delay`
     /// (every command takes effect s tau* after its sample).
     #[arg(long, default_value = "stretch")]
     pub axis: SweepAxis,
-    /// Coarse scan step of the stretch, fraction of tau*.
-    #[arg(long, default_value_t = 0.1)]
+    /// Coarse scan step of the stretch, fraction of tau* (finite, > 0; at
+    /// most 10000 steps up to --max).
+    #[arg(long, default_value_t = 0.1, value_parser = parse_positive)]
     pub step: f64,
-    /// Largest stretch scanned, fraction of tau*.
-    #[arg(long, default_value_t = 10.0)]
+    /// Largest stretch scanned, fraction of tau* (finite, > 0).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_positive)]
     pub max: f64,
-    /// Bisection resolution, fraction of tau*.
-    #[arg(long, default_value_t = 0.002)]
+    /// Bisection resolution, fraction of tau* (finite, > 0; the bisection
+    /// also stops at one plant step).
+    #[arg(long, default_value_t = 0.002, value_parser = parse_positive)]
     pub resolution: f64,
     /// Simulated seconds per probe (default: the scenario's duration).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_duration)]
     pub duration: Option<f64>,
     /// Folder for sweep.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Print the sweep's table as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `tauguard replay`.
@@ -122,9 +222,13 @@ pub struct SweepArgs {
 pub struct ReplayArgs {
     /// The realtime run folder to replay.
     pub run_dir: PathBuf,
-    /// Where to write the replay (default: RUN_DIR/replay).
+    /// Where to write the replay (default: RUN_DIR/replay, rewritten each
+    /// time). It must not exist or be empty, unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Clear a non-empty --out run folder first.
+    #[arg(long)]
+    pub force: bool,
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
@@ -132,19 +236,32 @@ pub struct ReplayArgs {
 
 /// `tauguard soak`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SoakArgs {
     /// Scenario file or built-in name (its duration is replaced).
     #[arg(default_value = "samg1")]
     pub scenario: PathBuf,
-    /// Minutes to run.
-    #[arg(long, default_value_t = 10.0)]
+    /// Override one field of the scenario (as `sim --set`).
+    #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_set)]
+    pub set: Vec<(String, String)>,
+    /// Minutes to run (finite, > 0).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_positive)]
     pub minutes: f64,
-    /// Seconds between memory samples.
-    #[arg(long, default_value_t = 5.0)]
+    /// Seconds to run instead of --minutes.
+    #[arg(long, value_parser = parse_duration, conflicts_with = "minutes")]
+    pub duration: Option<f64>,
+    /// Seconds between memory samples (finite, > 0).
+    #[arg(long, default_value_t = 5.0, value_parser = parse_positive)]
     pub sample_seconds: f64,
-    /// Run folder (default: a fresh folder under runs/).
+    /// The run folder.
+    #[command(flatten)]
+    pub out: OutArgs,
+    /// Exit 1 unless the verdict is HELD or HELD (verified) and the run complete.
     #[arg(long)]
-    pub out: Option<PathBuf>,
+    pub check: bool,
+    /// No live view.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `tauguard report`.
@@ -155,6 +272,36 @@ pub struct ReportArgs {
     /// Draw the plots (x(t), u(t); realtime: hold and period histograms, latency percentiles).
     #[arg(long)]
     pub plot: bool,
+    /// Print the run's report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `tauguard diff`.
+#[derive(Debug, clap::Args)]
+pub struct DiffArgs {
+    /// The baseline run folder.
+    pub run_a: PathBuf,
+    /// The run folder compared with it.
+    pub run_b: PathBuf,
+    /// Relative growth of a gated quantity that counts as a regression
+    /// (0.1: B more than 10% above A).
+    #[arg(long, default_value_t = 0.1, value_parser = parse_nonnegative)]
+    pub threshold: f64,
+    /// Print the comparison as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_nonnegative(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(format!("{s}: must be a finite number >= 0"));
+    }
+    Ok(v)
 }
 
 /// The timing a sweep grows.
@@ -169,9 +316,14 @@ pub enum SweepAxis {
 
 /// `tauguard check`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct CheckArgs {
-    /// Scenario file (TOML), or a built-in name: samg1, pert, lvb-bfa, lvb-linear, ic-0.201, ic-201.
-    pub scenario: PathBuf,
+    /// The scenario.
+    #[command(flatten)]
+    pub scn: ScenarioArgs,
+    /// Print what check finds as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
     /// A finished run: compare its measured maximum period and delay (from
     /// its timing.csv) with the theorem and the verified region, and exit 1
     /// when this machine did not hold the scenario's timing.
@@ -181,7 +333,11 @@ pub struct CheckArgs {
 
 /// `tauguard tune`.
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct TuneArgs {
+    /// Print the tasks as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
     /// Barrier half-width eps.
     #[arg(long)]
     pub eps: Option<f64>,

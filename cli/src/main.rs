@@ -1,9 +1,12 @@
 //! `tauguard`, the user's CLI: parses arguments and dispatches to one file
-//! per subcommand in `command/`. Exit codes: 0 ok, 1 the run's verdict
-//! failed, 2 bad input or an error.
+//! per subcommand in `command/`. Exit codes (README.md): 0 ok, 1 the run's
+//! verdict failed `--check` (or a comparison / a tuning check said no), 2
+//! bad input, and the run's own codes (3..9, 130) for `run`.
 
 mod cli;
 mod command;
+mod guard;
+mod live;
 mod print;
 
 use std::process::ExitCode;
@@ -21,6 +24,7 @@ fn main() -> ExitCode {
         cli::Command::Soak(a) => command::soak::run(a),
         cli::Command::Replay(a) => command::replay::run(a),
         cli::Command::Sweep(a) => command::sweep::run(a),
+        cli::Command::Diff(a) => command::diff::run(a),
         cli::Command::Bench(b) => tauguard_bench::run(b),
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),
@@ -29,7 +33,11 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("tauguard: error: {e:#}");
-            ExitCode::from(2)
+            let code = e
+                .chain()
+                .find_map(|c| c.downcast_ref::<command::Coded>())
+                .map_or(2, |c| c.code);
+            ExitCode::from(code)
         }
     }
 }

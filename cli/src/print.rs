@@ -12,6 +12,13 @@ pub fn warnings(scn: &Scenario) {
     }
 }
 
+/// Print the scenario's realtime concerns, loudly, to stderr.
+pub fn realtime_warnings(scn: &Scenario) {
+    for w in scn.realtime_warnings() {
+        eprintln!("WARNING (realtime): {w}");
+    }
+}
+
 fn opt(v: Option<f64>) -> String {
     v.map_or("-".to_string(), |v| format!("{v:.6e}"))
 }
@@ -75,9 +82,15 @@ pub fn summary(r: &RunReport) {
         h.holds, h.over_tau_star, h.open_over_tau_star, h.over_1_1_tau, h.over_2_tau
     );
     let t = &r.timing;
-    let us = |ns: u64| ns as f64 / 1e3;
+    let h_ns = r
+        .provenance
+        .as_ref()
+        .and_then(|p| p.scenario["plant"]["h"].as_f64())
+        .unwrap_or(tauguard::scenario::DEFAULT_H)
+        * 1e9;
+    let us = |ns: u64| whole_steps_us(ns, h_ns);
     println!(
-        "delay         {} of {} commands delayed; delay max {:.2} us, period max {:.2} us, age max {:.2} us",
+        "delay         {} of {} commands delayed; delay max {} us, period max {} us, age max {} us",
         h.delayed,
         t.delay_ns.count,
         us(t.delay_ns.max),
@@ -145,11 +158,32 @@ pub fn theory_of(scn: &Scenario) {
     }
 }
 
-fn pct_row(label: &str, p: Option<&Percentiles>) {
+/// A percentile of a whole-step quantity, in us: the whole number of
+/// plant steps `h_ns` its HdrHistogram bucket holds. A bucket narrower
+/// than half a step holds exactly one (below 2^19 ns at 3 significant
+/// digits); a wider one is shown as its value, marked `~`.
+pub fn whole_steps_us(v_ns: u64, h_ns: f64) -> String {
+    let width = if v_ns < 2048 {
+        1.0
+    } else {
+        2f64.powi(63 - v_ns.leading_zeros() as i32 - 10)
+    };
+    if h_ns > 0.0 && width < h_ns / 2.0 {
+        format!("{:.2}", (v_ns as f64 / h_ns).round() * h_ns / 1e3)
+    } else {
+        format!("~{:.2}", v_ns as f64 / 1e3)
+    }
+}
+
+/// One row of a timing table; `h_ns` for a whole-step quantity.
+fn pct_row(label: &str, p: Option<&Percentiles>, h_ns: Option<f64>) {
     let Some(p) = p else { return };
-    let g = |v: u64| v as f64 / 1e3;
+    let g = |v: u64| match h_ns {
+        Some(h) => whole_steps_us(v, h),
+        None => format!("{:.2}", v as f64 / 1e3),
+    };
     println!(
-        "  {label:<26} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12.2}",
+        "  {label:<26} {:>8} {:>10} {:>10} {:>10} {:>10} {:>12}",
         p.count,
         g(p.p50),
         g(p.p99),
@@ -164,21 +198,30 @@ pub fn timing_tables(r: &RunReport) {
     let t = &r.timing;
     let ctl = r.controller.as_ref();
     let m = ctl.and_then(|c| c.monitor.as_ref());
+    // The plant step, for the quantities counted in whole steps.
+    let h_ns = r
+        .provenance
+        .as_ref()
+        .and_then(|p| p.scenario["plant"]["h"].as_f64())
+        .unwrap_or(tauguard::scenario::DEFAULT_H)
+        * 1e9;
+    let steps = Some(h_ns);
     println!(
         "timing (us)                     count        p50        p99      p99.9     p99.99          max"
     );
-    pct_row("controller period", m.map(|m| &m.period_ns));
-    pct_row("controller wake latency", m.map(|m| &m.wake_latency_ns));
-    pct_row("sampled-state staleness", m.map(|m| &m.staleness_ns));
-    pct_row("controller compute", m.map(|m| &m.compute_ns));
-    pct_row("plant period (samples)", Some(&t.period_ns));
-    pct_row("plant hold interval", Some(&t.hold_ns));
-    pct_row("hold interval (wall)", Some(&t.hold_wall_ns));
-    pct_row("input delay", Some(&t.delay_ns));
-    pct_row("age at replacement", Some(&t.age_ns));
-    pct_row("transport (one way)", Some(&t.transport_ns));
+    pct_row("controller period", m.map(|m| &m.period_ns), None);
+    pct_row("controller wake latency", m.map(|m| &m.wake_latency_ns), None);
+    pct_row("sampled-state staleness", m.map(|m| &m.staleness_ns), None);
+    pct_row("controller compute", m.map(|m| &m.compute_ns), None);
+    pct_row("plant period (samples)", Some(&t.period_ns), steps);
+    pct_row("plant hold interval", Some(&t.hold_ns), steps);
+    pct_row("hold interval (wall)", Some(&t.hold_wall_ns), None);
+    pct_row("input delay", Some(&t.delay_ns), steps);
+    pct_row("age at replacement", Some(&t.age_ns), steps);
+    pct_row("transport (one way)", Some(&t.transport_ns), None);
     let costs = r.plant.as_ref().and_then(|p| p.costs.as_ref());
-    pct_row("plant step cost", costs.map(|c| &c.step_cost_ns));
+    pct_row("plant step cost", costs.map(|c| &c.step_cost_ns), None);
+    println!("  (pN: the smallest recorded value that at least N% of the values do not exceed, at HdrHistogram's 3 significant digits; period, hold, delay and age are whole plant steps, printed as such; ~: a bucket wider than half a step)");
     if let (Some(c), Some(m)) = (ctl, m) {
         println!(
             "controller    {} sent, {} overruns, {} missed (policy {}), {} ticks without a new state; wait {} (margin {} us)",
@@ -190,7 +233,11 @@ pub fn timing_tables(r: &RunReport) {
                 tauguard::scenario::OverrunPolicy::Catchup => "catchup",
             }),
             m.no_new_state,
-            c.wait.map_or("-".to_string(), |w| format!("{:?}", w.kind).to_lowercase()),
+            c.wait.map_or("-", |w| match w.kind {
+                tauguard::timing::wait::WaitKind::Sleep => "sleep",
+                tauguard::timing::wait::WaitKind::Spin => "spin",
+                tauguard::timing::wait::WaitKind::Hybrid => "hybrid",
+            }),
             c.wait.map_or(0, |w| w.margin_ns) as f64 / 1e3
         );
     }

@@ -107,10 +107,10 @@ pub struct Args {
     #[arg(long, default_value = "lockstep")]
     pub mode: Mode,
     /// Give up when the plant has not connected within this many seconds.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = tauguard::exit::parse_seconds)]
     pub connect_timeout: f64,
     /// Declare the plant stale when no state arrives for this many seconds.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = tauguard::exit::parse_seconds)]
     pub peer_timeout: f64,
 }
 

@@ -38,8 +38,45 @@ pub fn describe(code: i32) -> &'static str {
         8 => "required real-time setup refused",
         9 => "plant device error",
         130 => "interrupted",
-        _ => "unexpected exit code",
+        _ => "not a tauguard exit code: counted as the process died",
     }
+}
+
+/// Whether `code` is one of tauguard's own exit codes for a process of a
+/// run (2..=9 and 130). `1` is not: only the launcher's `--check` gives it,
+/// so a process (a hardware driver) exiting 1, or a panic's 101, died.
+pub fn is_process_code(code: i32) -> bool {
+    (2..=9).contains(&code) || code == INTERRUPTED as i32
+}
+
+/// The launcher's exit code for a process that failed with `code`: its own
+/// when it is one of tauguard's, else [`PEER_LOST`] (the process died, as
+/// a signal would have killed it).
+pub fn launcher_code(code: i32) -> u8 {
+    if is_process_code(code) {
+        code as u8
+    } else {
+        PEER_LOST
+    }
+}
+
+/// The longest duration a flag may give, seconds (a day: beyond that a
+/// timeout is a typo, and every bound derived from it stays representable).
+pub const MAX_FLAG_SECONDS: f64 = 86_400.0;
+
+/// Parse a duration flag in seconds: a finite number in
+/// `(0, MAX_FLAG_SECONDS]` (clap names the flag in its error).
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if !(v.is_finite() && v > 0.0 && v <= MAX_FLAG_SECONDS) {
+        return Err(format!(
+            "{s} s: must be a finite number of seconds > 0 and <= {MAX_FLAG_SECONDS}"
+        ));
+    }
+    Ok(v)
 }
 
 /// A process failure with the exit code it maps to.

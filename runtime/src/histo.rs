@@ -142,6 +142,44 @@ pub fn write_interval_log(
     duration: std::time::Duration,
     histograms: &[(&str, &NsHistogram)],
 ) -> std::io::Result<()> {
+    let whole: Vec<Interval<'_>> = histograms
+        .iter()
+        .map(|(tag, h)| Interval {
+            tag,
+            start: std::time::Duration::ZERO,
+            length: duration,
+            histogram: h,
+        })
+        .collect();
+    write_intervals(path, start, &whole)
+}
+
+/// One interval of an interval log: a tagged histogram of what was
+/// recorded in `[start, start + length)` of the run.
+#[derive(Debug, Clone, Copy)]
+pub struct Interval<'a> {
+    /// Its tag (an identifier: no ',' or whitespace).
+    pub tag: &'a str,
+    /// Its start, from the log's start time.
+    pub start: std::time::Duration,
+    /// Its length.
+    pub length: std::time::Duration,
+    /// What was recorded in it.
+    pub histogram: &'a NsHistogram,
+}
+
+/// The unit convention of tauguard's logs: values are nanoseconds, and
+/// `Interval_Max` is given in milliseconds (the maximum divided by 1e6), as
+/// HdrHistogram's own `HistogramLogWriter` writes nanosecond latencies.
+pub const MAX_VALUE_DIVISOR: f64 = 1e6;
+
+/// Write `intervals` to `path` in HdrHistogram's interval-log format (V2 +
+/// deflate), in the order given, atomically.
+pub fn write_intervals(
+    path: &std::path::Path,
+    start: std::time::SystemTime,
+    intervals: &[Interval<'_>],
+) -> std::io::Result<()> {
     use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
     use hdrhistogram::serialization::V2DeflateSerializer;
     let mut out = Vec::new();
@@ -150,18 +188,18 @@ pub fn write_interval_log(
         let mut w = IntervalLogWriterBuilder::new()
             .add_comment("[Logged with tauguard]")
             .add_comment("[Histogram log format version 1.3]")
-            .add_comment("[values in nanoseconds]")
+            .add_comment("[values in nanoseconds; Interval_Max in milliseconds (max / 1e6)]")
             .with_start_time(start)
             .with_base_time(start)
-            .with_max_value_divisor(1.0)
+            .with_max_value_divisor(MAX_VALUE_DIVISOR)
             .begin_log_with(&mut out, &mut ser)
             .map_err(std::io::Error::other)?;
-        for (tag, h) in histograms {
+        for i in intervals {
             // Tags may not hold ',' or whitespace; ours are identifiers.
-            let tag =
-                Tag::new(tag).ok_or_else(|| std::io::Error::other(format!("bad tag {tag:?}")))?;
-            w.write_histogram(h.inner(), std::time::Duration::ZERO, duration, Some(tag))
-                .map_err(|e| std::io::Error::other(format!("{e:?}")))?;
+            let tag = Tag::new(i.tag)
+                .ok_or_else(|| std::io::Error::other(format!("bad tag {:?}", i.tag)))?;
+            w.write_histogram(i.histogram.inner(), i.start, i.length, Some(tag))
+                .map_err(|e| std::io::Error::other(format!("encoding {}: {e:?}", i.tag)))?;
         }
     }
     crate::records::write_atomic(path, &out)
@@ -173,7 +211,8 @@ pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String,
     use base64::Engine as _;
     use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
     use hdrhistogram::serialization::Deserializer;
-    let bytes = std::fs::read(path)?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| std::io::Error::new(e.kind(), format!("reading {}: {e}", path.display())))?;
     let mut de = Deserializer::new();
     let mut out: Vec<(String, NsHistogram)> = Vec::new();
     let bad = |what: String| {
@@ -183,7 +222,7 @@ pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String,
         )
     };
     for e in IntervalLogIterator::new(&bytes) {
-        let e = e.map_err(|e| bad(format!("{e:?}")))?;
+        let e = e.map_err(|e| bad(format!("not an interval log: {e:?}")))?;
         if let LogEntry::Interval(ilh) = e {
             let raw = base64::engine::general_purpose::STANDARD
                 .decode(ilh.encoded_histogram())

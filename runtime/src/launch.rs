@@ -112,6 +112,55 @@ pub struct LaunchOutcome {
     pub first_failure: Option<Role>,
     /// The run was interrupted (a signal to the launcher or to a process).
     pub interrupted: bool,
+    /// What each process printed (plant, controller), kept by the launcher
+    /// in memory as well as in `<role>.log`, so it can be reported when the
+    /// log could not be written (a full disk).
+    #[serde(skip)]
+    pub output: [Captured; 2],
+}
+
+/// A process's output as the launcher kept it: the last
+/// [`CAPTURE_BYTES`] of it, and whether writing its log file failed.
+#[derive(Debug, Clone, Default)]
+pub struct Captured {
+    /// The text (the tail when it was longer).
+    pub text: String,
+    /// The error writing `<role>.log`, if one happened.
+    pub log_error: Option<String>,
+}
+
+impl Captured {
+    /// The last `n` non-empty lines.
+    pub fn last_lines(&self, n: usize) -> Vec<&str> {
+        let v: Vec<&str> = self.text.lines().filter(|l| !l.trim().is_empty()).collect();
+        v[v.len().saturating_sub(n)..].to_vec()
+    }
+}
+
+/// How much of a process's output the launcher keeps in memory.
+pub const CAPTURE_BYTES: usize = 64 * 1024;
+
+/// The environment variable a launched process finds its launcher's pid
+/// in ([`die_with_launcher`]).
+pub const LAUNCHER_PID_ENV: &str = "TAUGUARD_LAUNCHER_PID";
+
+/// In a process the launcher started: ask the kernel for SIGTERM when the
+/// launcher dies (`prctl(PR_SET_PDEATHSIG)`), so a `kill -9` of the
+/// launcher stops the run in order (records flushed) instead of leaving it
+/// unsupervised; and stop at once when the launcher already died before
+/// the request. Call it after the SIGTERM handler is installed. Outside a
+/// launch (no [`LAUNCHER_PID_ENV`]) it does nothing.
+pub fn die_with_launcher() {
+    let Some(launcher) = std::env::var(LAUNCHER_PID_ENV)
+        .ok()
+        .and_then(|v| v.parse::<i32>().ok())
+    else {
+        return;
+    };
+    let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM);
+    if nix::unistd::getppid().as_raw() != launcher {
+        let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGTERM);
+    }
 }
 
 impl LaunchOutcome {
@@ -121,7 +170,9 @@ impl LaunchOutcome {
     }
 
     /// The launcher's exit code: 0, 130 when interrupted, else the first
-    /// non-zero exit code of a process (3 when one was killed by a signal).
+    /// failure's own code: the exit code of the process that failed first
+    /// when it is one of tauguard's, else 3 (it died: killed by a signal, a
+    /// driver's exit 1, a panic's 101).
     pub fn exit_code(&self) -> u8 {
         if self.ok() {
             exit::OK
@@ -135,7 +186,7 @@ impl LaunchOutcome {
             first
                 .iter()
                 .find_map(|p| p.code.filter(|c| *c != 0))
-                .map_or(exit::PEER_LOST, |c| c.clamp(1, 255) as u8)
+                .map_or(exit::PEER_LOST, exit::launcher_code)
         }
     }
 }
@@ -144,6 +195,12 @@ fn describe(role: Role, status: &ExitStatus, killed: bool) -> String {
     use std::os::unix::process::ExitStatusExt;
     let who = role.name();
     if let Some(c) = status.code() {
+        if c != 0 && !exit::is_process_code(c) {
+            return format!(
+                "{who} exited with code {c} (not a tauguard exit code: it died, exit {})",
+                exit::PEER_LOST
+            );
+        }
         format!("{who} exited with code {c} ({})", exit::describe(c))
     } else if let Some(s) = status.signal() {
         let name = nix::sys::signal::Signal::try_from(s)
@@ -159,16 +216,27 @@ fn describe(role: Role, status: &ExitStatus, killed: bool) -> String {
     }
 }
 
+/// A started process and the thread that keeps its output.
+struct Started {
+    child: Child,
+    output: std::sync::Arc<std::sync::Mutex<Captured>>,
+    reader: std::thread::JoinHandle<()>,
+}
+
 fn spawn(
     role: Role,
     cmd: &ProcessCommand,
     scenario: &Path,
     run: &RunId,
     spec: &LaunchSpec,
-) -> io::Result<Child> {
-    let log = fs::File::create(spec.dir.join(format!("{}.log", role.name())))?;
-    let err = log.try_clone()?;
-    Command::new(&cmd.program)
+) -> io::Result<Started> {
+    let log_path = spec.dir.join(format!("{}.log", role.name()));
+    let log = fs::File::create(&log_path).map_err(|e| named(&log_path, "creating", e))?;
+    // One pipe for stdout and stderr: the launcher writes what comes to the
+    // log and keeps the tail, which survives a log that cannot be written.
+    let (rx, tx) = io::pipe()?;
+    let tx2 = tx.try_clone()?;
+    let child = Command::new(&cmd.program)
         .args(&cmd.args)
         .arg("--scenario")
         .arg(scenario)
@@ -180,16 +248,129 @@ fn spawn(
         .arg(spec.mode.to_string())
         .arg("--peer-timeout")
         .arg(spec.peer_timeout.to_string())
+        .env(LAUNCHER_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
-        .stdout(log)
-        .stderr(err)
+        .stdout(tx)
+        .stderr(tx2)
         .spawn()
+        .map_err(|e| {
+            io::Error::new(
+                e.kind(),
+                format!(
+                    "cannot start the {} side {}: {e}",
+                    role.name(),
+                    command_line(cmd)
+                ),
+            )
+        })?;
+    let output = std::sync::Arc::new(std::sync::Mutex::new(Captured::default()));
+    let out = std::sync::Arc::clone(&output);
+    let reader = std::thread::Builder::new()
+        .name(format!("tauguard-{}-log", role.name()))
+        .spawn(move || keep_output(rx, log, &log_path, &out))?;
+    Ok(Started {
+        child,
+        output,
+        reader,
+    })
+}
+
+/// Copy a process's output to its log and keep its tail in memory.
+fn keep_output(
+    mut rx: io::PipeReader,
+    mut log: fs::File,
+    log_path: &Path,
+    out: &std::sync::Mutex<Captured>,
+) {
+    use io::{Read, Write};
+    let mut buf = [0u8; 8192];
+    let mut log_ok = true;
+    loop {
+        let n = match rx.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => n,
+        };
+        let mut c = out.lock().unwrap_or_else(|p| p.into_inner());
+        if log_ok {
+            if let Err(e) = log.write_all(&buf[..n]) {
+                log_ok = false;
+                c.log_error = Some(format!("writing {}: {e}", log_path.display()));
+            }
+        }
+        c.text.push_str(&String::from_utf8_lossy(&buf[..n]));
+        if c.text.len() > 2 * CAPTURE_BYTES {
+            let mut cut = c.text.len() - CAPTURE_BYTES;
+            while !c.text.is_char_boundary(cut) {
+                cut += 1;
+            }
+            c.text.drain(..cut);
+        }
+    }
+}
+
+/// The program and arguments of a side, as a shell would show them.
+pub fn command_line(cmd: &ProcessCommand) -> String {
+    let mut v = vec![cmd.program.display().to_string()];
+    v.extend(cmd.args.iter().map(|a| a.to_string_lossy().into_owned()));
+    v.iter()
+        .map(|a| {
+            if a.is_empty() || a.contains(|c: char| c.is_whitespace() || "'\"$`\\".contains(c)) {
+                format!("'{}'", a.replace('\'', "'\\''"))
+            } else {
+                a.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Whether `cmd`'s program can be started: it exists and is executable.
+pub fn check_program(cmd: &ProcessCommand) -> Result<(), String> {
+    use std::os::unix::fs::PermissionsExt;
+    let p = &cmd.program;
+    let found = if p.components().count() > 1 {
+        Some(p.clone())
+    } else {
+        std::env::var_os("PATH").and_then(|path| {
+            std::env::split_paths(&path)
+                .map(|d| d.join(p))
+                .find(|c| c.is_file())
+        })
+    };
+    let Some(f) = found else {
+        return Err(format!(
+            "program {} not found (neither a path nor on the PATH)",
+            p.display()
+        ));
+    };
+    match fs::metadata(&f) {
+        Err(e) => Err(format!("program {}: {e}", f.display())),
+        Ok(m) if !m.is_file() => Err(format!("program {} is not a file", f.display())),
+        Ok(m) if m.permissions().mode() & 0o111 == 0 => {
+            Err(format!("program {} is not executable", f.display()))
+        }
+        Ok(_) => Ok(()),
+    }
+}
+
+/// An i/o error that names its file (the OS's own does not).
+fn named(path: &Path, doing: &str, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{doing} {}: {e}", path.display()))
 }
 
 /// The bound within which a survivor must exit after its peer failed:
 /// its own detection (peer poll + timeout) plus a margin.
+/// A `peer_timeout` that is not a finite number of seconds in
+/// `0..=MAX_FLAG_SECONDS` is taken at that range's nearest end (the CLI
+/// refuses such values; this keeps the bound representable whatever a
+/// caller passes).
 pub fn survivor_bound(peer_timeout: f64) -> Duration {
-    Duration::from_secs_f64(peer_timeout.max(0.0) + 1.0) + crate::transport::PEER_POLL
+    let t = if peer_timeout.is_nan() {
+        exit::MAX_FLAG_SECONDS
+    } else {
+        peer_timeout.clamp(0.0, exit::MAX_FLAG_SECONDS)
+    };
+    Duration::from_secs_f64(t + 1.0) + crate::transport::PEER_POLL
 }
 
 /// Start both sides of `scn`, wait for both, and return how they ended.
@@ -206,24 +387,31 @@ pub fn launch_with_stop(
     spec: &LaunchSpec,
     stop: &crate::stop::StopFlag,
 ) -> io::Result<LaunchOutcome> {
-    fs::create_dir_all(&spec.dir)?;
+    fs::create_dir_all(&spec.dir).map_err(|e| named(&spec.dir, "creating the run folder", e))?;
     let scenario = spec.dir.join("scenario.toml");
     crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
     let run = RunId::fresh(&scn.name);
     let start = Instant::now();
-    let mut plant = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
-    let mut controller = match spawn(Role::Controller, &spec.controller, &scenario, &run, spec) {
+    let p = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
+    let c = match spawn(Role::Controller, &spec.controller, &scenario, &run, spec) {
         Ok(c) => c,
         Err(e) => {
-            let _ = plant.kill();
-            let _ = plant.wait();
+            let mut p = p;
+            let _ = p.child.kill();
+            let _ = p.child.wait();
             return Err(e);
         }
     };
-    crate::records::write_json(
+    let (mut plant, mut controller) = (p.child, c.child);
+    let kept = [(p.output, p.reader), (c.output, c.reader)];
+    if let Err(e) = crate::records::write_json(
         &spec.dir.join("processes.json"),
         &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
-    )?;
+    ) {
+        // Without it the run can go on; the failure is the records', which
+        // the plant reports (exit 7) when its own files fail too.
+        eprintln!("tauguard: warning: {e}");
+    }
 
     // Supervise from a thread of its own pinned off the plant's core (the
     // launcher's wake-ups must not preempt the plant; the caller's thread
@@ -259,12 +447,23 @@ pub fn launch_with_stop(
         || [&p, &c]
             .iter()
             .any(|o| o.code == Some(exit::INTERRUPTED as i32));
+    // The readers end when the processes' ends of the pipe close; a
+    // grandchild holding it open must not hold up the launcher.
+    let until = Instant::now() + Duration::from_millis(500);
+    let output = kept.map(|(out, reader)| {
+        while !reader.is_finished() && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let c = out.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        c
+    });
     Ok(LaunchOutcome {
         run_id: run.as_str().to_string(),
         plant: p,
         controller: c,
         first_failure,
         interrupted,
+        output,
     })
 }
 
@@ -363,7 +562,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, S
 
 /// The report of a run whose plant died before it wrote its own: the
 /// summary of what `samples.csv` holds.
-fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
+pub fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
     use crate::report::{RunMode, SampleStats, Verdict, VerdictInputs};
     let samples = crate::rows::read_samples(&dir.join("samples.csv")).unwrap_or_default();
     let mut stats = SampleStats::new(scn);
@@ -415,6 +614,7 @@ fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
         processes: None,
         plant: None,
         controller: None,
+        provenance: None,
     };
     r.compose_line();
     r
@@ -430,6 +630,19 @@ pub fn gather(
     mode: Mode,
     outcome: &LaunchOutcome,
 ) -> io::Result<RunReport> {
+    gather_with(scn, dir, mode, outcome, None)
+}
+
+/// The report [`gather`] writes, with the run's provenance; when
+/// `summary.json` cannot be written, the error (which names the file)
+/// comes with the report, so the caller can still print it.
+pub fn gather_report(
+    scn: &Scenario,
+    dir: &Path,
+    mode: Mode,
+    outcome: &LaunchOutcome,
+    provenance: Option<crate::report::Provenance>,
+) -> (RunReport, io::Result<()>) {
     let mut notes = Vec::new();
     let plant: Option<RunReport> = read_json(&dir.join("plant.json")).unwrap_or_else(|e| {
         notes.push(e);
@@ -457,9 +670,22 @@ pub fn gather(
         first_failure: outcome.first_failure,
     });
     r.controller = controller;
+    r.provenance = provenance;
     r.compose_line();
-    crate::records::write_json(&dir.join("summary.json"), &r)?;
-    Ok(r)
+    let written = crate::records::write_json(&dir.join("summary.json"), &r);
+    (r, written)
+}
+
+/// [`gather`] with the run's provenance.
+pub fn gather_with(
+    scn: &Scenario,
+    dir: &Path,
+    mode: Mode,
+    outcome: &LaunchOutcome,
+    provenance: Option<crate::report::Provenance>,
+) -> io::Result<RunReport> {
+    let (r, written) = gather_report(scn, dir, mode, outcome, provenance);
+    written.map(|()| r)
 }
 
 #[cfg(test)]

@@ -48,7 +48,12 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         overflow,
         scn.faults.any(),
     )
-    .map_err(io)?;
+    .map_err(io)?
+    .with_intervals(crate::records::Intervals::new(
+        scn.plant.h,
+        scn.duration,
+        mode == Mode::Realtime,
+    ));
     let (pin, certificate, _rt_guard) = match mode {
         Mode::Realtime => {
             let (p, c, g) = shell::realtime_setup(scn.plant_core, &scn.plant_rt)?;
@@ -128,21 +133,32 @@ fn write_report(
     wall: f64,
 ) -> Result<(), Failure> {
     let out = &args.out;
-    let (rec, result) = result.split();
+    let (mut rec, result) = result.split();
+    // The timing histograms one interval per second (the whole-run ones
+    // are their sum); the costs' as one interval of the whole run.
+    let intervals = rec.take_intervals();
     side.recorders = rec.finish(out, &result.excursions).map_err(io)?;
-    let mut logs: Vec<(&str, &histo::NsHistogram)> = result
-        .hist
-        .named()
-        .into_iter()
-        .filter(|(_, h)| !h.is_empty())
+    let wall = Duration::from_secs_f64(if wall.is_finite() { wall.max(0.0) } else { 0.0 });
+    let mut logs: Vec<histo::Interval<'_>> = intervals
+        .iter()
+        .map(|(tag, start, len, h)| histo::Interval {
+            tag,
+            start: Duration::from_secs_f64(*start),
+            length: Duration::from_secs_f64(*len),
+            histogram: h,
+        })
         .collect();
-    for (name, h) in &side.hlog {
-        logs.push((name.as_str(), h));
+    for (name, h) in side.hlog.iter().filter(|(_, h)| !h.is_empty()) {
+        logs.push(histo::Interval {
+            tag: name,
+            start: Duration::ZERO,
+            length: wall,
+            histogram: h,
+        });
     }
-    histo::write_interval_log(
+    histo::write_intervals(
         &out.join("plant.hlog"),
-        std::time::SystemTime::now() - Duration::from_secs_f64(wall),
-        Duration::from_secs_f64(wall),
+        std::time::SystemTime::now() - wall,
         &logs,
     )
     .map_err(io)?;

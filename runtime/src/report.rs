@@ -754,6 +754,124 @@ pub struct RunReport {
     pub controller: Option<ControllerSide>,
     /// When the plant died before its report: what its records hold.
     pub recorded: Option<Recorded>,
+    /// Where, when, by what and from what the run was made (the command a
+    /// user typed writes it; a process's own report has none).
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
+}
+
+/// Where, when and by what a run was made, and from which scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Records schema ([`crate::rows::RECORDS_SCHEMA`]).
+    pub schema: u32,
+    /// The tool's version (Cargo package version).
+    pub tool_version: String,
+    /// The git commit the tool was built from (`unknown` outside a checkout).
+    pub git_commit: String,
+    /// Host name.
+    pub host: String,
+    /// Kernel release and version string (`uname -r`, `uname -v`).
+    pub kernel: String,
+    /// CPU model (`/proc/cpuinfo`).
+    pub cpu_model: String,
+    /// The kernel's preemption model: `PREEMPT_RT`, `PREEMPT_DYNAMIC`
+    /// (with the mode in force when readable), `PREEMPT`, or `none`.
+    pub preemption: String,
+    /// Start of the run, UTC, RFC 3339.
+    pub started_utc: String,
+    /// The full command line.
+    pub command_line: Vec<String>,
+    /// The effective scenario (after `--set` and `--duration`), as the
+    /// TOML table `scenario.toml` holds.
+    pub scenario: serde_json::Value,
+}
+
+fn first_line(path: &str) -> Option<String> {
+    std::fs::read_to_string(path)
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+}
+
+/// RFC 3339 UTC of a time since the epoch (civil-from-days, proleptic
+/// Gregorian).
+pub fn utc_rfc3339(t: std::time::SystemTime) -> String {
+    let d = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    let secs = d.as_secs() as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60,
+        d.subsec_millis()
+    )
+}
+
+impl Provenance {
+    /// The provenance of a run of `scn` started at `start` by this process,
+    /// built from `tool_version` and `git_commit` (the binary's).
+    pub fn collect(
+        tool_version: &str,
+        git_commit: &str,
+        scn: &Scenario,
+        start: std::time::SystemTime,
+    ) -> Provenance {
+        let version = first_line("/proc/sys/kernel/version").unwrap_or_default();
+        let release = first_line("/proc/sys/kernel/osrelease").unwrap_or_else(|| "unknown".into());
+        let preemption = if first_line("/sys/kernel/realtime").as_deref() == Some("1")
+            || version.contains("PREEMPT_RT")
+        {
+            "PREEMPT_RT".to_string()
+        } else if version.contains("PREEMPT_DYNAMIC") {
+            // The mode in force, where debugfs shows it: "none voluntary (full)".
+            match first_line("/sys/kernel/debug/sched/preempt")
+                .and_then(|m| m.split('(').nth(1).and_then(|r| r.split(')').next()).map(str::to_string))
+            {
+                Some(mode) => format!("PREEMPT_DYNAMIC ({mode})"),
+                None => "PREEMPT_DYNAMIC".to_string(),
+            }
+        } else if version.contains("PREEMPT") {
+            "PREEMPT".to_string()
+        } else {
+            "none".to_string()
+        };
+        let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        Provenance {
+            schema: crate::rows::RECORDS_SCHEMA,
+            tool_version: tool_version.to_string(),
+            git_commit: git_commit.to_string(),
+            host: first_line("/proc/sys/kernel/hostname").unwrap_or_else(|| "unknown".into()),
+            kernel: format!("{release} {version}").trim().to_string(),
+            cpu_model,
+            preemption,
+            started_utc: utc_rfc3339(start),
+            command_line: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect(),
+            scenario: serde_json::to_value(&scn.file).unwrap_or(serde_json::Value::Null),
+        }
+    }
 }
 
 impl RunReport {
@@ -782,6 +900,7 @@ impl RunReport {
             plant,
             controller: None,
             recorded: None,
+            provenance: None,
         };
         report.compose_line();
         report

@@ -16,8 +16,9 @@ use crate::invariance::Level;
 
 /// Version of the records' layout (CSV columns and `summary.json`). 1: the
 /// first release; 2: period, delay and age columns in `timing.csv` and
-/// `violations.csv`, timing in every mode, the typed `summary.json`.
-pub const RECORDS_SCHEMA: u32 = 2;
+/// `violations.csv`, timing in every mode, the typed `summary.json`; 3:
+/// `provenance` in `summary.json`, `.hlog` files of one interval per second.
+pub const RECORDS_SCHEMA: u32 = 3;
 
 /// A record that is one CSV row.
 pub trait CsvRow: Send + 'static {

@@ -32,6 +32,14 @@ pub const BUILTIN: [(&str, &str); 8] = [
     ("ic-201", include_str!("../../scenarios/ic-201.toml")),
 ];
 
+/// The longest scenario name: run folders are `<name>-<time>-<pid>` and
+/// run ids keep 24 characters of it; 64 keeps every file name far below
+/// the file system's 255.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// The most plant steps a duration (and `tau*`) may span.
+pub const MAX_STEPS: f64 = 1e13;
+
 /// Default plant step: the paper's 1 us.
 pub const DEFAULT_H: f64 = 1e-6;
 /// Default number of points kept in `trajectory.csv`.
@@ -425,6 +433,84 @@ impl Scenario {
         Scenario::load(arg)
     }
 
+    /// A scenario argument (as [`Scenario::from_arg`]) with `overrides`
+    /// applied to its TOML before validation: each `(dotted.path, value)`
+    /// sets one field (tables on the path are created), the value read as
+    /// TOML (`1e-4`, `true`, `"bfa"`, `{ kind = "zero" }`) or, when it is
+    /// not TOML, as a string. The result is validated like a file; errors
+    /// name the overrides.
+    pub fn from_arg_with(arg: &Path, overrides: &[(String, String)]) -> Result<Scenario, ScenarioError> {
+        if overrides.is_empty() {
+            return Self::from_arg(arg);
+        }
+        let (text, origin) = Self::text_of(arg)?;
+        let shown: Vec<String> = overrides.iter().map(|(k, v)| format!("--set {k}={v}")).collect();
+        let origin = format!("{origin} with {}", shown.join(" "));
+        let parse_err = |message: String| ScenarioError::Parse {
+            path: origin.clone(),
+            message,
+        };
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| parse_err(e.to_string()))?;
+        for (path, value) in overrides {
+            set_dotted(&mut table, path, value).map_err(parse_err)?;
+        }
+        let file: ScenarioFile = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
+        file.validate().map_err(|errors| ScenarioError::Invalid {
+            path: origin.clone(),
+            errors,
+        })
+    }
+
+    /// The TOML of a scenario argument and how to name it.
+    fn text_of(arg: &Path) -> Result<(String, String), ScenarioError> {
+        if !arg.exists() {
+            if let Some((n, text)) = arg
+                .to_str()
+                .and_then(|name| BUILTIN.iter().find(|(n, _)| *n == name))
+            {
+                return Ok((text.to_string(), format!("built-in {n}")));
+            }
+        }
+        // A file, or the error from_arg gives for neither.
+        match std::fs::read_to_string(arg) {
+            Ok(t) => Ok((t, arg.display().to_string())),
+            Err(_) => Self::from_arg(arg).map(|s| (s.to_toml(), arg.display().to_string())),
+        }
+    }
+
+    /// The realtime concerns of this scenario: what a realtime run of it
+    /// will lose or share (printed by `run --mode realtime`, `soak` and
+    /// `check`; none of them make the run invalid).
+    pub fn realtime_warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if let (Some(p), Some(c)) = (self.plant_core, self.controller_core) {
+            if p == c {
+                w.push(format!(
+                    "plant.core = controller.core = {p}: both processes on one core; the plant spins, so the controller runs only when the scheduler preempts it and most periods will be missed"
+                ));
+            }
+        }
+        let cores = crate::timing::available_cores();
+        if !cores.is_empty() && cores.len() < 2 {
+            w.push(format!(
+                "this machine gives the run {} core: the spinning plant and the controller share it",
+                cores.len()
+            ));
+        }
+        let rate = 1.0 / self.tau;
+        if rate > REALTIME_ROWS_PER_SECOND {
+            w.push(format!(
+                "controller.tau = {} s is {:.0} samples/s, each a row of samples.csv and timing.csv written by a thread on the controller's core; above about {REALTIME_ROWS_PER_SECOND:.0} rows/s (tau < {:.0} us) the writers fall behind and realtime drops most rows (counted in recorders), and the controller's wake-ups alone take much of each period",
+                self.tau,
+                rate,
+                1e6 / REALTIME_ROWS_PER_SECOND
+            ));
+        }
+        w
+    }
+
     /// A scenario shipped in `scenarios/`, built into the binary.
     pub fn builtin(name: &str) -> Option<Scenario> {
         let text = BUILTIN.iter().find(|(n, _)| *n == name)?.1;
@@ -478,6 +564,40 @@ impl Scenario {
     }
 }
 
+/// The sample rate above which a realtime run's writers fall behind on a
+/// small machine (a 2-core VM; `tau = h` drops most rows there).
+pub const REALTIME_ROWS_PER_SECOND: f64 = 50_000.0;
+
+/// Set `path` (dotted) in `table` to `value` read as TOML, or as a string
+/// when it is not TOML.
+fn set_dotted(table: &mut toml::Table, path: &str, value: &str) -> Result<(), String> {
+    let keys: Vec<&str> = path.split('.').collect();
+    if path.is_empty() || keys.iter().any(|k| k.trim().is_empty()) {
+        return Err(format!("--set {path}={value}: the path must be dotted field names, e.g. controller.tau"));
+    }
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let mut t = table;
+    for (i, k) in keys[..keys.len() - 1].iter().enumerate() {
+        let entry = t
+            .entry(k.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = match entry {
+            toml::Value::Table(inner) => inner,
+            other => {
+                return Err(format!(
+                    "--set {path}={value}: {} is {other}, not a table",
+                    keys[..=i].join(".")
+                ))
+            }
+        };
+    }
+    t.insert(keys[keys.len() - 1].to_string(), parsed);
+    Ok(())
+}
+
 struct Checker {
     errors: Vec<FieldError>,
 }
@@ -528,17 +648,45 @@ impl ScenarioFile {
         let ctl = &self.controller;
         let pl = &self.plant;
 
-        if self.name.trim().is_empty() {
-            c.fail("name", "\"\"", "must not be empty", None);
-        } else if !self
+        let bad: Vec<String> = self
             .name
             .chars()
-            .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
-        {
+            .filter(|ch| !(ch.is_ascii_alphanumeric() || "-_.".contains(*ch)))
+            .map(|ch| {
+                if ch.is_control() || ch.is_whitespace() {
+                    format!("U+{:04X}", ch as u32)
+                } else {
+                    format!("'{ch}' (U+{:04X})", ch as u32)
+                }
+            })
+            .collect();
+        let shown = |name: &str| {
+            let n = name.chars().count();
+            if n > 40 {
+                format!("\"{}...\" ({n} characters)", name.chars().take(32).collect::<String>())
+            } else {
+                format!("\"{name}\"")
+            }
+        };
+        if self.name.trim().is_empty() {
+            c.fail("name", "\"\"", "must not be empty", None);
+        } else if !bad.is_empty() {
+            let mut uniq = bad.clone();
+            uniq.dedup();
             c.fail(
                 "name",
-                format!("{:?}", self.name),
-                "may hold only ASCII letters, digits, '-', '_' and '.' (it names folders and services)",
+                shown(&self.name.replace(|ch: char| ch.is_control(), "?")),
+                &format!(
+                    "may hold only ASCII letters, digits, '-', '_' and '.' (it names folders and services); found {}",
+                    uniq.join(", ")
+                ),
+                None,
+            );
+        } else if self.name.len() > MAX_NAME_LEN {
+            c.fail(
+                "name",
+                shown(&self.name),
+                &format!("must be at most {MAX_NAME_LEN} characters (it names the run folder and the run's shared-memory services)"),
                 None,
             );
         }
@@ -605,11 +753,11 @@ impl ScenarioFile {
                     &format!("must be at least one plant step h = {h}"),
                     None,
                 );
-            } else if n > 1e13 {
+            } else if n > MAX_STEPS {
                 c.fail(
                     "duration",
                     self.duration,
-                    "must be at most 1e13 plant steps",
+                    &format!("must be at most {MAX_STEPS:e} plant steps h = {h}"),
                     None,
                 );
             } else {
@@ -915,6 +1063,26 @@ impl ScenarioFile {
             .unwrap_or(DEFAULT_TRAJECTORY_POINTS);
         if trajectory_points == 0 {
             c.fail("output.trajectory_points", 0, "must be >= 1", None);
+        }
+
+        // tau* counts plant steps in the monitor: it must be a number of
+        // steps the records can hold, like the duration.
+        if let (Some(c1), true, true, true) = (ctl.c1, c1_ok, eps_ok, h_ok) {
+            let ts = theory::tau_star(ctl.eps, c1, g2);
+            if !(ts.is_finite() && ts / h <= MAX_STEPS) {
+                c.fail(
+                    "controller.eps",
+                    ctl.eps,
+                    &format!(
+                        "gives tau* = eps/(g2 c1 + 1)^2 = {ts:e} s = {:e} plant steps; must be at most {MAX_STEPS:e} steps",
+                        ts / h
+                    ),
+                    None,
+                );
+            }
+        }
+        if !(ctl.eps.abs() <= 1e100) && eps_ok {
+            c.fail("controller.eps", ctl.eps, "must be at most 1e100", None);
         }
 
         if !c.errors.is_empty() {

@@ -50,6 +50,8 @@ fn preamble(args: &ProcessArgs) -> Result<(RunId, StopFlag, usize), Failure> {
     let run = RunId::new(&args.run_id)?;
     std::fs::create_dir_all(&args.out).map_err(io)?;
     let stop = StopFlag::install().map_err(io)?;
+    // After the handler: the launcher's death then stops this run in order.
+    crate::launch::die_with_launcher();
     transport::quiet_logs();
     let stale = transport::cleanup_dead_nodes();
     Ok((run, stop, stale))
@@ -62,7 +64,15 @@ fn connect<O: Versioned, I: Versioned>(
     args: &ProcessArgs,
 ) -> Result<Shell<transport::Link<O, I>>, Failure> {
     link.set_stop(stop.clone());
-    link.wait_for_peer(secs(args.connect_timeout))?;
+    link.wait_for_peer(secs(args.connect_timeout))
+        .map_err(|e| match e {
+            // Not hung: it never came (not started, or failed before it connected).
+            transport::WaitError::Timeout(t) => Failure::new(
+                exit::PEER_TIMEOUT,
+                format!("the peer never connected within {t:?} (--connect-timeout): was it started?"),
+            ),
+            e => e.into(),
+        })?;
     Ok(Shell {
         link,
         stop,

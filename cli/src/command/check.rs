@@ -13,10 +13,63 @@ use crate::print;
 
 /// Validate the scenario and print its theory (and judge a run's timing).
 pub fn run(a: CheckArgs) -> Result<ExitCode> {
-    let scn = crate::command::load_scenario(&a.scenario)?;
+    let scn = crate::command::load_with(&a.scn)?;
     print::warnings(&scn);
-    print::theory_of(&scn);
-    println!("ok: {} is a valid scenario", a.scenario.display());
+    let rt = scn.realtime_warnings();
+    for w in &rt {
+        eprintln!("WARNING (realtime runs): {w}");
+    }
+    // The program `run` would start for the plant side, when not our own.
+    let driver = crate::command::run::driver_side(None, &[], &scn);
+    let driver_error = driver
+        .as_ref()
+        .and_then(|d| tauguard::launch::check_program(d).err());
+    if a.json {
+        let d = scn.divisions();
+        let v = serde_json::json!({
+            "scenario": scn.name,
+            "valid": driver_error.is_none(),
+            "law": tauguard::report::law_kind(&scn.law).name(),
+            "eps": scn.eps,
+            "tau": scn.tau,
+            "c1": scn.c1,
+            "h": scn.plant.h,
+            "steps_per_sample": scn.steps_per_sample,
+            "samples": scn.samples,
+            "duration": scn.duration,
+            "bounds": scn.bounds,
+            "tau_star": scn.tau_star(),
+            "tau_over_tau_star": scn.tau_star().map(|t| scn.tau / t),
+            "div34_bound": d.map(|d| d.div34_bound),
+            "final_set_bound": d.map(|d| d.final_set_bound),
+            "x0_division": d.map(|d| d.classify(scn.plant.x0).number()),
+            "warnings": scn.warnings,
+            "realtime_warnings": rt,
+            "driver": driver.as_ref().map(|d| serde_json::json!({
+                "command_line": tauguard::launch::command_line(d),
+                "program": d.program,
+                "error": driver_error,
+            })),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print::theory_of(&scn);
+        if let Some(d) = &driver {
+            println!(
+                "  run starts the plant side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
+                tauguard::launch::command_line(d)
+            );
+        }
+    }
+    if let Some(e) = driver_error {
+        return Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!("[driver] command: {e}; `tauguard run` could not start it"),
+        ));
+    }
+    if !a.json {
+        println!("ok: {} is a valid scenario", a.scn.scenario.display());
+    }
     match &a.from {
         None => Ok(ExitCode::SUCCESS),
         Some(dir) => from_run(&scn, dir),

@@ -1,6 +1,10 @@
-//! One module per subcommand.
+//! One module per subcommand, and what they share: loading a scenario with
+//! its overrides, preparing an `--out` folder, the run's provenance,
+//! reading a run folder back (whatever a failed run left), and exit codes
+//! carried by errors.
 
 pub mod check;
+pub mod diff;
 pub mod replay;
 pub mod report;
 pub mod run;
@@ -9,12 +13,206 @@ pub mod soak;
 pub mod sweep;
 pub mod tune;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
+use tauguard::report::{Provenance, RunReport};
 use tauguard::Scenario;
 
-/// A scenario argument: a file, or the name of a built-in scenario.
-pub fn load_scenario(arg: &Path) -> Result<Scenario> {
-    Ok(Scenario::from_arg(arg)?)
+use crate::cli::ScenarioArgs;
+
+/// An error with the exit code it must end the command with (README's
+/// table); any other error exits 2.
+#[derive(Debug)]
+pub struct Coded {
+    /// The exit code.
+    pub code: u8,
+    /// What happened.
+    pub message: String,
+}
+
+impl std::fmt::Display for Coded {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Coded {}
+
+/// An error that exits with `code`.
+pub fn coded(code: u8, message: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(Coded {
+        code,
+        message: message.into(),
+    })
+}
+
+/// The tool's version and the git commit it was built from.
+pub fn tool() -> (&'static str, &'static str) {
+    (env!("CARGO_PKG_VERSION"), env!("TAUGUARD_GIT_COMMIT"))
+}
+
+/// The provenance of a run of `scn` started now by this command line.
+pub fn provenance(scn: &Scenario, start: std::time::SystemTime) -> Provenance {
+    let (version, commit) = tool();
+    Provenance::collect(version, commit, scn, start)
+}
+
+/// A scenario argument with its `--set` and `--duration` overrides.
+pub fn load_with(a: &ScenarioArgs) -> Result<Scenario> {
+    Ok(Scenario::from_arg_with(&a.scenario, &a.overrides())?)
+}
+
+/// Files that make a folder a tauguard run folder (which `--force` may clear).
+const RUN_FOLDER_MARKS: [&str; 5] = [
+    "scenario.toml",
+    "summary.json",
+    "sweep.json",
+    "soak.json",
+    "plant.json",
+];
+
+/// Make `dir` ready for a new run: created when missing; refused when it
+/// holds anything, unless `force`, which clears it (a tauguard run folder
+/// only). A run never mixes its files with another's.
+pub fn prepare_out(dir: &Path, force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(coded(
+            2,
+            format!("--out {}: exists and is not a folder", dir.display()),
+        ));
+    }
+    if dir.is_dir() {
+        let entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| coded(2, format!("--out {}: {e}", dir.display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        if !entries.is_empty() {
+            if !force {
+                let names: Vec<String> = entries
+                    .iter()
+                    .take(3)
+                    .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                    .collect();
+                return Err(coded(
+                    2,
+                    format!(
+                        "--out {} is not empty ({} entries: {}{}): give a new folder, or --force to clear it",
+                        dir.display(),
+                        entries.len(),
+                        names.join(", "),
+                        if entries.len() > 3 { ", ..." } else { "" }
+                    ),
+                ));
+            }
+            if !RUN_FOLDER_MARKS.iter().any(|m| dir.join(m).exists()) {
+                return Err(coded(
+                    2,
+                    format!(
+                        "--out {} is not a tauguard run folder (it has none of {}): --force clears only run folders",
+                        dir.display(),
+                        RUN_FOLDER_MARKS.join(", ")
+                    ),
+                ));
+            }
+            for p in entries {
+                let r = if p.is_dir() && !p.is_symlink() {
+                    std::fs::remove_dir_all(&p)
+                } else {
+                    std::fs::remove_file(&p)
+                };
+                r.map_err(|e| coded(2, format!("--force: removing {}: {e}", p.display())))?;
+            }
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| coded(2, format!("--out {}: cannot create it: {e}", dir.display())))
+}
+
+/// The run folder of a command: `--out` prepared, or a fresh default.
+pub fn out_dir(out: &crate::cli::OutArgs, name: &str) -> Result<PathBuf> {
+    let dir = out
+        .out
+        .clone()
+        .unwrap_or_else(|| tauguard::records::default_run_dir(name));
+    prepare_out(&dir, out.force || out.out.is_none())?;
+    Ok(dir)
+}
+
+/// A run folder's report, from whatever the run left: `summary.json`;
+/// else the plant's own `plant.json` (the launcher died before it gathered);
+/// else what `samples.csv` holds under `scenario.toml`. The second value
+/// says which, when it is not `summary.json`.
+pub fn load_report(dir: &Path) -> Result<(RunReport, Option<String>)> {
+    let read = |name: &str| -> Result<Option<RunReport>> {
+        let path = dir.join(name);
+        match std::fs::read_to_string(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(coded(2, format!("reading {}: {e}", path.display()))),
+            Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
+                coded(
+                    2,
+                    format!("{} is not a tauguard run report: {e}", path.display()),
+                )
+            }),
+        }
+    };
+    if !dir.is_dir() {
+        return Err(coded(2, format!("{} is not a run folder", dir.display())));
+    }
+    if let Some(r) = read("summary.json")? {
+        return Ok((r, None));
+    }
+    if let Some(mut r) = read("plant.json")? {
+        if let Ok(t) = std::fs::read_to_string(dir.join("controller.json")) {
+            r.controller = serde_json::from_str(&t).ok();
+        }
+        r.complete = false;
+        r.compose_line();
+        return Ok((
+            r,
+            Some(format!(
+                "{} has no summary.json (its launcher did not gather it): read from plant.json",
+                dir.display()
+            )),
+        ));
+    }
+    let scn_path = dir.join("scenario.toml");
+    if !scn_path.exists() {
+        return Err(coded(
+            2,
+            format!(
+                "{} holds no summary.json, plant.json or scenario.toml: not a run folder",
+                dir.display()
+            ),
+        ));
+    }
+    let scn = Scenario::load(&scn_path)?;
+    // Realtime records the wall time of every hold; lockstep none.
+    let realtime = tauguard::rows::read_timing(&dir.join("timing.csv"))
+        .map(|t| t.iter().any(|r| r.hold_wall_ns > 0))
+        .unwrap_or(false);
+    let mode = if realtime {
+        tauguard::Mode::Realtime
+    } else {
+        tauguard::Mode::Lockstep
+    };
+    let r = tauguard::launch::partial_report(&scn, dir, mode);
+    Ok((
+        r,
+        Some(format!(
+            "{} has neither summary.json nor plant.json (the run was killed): the summary of what samples.csv holds",
+            dir.display()
+        )),
+    ))
+}
+
+/// Print `value` as JSON on stdout, with the run folder beside it.
+pub fn print_json(value: &impl serde::Serialize, run_dir: Option<&Path>) -> Result<()> {
+    let mut v = serde_json::to_value(value)?;
+    if let (Some(d), serde_json::Value::Object(m)) = (run_dir, &mut v) {
+        m.insert("run_dir".into(), d.display().to_string().into());
+    }
+    println!("{}", serde_json::to_string_pretty(&v)?);
+    Ok(())
 }

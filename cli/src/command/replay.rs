@@ -31,27 +31,49 @@ fn first_difference(a: &[SampleRecord], b: &[SampleRecord]) -> Option<usize> {
 /// Replay and compare.
 pub fn run(a: ReplayArgs) -> Result<ExitCode> {
     let src = &a.run_dir;
+    let (recorded_report, note): (RunReport, _) = crate::command::load_report(src)?;
+    if let Some(n) = note {
+        eprintln!("NOTE: {n}");
+    }
     let scn = Scenario::load(&src.join("scenario.toml"))?;
-    let path = src.join("summary.json");
-    let recorded_report: RunReport = serde_json::from_str(
-        &std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?,
-    )
-    .with_context(|| format!("{} is not a tauguard run report", path.display()))?;
     anyhow::ensure!(
         recorded_report.summary.mode == RunMode::Realtime,
-        "{} is not a realtime run (mode {})",
+        "{} is not a realtime run (it is a {} run): replay re-runs a realtime run's measured timing",
         src.display(),
         recorded_report.summary.mode
     );
     let steps = recorded_report.summary.plant_steps;
-    let timing = rows::read_timing(&src.join("timing.csv")).context("reading timing.csv")?;
-    let recorded = rows::read_samples(&src.join("samples.csv")).context("reading samples.csv")?;
+    let timing_path = src.join("timing.csv");
+    let timing = rows::read_timing(&timing_path)
+        .with_context(|| format!("reading {}", timing_path.display()))?;
+    let samples_path = src.join("samples.csv");
+    let recorded = rows::read_samples(&samples_path)
+        .with_context(|| format!("reading {}", samples_path.display()))?;
+    let start = std::time::SystemTime::now();
     let result = replay::replay(&scn, &timing, steps);
-    let dir = a.out.unwrap_or_else(|| src.join("replay"));
-    let report = engine::write_run(&dir, &scn, &result)?;
+    let dir = match &a.out {
+        Some(d) => {
+            crate::command::prepare_out(d, a.force)?;
+            d.clone()
+        }
+        // The default folder is the replay's own: each replay rewrites it.
+        None => {
+            let d = src.join("replay");
+            crate::command::prepare_out(&d, true)?;
+            d
+        }
+    };
+    let mut report = engine::write_run(&dir, &scn, &result)
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
+    report.provenance = Some(crate::command::provenance(&scn, start));
+    tauguard::records::write_json(&dir.join("summary.json"), &report)
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     let samples = result.samples();
     if !a.no_plot {
-        plot::run_plots(&dir, &scn, &samples, &result.records().trajectory)?;
+        let ctx = plot::Context::of_run(&dir, &scn, &report);
+        for w in plot::run_plots(&dir, &scn, &samples, &result.records().trajectory, &ctx) {
+            eprintln!("WARNING: {w}");
+        }
     }
     print::summary(&report);
     print::verdict(&report);
@@ -80,7 +102,7 @@ pub fn run(a: ReplayArgs) -> Result<ExitCode> {
                 })
             };
             println!(
-                "DIFFERS       at sample {i}: recorded {}, replayed {}",
+                "DIFFERS       at sample {i}: recorded {}, replayed {} (exit 1)",
                 show(recorded.get(i)),
                 show(samples.get(i))
             );

@@ -4,9 +4,10 @@
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use tauguard::launch::{self, LaunchSpec, ProcessCommand};
-use tauguard::{records, rows};
+use tauguard::launch::{self, LaunchOutcome, LaunchSpec, ProcessCommand};
+use tauguard::{exit, rows};
 
+use super::coded;
 use crate::cli::RunArgs;
 use crate::print;
 use tauguard_plot as plot;
@@ -19,7 +20,7 @@ pub fn self_role(role: &str) -> Result<ProcessCommand> {
 /// Find a driver program: a path as given, else next to this executable or
 /// in its `examples/` folder (where cargo puts the example drivers), else
 /// the PATH.
-fn resolve(program: &std::path::Path) -> std::path::PathBuf {
+pub fn resolve(program: &std::path::Path) -> std::path::PathBuf {
     if program.components().count() > 1 || program.exists() {
         return program.to_path_buf();
     }
@@ -36,44 +37,121 @@ fn resolve(program: &std::path::Path) -> std::path::PathBuf {
     program.to_path_buf()
 }
 
+/// The external plant side a scenario or `--plant-command` names, if any.
+pub fn driver_side(
+    plant_command: Option<&std::path::Path>,
+    plant_args: &[String],
+    scn: &tauguard::Scenario,
+) -> Option<ProcessCommand> {
+    if let Some(p) = plant_command {
+        return Some(ProcessCommand {
+            program: resolve(p),
+            args: plant_args.iter().map(Into::into).collect(),
+        });
+    }
+    scn.driver_command.as_ref().map(|cmd| ProcessCommand {
+        program: resolve(std::path::Path::new(&cmd[0])),
+        args: cmd[1..].iter().map(Into::into).collect(),
+    })
+}
+
 /// The plant side to start: --plant-command, the scenario's [driver], or
 /// this executable's built-in plant.
 fn plant_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
-    if let Some(p) = &a.plant_command {
-        return Ok(ProcessCommand {
-            program: resolve(p),
-            args: a.plant_arg.iter().map(Into::into).collect(),
-        });
+    match driver_side(a.plant_command.as_deref(), &a.plant_arg, scn) {
+        Some(d) => Ok(d),
+        None => self_role("plant"),
     }
-    if let Some(cmd) = &scn.driver_command {
-        return Ok(ProcessCommand {
-            program: resolve(std::path::Path::new(&cmd[0])),
-            args: cmd[1..].iter().map(Into::into).collect(),
-        });
+}
+
+/// Print how the processes failed, with the last lines each printed (kept
+/// by the launcher, so they are there even when the logs could not be
+/// written).
+pub fn print_failure(outcome: &LaunchOutcome, dir: &std::path::Path) {
+    eprintln!("run FAILED:");
+    for p in [&outcome.plant, &outcome.controller] {
+        eprintln!("  {} (pid {}, after {:.3} s)", p.how, p.pid, p.wall_seconds);
     }
-    self_role("plant")
+    if let Some(r) = outcome.first_failure {
+        eprintln!(
+            "  first to fail: {}; see {}",
+            r.name(),
+            dir.join(format!("{}.log", r.name())).display()
+        );
+    }
+    for (role, out) in ["plant", "controller"].iter().zip(&outcome.output) {
+        if let Some(e) = &out.log_error {
+            eprintln!("  {role}'s log was not written whole: {e}");
+        }
+        for l in out.last_lines(4) {
+            eprintln!("  {role}> {l}");
+        }
+    }
 }
 
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
-    let scn = crate::command::load_scenario(&a.scenario)?;
+    let scn = super::load_with(&a.scn)?;
     print::warnings(&scn);
-    let dir = a
-        .out
-        .clone()
-        .unwrap_or_else(|| records::default_run_dir(&scn.name));
+    if a.mode == tauguard::Mode::Realtime {
+        print::realtime_warnings(&scn);
+    }
+    let plant = plant_side(&a, &scn)?;
+    if let Err(e) = launch::check_program(&plant) {
+        return Err(coded(
+            exit::BAD_INPUT,
+            format!("the plant side cannot be started: {e}"),
+        ));
+    }
+    let dir = super::out_dir(&a.out, &scn.name)?;
     let spec = LaunchSpec {
         dir: dir.clone(),
         mode: a.mode,
-        plant: plant_side(&a, &scn)?,
+        plant,
         controller: self_role("controller")?,
         peer_timeout: a.peer_timeout,
     };
+    eprintln!(
+        "starting      plant: {}",
+        launch::command_line(&spec.plant)
+    );
+    eprintln!(
+        "              controller: {}",
+        launch::command_line(&spec.controller)
+    );
+    let start = std::time::SystemTime::now();
     let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
-    let outcome =
-        launch::launch_with_stop(&scn, &spec, &stop).context("launching the processes")?;
-    let report =
-        launch::gather(&scn, &dir, a.mode, &outcome).context("gathering the run folder")?;
+    let live = crate::live::Live::start(&dir, &scn, &format!("{} {}", scn.name, a.mode), a.quiet);
+    let launched = launch::launch_with_stop(&scn, &spec, &stop);
+    if let Some(l) = live {
+        l.finish();
+    }
+    let outcome = launched.map_err(|e| {
+        let code = if e.kind() == std::io::ErrorKind::NotFound
+            || e.kind() == std::io::ErrorKind::PermissionDenied
+        {
+            exit::BAD_INPUT
+        } else {
+            exit::IO
+        };
+        coded(code, format!("launching the processes: {e}"))
+    })?;
+    // From here a signal ends the command within the grace, whatever it does.
+    crate::guard::after_stop_exit_within(&stop, &dir, crate::guard::GRACE);
+    let (report, written) = launch::gather_report(
+        &scn,
+        &dir,
+        a.mode,
+        &outcome,
+        Some(super::provenance(&scn, start)),
+    );
+    if let Err(e) = &written {
+        eprintln!("tauguard: error: {e} (exit {}: i/o error)", exit::IO);
+    }
+    if a.json {
+        super::print_json(&report, Some(&dir))?;
+    }
+    let code = outcome.exit_code();
     if outcome.interrupted {
         eprintln!("run INTERRUPTED: {}", report.verdict_line());
         eprintln!("  {} / {}", outcome.plant.how, outcome.controller.how);
@@ -81,48 +159,52 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             "run folder    {} (records up to the interruption)",
             dir.display()
         );
-        return Ok(ExitCode::from(outcome.exit_code()));
+        return Ok(ExitCode::from(code));
     }
     if !outcome.ok() {
-        eprintln!("run FAILED:");
-        for p in [&outcome.plant, &outcome.controller] {
-            eprintln!("  {} (pid {}, after {:.3} s)", p.how, p.pid, p.wall_seconds);
-        }
-        if let Some(r) = outcome.first_failure {
-            eprintln!(
-                "  first to fail: {}; see {}",
-                r.name(),
-                dir.join(format!("{}.log", r.name())).display()
-            );
-        }
+        print_failure(&outcome, &dir);
         eprintln!(
             "run folder    {} (records up to the failure)",
             dir.display()
         );
-        // The first to fail's code (README: "the launcher exits with the
+        // The first to fail's own code (README: "the launcher exits with the
         // failing process's code").
-        return Ok(ExitCode::from(outcome.exit_code()));
+        return Ok(ExitCode::from(code));
     }
-    if !a.no_plot {
-        let samples = rows::read_samples(&dir.join("samples.csv"))?;
-        let traj = rows::read_trajectory(&dir.join("trajectory.csv"))?;
-        plot::run_plots(&dir, &scn, &samples, &traj)?;
+    if written.is_err() {
+        return Ok(ExitCode::from(exit::IO));
     }
-    print::summary(&report);
-    if a.mode == tauguard::Mode::Realtime {
-        print::timing_tables(&report);
+    if !a.no_plot && !stop.requested() {
+        match (
+            rows::read_samples(&dir.join("samples.csv")),
+            rows::read_trajectory(&dir.join("trajectory.csv")),
+        ) {
+            (Ok(samples), Ok(traj)) => {
+                let ctx = plot::Context::of_run(&dir, &scn, &report);
+                for w in plot::run_plots(&dir, &scn, &samples, &traj, &ctx) {
+                    eprintln!("WARNING: {w}");
+                }
+            }
+            (Err(e), _) | (_, Err(e)) => eprintln!("WARNING: no plots: {e}"),
+        }
     }
-    if let Some(rtt) = report.plant.as_ref().and_then(|p| p.handshake_rtt_ns) {
-        println!(
-            "handshake     round trip p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
-            rtt.p50, rtt.p99, rtt.p999, rtt.max
-        );
+    if !a.json {
+        print::summary(&report);
+        if a.mode == tauguard::Mode::Realtime {
+            print::timing_tables(&report);
+        }
+        if let Some(rtt) = report.plant.as_ref().and_then(|p| p.handshake_rtt_ns) {
+            println!(
+                "handshake     round trip p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
+                rtt.p50, rtt.p99, rtt.p999, rtt.max
+            );
+        }
+        print::verdict(&report);
+        println!("run folder    {}", dir.display());
     }
-    print::verdict(&report);
-    println!("run folder    {}", dir.display());
     Ok(if report.passes() || !a.check {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        ExitCode::from(exit::VERDICT_FAILED)
     })
 }

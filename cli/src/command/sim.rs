@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use tauguard::{engine, records};
+use tauguard::engine;
 
 use crate::cli::SimArgs;
 use crate::print;
@@ -20,8 +20,8 @@ pub struct LateBar {
 }
 
 impl LateBar {
-    /// A hidden bar over `0..=1000`.
-    pub fn new(label: &str) -> Self {
+    /// A hidden bar over `0..=1000` (never shown when `quiet`).
+    pub fn new(label: &str, quiet: bool) -> Self {
         let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
         bar.set_style(
             ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed}, eta {eta})")
@@ -31,7 +31,8 @@ impl LateBar {
         LateBar {
             bar,
             start: Instant::now(),
-            shown: false,
+            // Quiet: as if already shown, so it never is.
+            shown: quiet,
         }
     }
 
@@ -52,23 +53,40 @@ impl LateBar {
 
 /// Simulate, write the run folder, print the summary and the verdict.
 pub fn run(a: SimArgs) -> Result<ExitCode> {
-    let scn = crate::command::load_scenario(&a.scenario)?;
+    let scn = crate::command::load_with(&a.scn)?;
     print::warnings(&scn);
-    let dir = a.out.unwrap_or_else(|| records::default_run_dir(&scn.name));
-    let mut bar = LateBar::new(&scn.name);
+    let dir = crate::command::out_dir(&a.out, &scn.name)?;
+    let start = std::time::SystemTime::now();
+    let mut bar = LateBar::new(&scn.name, a.quiet || a.json);
     let stop = tauguard::stop::StopFlag::install().context("installing the signal handlers")?;
     let premise = tauguard::premise::Premise::of(&scn);
     let result = engine::run_with(&scn, &stop, &premise, |f| bar.set(f));
     bar.finish();
-    let report = engine::write_run(&dir, &scn, &result)
-        .with_context(|| format!("writing run folder {}", dir.display()))?;
-    if !a.no_plot {
+    // The loop ended (a signal ends it early): what follows must end too.
+    crate::guard::after_stop_exit_within(&stop, &dir, crate::guard::GRACE);
+    let mut report = engine::write_run(&dir, &scn, &result).map_err(|e| {
+        crate::command::coded(
+            tauguard::exit::IO,
+            format!("writing run folder {}: {e}", dir.display()),
+        )
+    })?;
+    report.provenance = Some(crate::command::provenance(&scn, start));
+    tauguard::records::write_json(&dir.join("summary.json"), &report)
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
+    if !a.no_plot && !report.interrupted && !stop.requested() {
         let samples = result.samples();
-        plot::run_plots(&dir, &scn, &samples, &result.records().trajectory)?;
+        let ctx = plot::Context::of_run(&dir, &scn, &report);
+        for w in plot::run_plots(&dir, &scn, &samples, &result.records().trajectory, &ctx) {
+            eprintln!("WARNING: {w}");
+        }
     }
-    print::summary(&report);
-    print::verdict(&report);
-    println!("run folder    {}", dir.display());
+    if a.json {
+        crate::command::print_json(&report, Some(&dir))?;
+    } else {
+        print::summary(&report);
+        print::verdict(&report);
+        println!("run folder    {}", dir.display());
+    }
     if report.interrupted {
         return Ok(ExitCode::from(tauguard::exit::INTERRUPTED));
     }

@@ -12,6 +12,7 @@ use serde_json::{json, Value};
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::{records as record, Mode};
 
+
 use crate::cli::SoakArgs;
 use crate::command::run::self_role;
 
@@ -51,15 +52,14 @@ fn column_set(path: &Path, status_col: &str, keep: &[&str]) -> Result<BTreeSet<u
 
 /// Run the soak.
 pub fn run(a: SoakArgs) -> Result<ExitCode> {
-    let scn0 = crate::command::load_scenario(&a.scenario)?;
-    let mut file = scn0.file.clone();
-    file.duration = a.minutes * 60.0;
-    let scn = file
-        .validate()
-        .map_err(|e| anyhow::anyhow!("soak scenario: {e:?}"))?;
-    let dir = a
-        .out
-        .unwrap_or_else(|| record::default_run_dir(&format!("soak-{}", scn.name)));
+    let seconds = a.duration.unwrap_or(a.minutes * 60.0);
+    let minutes = seconds / 60.0;
+    let mut overrides = a.set.clone();
+    overrides.push(("duration".into(), format!("{seconds:e}")));
+    let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
+    crate::print::warnings(&scn);
+    crate::print::realtime_warnings(&scn);
+    let dir = crate::command::out_dir(&a.out, &format!("soak-{}", scn.name))?;
     let spec = LaunchSpec {
         dir: dir.clone(),
         mode: Mode::Realtime,
@@ -70,10 +70,12 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     println!(
         "soak: {} in realtime for {:.1} min into {}",
         scn.name,
-        a.minutes,
+        minutes,
         dir.display()
     );
+    let start_time = std::time::SystemTime::now();
     let stop = tauguard::stop::StopFlag::install()?;
+    let live = crate::live::Live::start(&dir, &scn, &format!("soak {}", scn.name), a.quiet);
     let (scn_t, spec_t, stop_t) = (scn.clone(), spec.clone(), stop.clone());
     let handle = std::thread::spawn(move || launch::launch_with_stop(&scn_t, &spec_t, &stop_t));
 
@@ -96,15 +98,30 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
             }
         }
     }
+    if let Some(l) = live {
+        l.finish();
+    }
     let outcome = handle
         .join()
-        .map_err(|_| anyhow::anyhow!("launcher thread panicked"))??;
-    let s = launch::gather(&scn, &dir, tauguard::Mode::Realtime, &outcome)?;
+        .map_err(|_| anyhow::anyhow!("launcher thread panicked"))?
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, format!("launching the processes: {e}")))?;
+    crate::guard::after_stop_exit_within(&stop, &dir, crate::guard::GRACE);
+    let s = launch::gather_with(
+        &scn,
+        &dir,
+        tauguard::Mode::Realtime,
+        &outcome,
+        Some(crate::command::provenance(&scn, start_time)),
+    )
+    .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
+    if !outcome.ok() && !outcome.interrupted {
+        crate::command::run::print_failure(&outcome, &dir);
+    }
 
     // Memory growth after the first 10% of the run (start-up allocations excluded).
     let warm = mem
         .iter()
-        .find(|m| m.0 >= a.minutes * 6.0)
+        .find(|m| m.0 >= minutes * 6.0)
         .or(mem.first())
         .copied();
     let last = mem
@@ -171,7 +188,7 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     });
     let report = json!({
         "scenario": scn.name,
-        "minutes": a.minutes,
+        "minutes": minutes,
         "complete": s.complete,
         "verdict": s.verdict_line(),
         "memory": memory,
@@ -184,9 +201,11 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     });
     record::write_json(&dir.join("soak.json"), &report)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
-    Ok(if outcome.ok() && lost.is_empty() {
-        ExitCode::SUCCESS
+    Ok(if !outcome.ok() {
+        ExitCode::from(outcome.exit_code())
+    } else if !lost.is_empty() || (a.check && !s.passes()) {
+        ExitCode::from(tauguard::exit::VERDICT_FAILED)
     } else {
-        ExitCode::from(outcome.exit_code().max(1))
+        ExitCode::SUCCESS
     })
 }

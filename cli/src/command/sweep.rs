@@ -16,6 +16,9 @@ use tauguard::Scenario;
 
 use crate::cli::{SweepArgs, SweepAxis};
 
+/// The most coarse probes a sweep runs (`--max / --step`).
+const MAX_SCAN_STEPS: f64 = 10_000.0;
+
 /// The levels a sweep holds the state in.
 const LEVELS: [&str; 3] = ["div4", "div34", "barrier"];
 
@@ -57,7 +60,10 @@ fn probe(base: &Scenario, axis: SweepAxis, s: f64) -> Result<[bool; 3]> {
     };
     let scn = file
         .validate()
-        .map_err(|e| anyhow::anyhow!("sweep scenario: {e:?}"))?;
+        .map_err(|errors| tauguard::scenario::ScenarioError::Invalid {
+            path: format!("the sweep's probe at s = {s}"),
+            errors,
+        })?;
     let r = run_in_process(&scn, |_| {});
     Ok(LEVELS.map(|l| held(r.summary(), l)))
 }
@@ -77,21 +83,31 @@ pub struct Tolerance {
 
 /// Run the sweep.
 pub fn run(a: SweepArgs) -> Result<ExitCode> {
-    let mut scn = crate::command::load_scenario(&a.scenario)?;
+    let mut overrides = a.set.clone();
     if let Some(d) = a.duration {
-        let mut f = scn.file.clone();
-        f.duration = d;
-        scn = f
-            .validate()
-            .map_err(|e| anyhow::anyhow!("--duration {d}: {e:?}"))?;
+        overrides.push(("duration".into(), format!("{d:e}")));
     }
+    let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
     let tau_star = scn
         .tau_star()
         .ok_or_else(|| anyhow::anyhow!("the sweep needs tau*: give controller.c1"))?;
+    // Every probe is a whole run: their number must stay small.
+    let scans = a.max / a.step;
+    if scans > MAX_SCAN_STEPS {
+        anyhow::bail!(
+            "--step {} with --max {}: {scans:.0} probes; at most {MAX_SCAN_STEPS} (take a larger --step or a smaller --max)",
+            a.step,
+            a.max
+        );
+    }
+    // Below one plant step the probes cannot differ: the bisection stops there.
+    let one_step = scn.plant.h / tau_star;
+    let resolution = a.resolution.max(one_step);
     // Scan up in coarse steps until each level fails, then bisect.
     let base = probe(&scn, a.axis, 0.0)?;
     let mut lo = [0.0f64; 3]; // largest stretch known to hold
     let mut hi = [f64::INFINITY; 3]; // smallest known to fail
+    let mut n = 1.0;
     let mut s = a.step;
     while s <= a.max && hi.iter().any(|h| h.is_infinite()) {
         let r = probe(&scn, a.axis, s)?;
@@ -104,13 +120,15 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
                 }
             }
         }
-        s += a.step;
+        n += 1.0;
+        // Multiplied, not summed: no drift, and no end that never comes.
+        s = n * a.step;
     }
     for i in 0..3 {
         if !base[i] || hi[i].is_infinite() {
             continue;
         }
-        while hi[i] - lo[i] > a.resolution {
+        while hi[i] - lo[i] > resolution {
             let mid = 0.5 * (lo[i] + hi[i]);
             if probe(&scn, a.axis, mid)?[i] {
                 lo[i] = mid;
@@ -123,22 +141,27 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         SweepAxis::Stretch => "every period stretched by s tau*",
         SweepAxis::Delay => "every command delayed by s tau* after its sample",
     };
-    println!(
+    let say = |line: String| {
+        if !a.json {
+            println!("{line}");
+        }
+    };
+    say(format!(
         "sweep of {}: {what}; tau = {:.4e} s, tau* = {:.4e} s ({:.4} tau*), {} s simulated per probe",
         scn.name,
         scn.tau,
         tau_star,
         scn.tau / tau_star,
         scn.duration
-    );
+    ));
     let col = match a.axis {
         SweepAxis::Stretch => ("hold (s)", "hold/tau*"),
         SweepAxis::Delay => ("delay (s)", "delay/tau*"),
     };
-    println!(
+    say(format!(
         "{:<26} {:>14} {:>16} {:>12}",
         "level kept at every step", "largest s", col.0, col.1
-    );
+    ));
     let mut out = serde_json::Map::new();
     for (i, level) in LEVELS.iter().enumerate() {
         let name = match *level {
@@ -154,14 +177,14 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         };
         let over = value / tau_star;
         if !base[i] {
-            println!("{name:<26} {:>14} {:>16} {:>12}", "fails at s=0", "-", "-");
+            say(format!("{name:<26} {:>14} {:>16} {:>12}", "fails at s=0", "-", "-"));
         } else if hi[i].is_infinite() {
-            println!(
+            say(format!(
                 "{name:<26} {:>13.4}+ {:>16.4e} {:>11.3}+  (held up to --max)",
                 lo[i], value, over
-            );
+            ));
         } else {
-            println!("{name:<26} {:>14.4} {:>16.4e} {:>12.3}", lo[i], value, over);
+            say(format!("{name:<26} {:>14.4} {:>16.4e} {:>12.3}", lo[i], value, over));
         }
         let entry = match a.axis {
             SweepAxis::Stretch => json!(Tolerance {
@@ -184,10 +207,16 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     out.insert("axis".into(), json!(a.axis));
     out.insert("tau_star".into(), json!(tau_star));
     out.insert("tau".into(), json!(scn.tau));
-    if let Some(dir) = a.out {
-        std::fs::create_dir_all(&dir)?;
-        tauguard::records::write_json(&dir.join("sweep.json"), &serde_json::Value::Object(out))?;
-        println!("sweep table   {}", dir.join("sweep.json").display());
+    let out = serde_json::Value::Object(out);
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| crate::command::coded(2, format!("--out {}: {e}", dir.display())))?;
+        tauguard::records::write_json(&dir.join("sweep.json"), &out)
+            .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
+        say(format!("sweep table   {}", dir.join("sweep.json").display()));
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
     }
     Ok(ExitCode::SUCCESS)
 }

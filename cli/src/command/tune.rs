@@ -41,6 +41,53 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
         }
         _ => bail!("give at least two of --eps, --tau, --c1 (plus --g2)"),
     };
+    let f = theory::task_feasibility(eps, tau, g2, a.dbar);
+    let forms = theory::bound_forms(eps, c1, g2, a.dbar);
+    let tasks = [
+        ("tau (task 1)", theory::task_discretization(eps, c1, g2)),
+        ("eps (task 2)", theory::task_design(tau, c1, g2)),
+        ("c1 (task 3)", f.c1_max),
+        ("tau* (theorem)", forms.theorem),
+    ];
+    // Values a scenario would refuse are refused here too: nothing printed
+    // may be inf or NaN.
+    if let Some((what, v)) = tasks.iter().find(|(_, v)| !v.is_finite()) {
+        bail!(
+            "--eps = {eps}, --tau = {tau}, --c1 = {c1}, --g2 = {g2}: {what} comes out as {v}, not a finite number: the values are out of range for the relation"
+        );
+    }
+    if let Some(d) = a.dbar {
+        if solved != Some("c1") && d >= c1 {
+            bail!("--dbar = {d} >= --c1 = {c1}: Assumption 3 needs dbar < c1 (a scenario with these values is rejected)");
+        }
+    }
+    let infeasible = solved == Some("c1") && a.dbar.is_some() && f.admissible.is_none();
+    let holds = tau < forms.theorem;
+    if a.json {
+        let v = serde_json::json!({
+            "g2": g2, "eps": eps, "tau": tau, "c1": c1, "dbar": a.dbar,
+            "solved": solved,
+            "tau_max": tasks[0].1,
+            "eps_min": tasks[1].1,
+            "c1_max": f.c1_max,
+            "admissible_c1": f.admissible.map(|(lo, hi)| [lo, hi]),
+            "bound_forms": {
+                "theorem": forms.theorem,
+                "proof_case1_imposed": forms.proof_case1_imposed,
+                "proof_case1_exact": forms.proof_case1_exact,
+                "proof_case2": forms.proof_case2,
+                "proof_closing": forms.proof_closing,
+            },
+            "guarantee_holds": solved.is_none().then_some(holds),
+            "feasible": !infeasible && (solved.is_some() || holds),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(if infeasible || (solved.is_none() && !holds) {
+            ExitCode::from(1)
+        } else {
+            ExitCode::SUCCESS
+        });
+    }
     println!("relation   tau < eps / (g2 c1 + 1)^2   (Theorem/Proposition \"sppp\"), g2 = {g2}");
     if let Some(which) = solved {
         println!("solved for {which} (a supremum/infimum: the inequality is strict)");
@@ -54,7 +101,6 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
         "task 2, design          (tau = {tau:.6e}, c1 = {c1})  ->  eps > {:.6e}",
         theory::task_design(tau, c1, g2)
     );
-    let f = theory::task_feasibility(eps, tau, g2, a.dbar);
     println!(
         "task 3, feasibility     (eps = {eps}, tau = {tau:.6e})  ->  c1 < {:.6}",
         f.c1_max
@@ -66,7 +112,6 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
     }
     println!("  (the paper calls task 3 the \"minimal acceptable c1\"; the relation bounds c1 from above, see docs/THEORY.md)");
     println!();
-    let forms = theory::bound_forms(eps, c1, g2, a.dbar);
     println!("bound forms the paper writes, for eps = {eps}, c1 = {c1}, g2 = {g2}:");
     println!(
         "  theorem        eps/(g2 c1+1)^2          {:.6e}   (enforced)",
@@ -105,6 +150,11 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
         } else {
             ExitCode::from(1)
         });
+    }
+    if infeasible {
+        println!();
+        println!("NO admissible c1: the design is infeasible (exit 1)");
+        return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -10,18 +10,42 @@ use serde::Serialize;
 
 /// Write `bytes` to `path` atomically (temporary file in the same folder,
 /// fsync, rename).
+/// A failure names the file, and removes the temporary one (a full disk
+/// leaves the old file or none, never a `*.tmp`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let tmp = path.with_extension(format!(
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
-    {
+    let written = (|| {
         use io::Write;
         let mut f = fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    written.map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
+    })
+}
+
+/// Append `bytes` to `file`, whose length is `*len`, whole or not at all: a
+/// write that fails part way (a full disk) is cut back to `*len`, so the
+/// file keeps ending at a row boundary.
+pub fn append_whole(file: &mut fs::File, len: &mut u64, bytes: &[u8]) -> io::Result<()> {
+    use io::{Seek, Write};
+    match file.write_all(bytes) {
+        Ok(()) => {
+            *len += bytes.len() as u64;
+            Ok(())
+        }
+        Err(e) => {
+            let _ = file.set_len(*len);
+            let _ = file.seek(io::SeekFrom::Start(*len));
+            Err(e)
+        }
     }
-    fs::rename(&tmp, path)
 }
 
 /// Write `value` as pretty JSON, atomically.
@@ -37,6 +61,7 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> io::Result<()> {
 #[derive(Debug)]
 pub struct CsvStream {
     file: fs::File,
+    len: u64,
     buf: String,
     path: PathBuf,
     rows: u64,
@@ -48,9 +73,11 @@ const CSV_CHUNK: usize = 1 << 16;
 impl CsvStream {
     /// Create `path` and write `header`.
     pub fn create(path: &Path, header: &str) -> io::Result<CsvStream> {
-        let file = fs::File::create(path)?;
+        let file = fs::File::create(path)
+            .map_err(|e| io::Error::new(e.kind(), format!("creating {}: {e}", path.display())))?;
         let mut s = CsvStream {
             file,
+            len: 0,
             buf: String::with_capacity(CSV_CHUNK * 2),
             path: path.to_path_buf(),
             rows: 0,
@@ -82,10 +109,9 @@ impl CsvStream {
 
     /// Write everything buffered now.
     pub fn write_out(&mut self) -> io::Result<()> {
-        use io::Write;
-        self.file.write_all(self.buf.as_bytes())?;
+        let r = append_whole(&mut self.file, &mut self.len, self.buf.as_bytes());
         self.buf.clear();
-        Ok(())
+        r.map_err(|e| io::Error::new(e.kind(), format!("writing {}: {e}", self.path.display())))
     }
 
     /// Write everything and sync to disk.

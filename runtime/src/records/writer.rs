@@ -8,7 +8,7 @@
 //! at a row boundary, at most one poll behind.
 
 use std::fmt::Write as _;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -52,6 +52,9 @@ fn named(path: &Path, doing: &str, e: io::Error) -> io::Error {
 /// How often the writer looks at its queue.
 pub const POLL: Duration = Duration::from_millis(10);
 
+/// The writer thread: rows in whole lines; a write that fails (a full
+/// disk) is cut back to the last whole row and ends the writer with the
+/// error, the rows it held uncounted as written.
 fn writer<T: CsvRow>(
     mut file: std::fs::File,
     rx: Receiver<T>,
@@ -59,6 +62,8 @@ fn writer<T: CsvRow>(
 ) -> io::Result<u64> {
     let mut buf = String::with_capacity(1 << 17);
     let mut written = 0u64;
+    let mut pending = 0u64;
+    let mut len = 0u64;
     let _ = writeln!(buf, "{}", T::HEADER);
     loop {
         let mut closed = false;
@@ -66,9 +71,11 @@ fn writer<T: CsvRow>(
             match rx.try_recv() {
                 Ok(r) => {
                     r.write_row(&mut buf);
-                    written += 1;
+                    pending += 1;
                     if buf.len() >= 1 << 16 {
-                        file.write_all(buf.as_bytes())?;
+                        super::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
+                        written += pending;
+                        pending = 0;
                         buf.clear();
                     }
                 }
@@ -80,7 +87,9 @@ fn writer<T: CsvRow>(
             }
         }
         if !buf.is_empty() {
-            file.write_all(buf.as_bytes())?;
+            super::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
+            written += pending;
+            pending = 0;
             buf.clear();
         }
         if closed {
@@ -93,7 +102,7 @@ fn writer<T: CsvRow>(
             Overflow::Block => match rx.recv_timeout(POLL) {
                 Ok(r) => {
                     r.write_row(&mut buf);
-                    written += 1;
+                    pending += 1;
                 }
                 Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
                 Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,

@@ -221,13 +221,13 @@ fn tune_gives_c1_from_eps_and_tau() {
         t.contains(&format!("admissible c1 in (4.4, {c1_max:.6})")),
         "{t}"
     );
-    // dbar above the supremum: no admissible c1
+    // dbar above the supremum: no admissible c1, an infeasible design (exit 1)
     let out = run_tauguard(
         &[
             "tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "6",
         ],
         Duration::from_secs(30),
     );
-    assert_code(&out, 0);
+    assert_code(&out, 1);
     assert!(text(&out).contains("NO admissible c1"), "{}", text(&out));
 }

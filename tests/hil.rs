@@ -3,6 +3,7 @@
 
 mod util;
 
+mod abuse;
 mod access;
 mod bench;
 mod cli;
@@ -19,3 +20,4 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod ux;

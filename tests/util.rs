@@ -498,3 +498,44 @@ pub fn read_trajectory(path: &Path) -> std::io::Result<Vec<tauguard::rows::Traje
 pub fn read_hlog(path: &Path) -> std::io::Result<Vec<(String, tauguard::histo::NsHistogram)>> {
     tauguard::histo::read_interval_log(path)
 }
+
+/// A Python with HdrHistogram_py (PyPI `hdrhistogram`), in a venv under
+/// target/ made on first use and kept for the next runs.
+pub fn python_hdrhistogram() -> PathBuf {
+    let venv = root().join("target").join("py-hdrhistogram");
+    let python = venv.join("bin").join("python3");
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(root().join("target").join("py-hdrhistogram.lock"))
+        .unwrap();
+    let _lock = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
+        .unwrap_or_else(|(_, e)| panic!("venv lock: {e}"));
+    let ready = || {
+        std::process::Command::new(&python)
+            .args(["-c", "import hdrh.log"])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !ready() {
+        let _ = std::fs::remove_dir_all(&venv);
+        let st = std::process::Command::new("python3")
+            .args(["-m", "venv", venv.to_str().unwrap()])
+            .status()
+            .expect("python3 is needed to read .hlog files independently");
+        assert!(st.success(), "python3 -m venv failed");
+        let out = std::process::Command::new(&python)
+            .args(["-m", "pip", "install", "--quiet", "hdrhistogram==0.10.8"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "pip install hdrhistogram failed:\n{}",
+            output_text(&out)
+        );
+        assert!(ready(), "hdrh does not import after pip install");
+    }
+    python
+}
+

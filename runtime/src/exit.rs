@@ -9,7 +9,7 @@ pub const VERDICT_FAILED: u8 = 1;
 pub const BAD_INPUT: u8 = 2;
 /// The peer process died or disconnected mid-run.
 pub const PEER_LOST: u8 = 3;
-/// The peer stayed silent past the timeout (hung).
+/// The peer stayed silent past the timeout (hung), or never connected.
 pub const PEER_TIMEOUT: u8 = 4;
 /// The transport failed (iceoryx2 error, incompatible layout).
 pub const TRANSPORT: u8 = 5;
@@ -31,7 +31,7 @@ pub fn describe(code: i32) -> &'static str {
         1 => "verdict failed",
         2 => "bad input",
         3 => "peer lost (died or disconnected)",
-        4 => "peer timeout (hung)",
+        4 => "peer timeout (silent, or never connected)",
         5 => "transport error",
         6 => "protocol error",
         7 => "i/o error",

@@ -576,7 +576,10 @@ pub fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
         Mode::Realtime => RunMode::Realtime,
     };
     let steps = samples.iter().map(|r| r.steps).sum();
-    let summary = stats.summarize(scn, mode, &watch, Default::default(), f64::NAN, steps, 0.0);
+    // The last sampled state stands for the final one (NaN would not read
+    // back from JSON: the folder must stay reportable).
+    let final_x = samples.last().map_or(scn.plant.x0, |r| r.x);
+    let summary = stats.summarize(scn, mode, &watch, Default::default(), final_x, steps, 0.0);
     let verdict = Verdict::judge(VerdictInputs {
         summary: &summary,
         first_exit: None,

@@ -138,6 +138,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     })?;
     // From here a signal ends the command within the grace, whatever it does.
     crate::guard::after_stop_exit_within(&stop, &dir, crate::guard::GRACE);
+    // A test hook: a slow phase after the loop, to signal the launcher in.
+    if let Some(ms) = std::env::var("TAUGUARD_PAUSE_BEFORE_GATHER_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
     let (report, written) = launch::gather_report(
         &scn,
         &dir,

@@ -37,13 +37,30 @@ fn every_duration_flag_is_validated_naming_the_flag() {
         assert!(!out.exists(), "{v}: the run folder was made");
     }
     for role in ["plant", "controller"] {
-        for (flag, v) in [("--connect-timeout", "nan"), ("--connect-timeout", "inf"), ("--peer-timeout", "nan")] {
+        for (flag, v) in [
+            ("--connect-timeout", "nan"),
+            ("--connect-timeout", "inf"),
+            ("--peer-timeout", "nan"),
+        ] {
             let r = run_tauguard(
-                &[role, "--scenario", "x.toml", "--run-id", "r", "--out", o, &format!("{flag}={v}")],
+                &[
+                    role,
+                    "--scenario",
+                    "x.toml",
+                    "--run-id",
+                    "r",
+                    "--out",
+                    o,
+                    &format!("{flag}={v}"),
+                ],
                 T,
             );
             assert_code(&r, 2);
-            assert!(output_text(&r).contains(flag), "{role} {flag}={v}: {}", output_text(&r));
+            assert!(
+                output_text(&r).contains(flag),
+                "{role} {flag}={v}: {}",
+                output_text(&r)
+            );
         }
     }
     for (cmd, flag) in [
@@ -56,16 +73,34 @@ fn every_duration_flag_is_validated_naming_the_flag() {
         let r = run_tauguard(&[cmd, "samg1", flag, "--out", o], T);
         assert_code(&r, 2);
         let t = output_text(&r);
-        assert!(t.contains(flag.split('=').next().unwrap()), "{cmd} {flag}: {t}");
+        assert!(
+            t.contains(flag.split('=').next().unwrap()),
+            "{cmd} {flag}: {t}"
+        );
         lines_without_debug(&t);
     }
 }
 
 #[test]
 fn sweep_steps_are_validated() {
-    for (flag, v) in [("--step", "0"), ("--resolution", "0"), ("--step", "1e-12"), ("--step", "nan"), ("--max", "inf")] {
+    for (flag, v) in [
+        ("--step", "0"),
+        ("--resolution", "0"),
+        ("--step", "1e-12"),
+        ("--step", "nan"),
+        ("--max", "inf"),
+    ] {
         let start = Instant::now();
-        let r = run_tauguard(&["sweep", "samg1", &format!("{flag}={v}"), "--duration", "0.01"], T);
+        let r = run_tauguard(
+            &[
+                "sweep",
+                "samg1",
+                &format!("{flag}={v}"),
+                "--duration",
+                "0.01",
+            ],
+            T,
+        );
         assert_code(&r, 2);
         let t = output_text(&r);
         assert!(t.contains(flag) || t.contains("probes"), "{flag}={v}: {t}");
@@ -85,7 +120,17 @@ fn a_huge_eps_is_refused_and_a_plot_that_cannot_be_drawn_is_skipped() {
     // skipped with a warning, the command succeeds, nothing hangs.
     let _g = process_lock();
     let run = dir.join("run");
-    let r = run_tauguard(&["sim", "samg1", "--duration", "0.05", "--out", run.to_str().unwrap()], T);
+    let r = run_tauguard(
+        &[
+            "sim",
+            "samg1",
+            "--duration",
+            "0.05",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        T,
+    );
     assert_code(&r, 0);
     let traj = run.join("trajectory.csv");
     let text = std::fs::read_to_string(&traj).unwrap();
@@ -99,7 +144,10 @@ fn a_huge_eps_is_refused_and_a_plot_that_cannot_be_drawn_is_skipped() {
     let r = run_tauguard(&["report", run.to_str().unwrap(), "--plot"], T);
     assert_code(&r, 0);
     let t = output_text(&r);
-    assert!(t.contains("WARNING") && t.contains("x.svg not drawn"), "{t}");
+    assert!(
+        t.contains("WARNING") && t.contains("x.svg not drawn"),
+        "{t}"
+    );
     assert!(start.elapsed() < Duration::from_secs(30));
     assert!(!run.join("x.svg").exists());
     assert!(run.join("u.svg").exists());
@@ -109,7 +157,11 @@ fn a_huge_eps_is_refused_and_a_plot_that_cannot_be_drawn_is_skipped() {
 fn assert_no_tmp(dir: &Path) {
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
-        assert!(!p.to_string_lossy().ends_with(".tmp"), "{} left over", p.display());
+        assert!(
+            !p.to_string_lossy().ends_with(".tmp"),
+            "{} left over",
+            p.display()
+        );
     }
 }
 
@@ -121,7 +173,15 @@ fn run_stops_on_sigterm_while_it_gathers() {
     // A test hook holds the launcher after both processes ended, before
     // it gathers: the phase a signal used to be ignored in.
     let mut child = Command::new(tauguard())
-        .args(["run", "samg1", "--duration", "0.2", "--out", run.to_str().unwrap(), "--no-plot"])
+        .args([
+            "run",
+            "samg1",
+            "--duration",
+            "0.2",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ])
         .env("TAUGUARD_PAUSE_BEFORE_GATHER_MS", "20000")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -133,9 +193,17 @@ fn run_stops_on_sigterm_while_it_gathers() {
     std::thread::sleep(Duration::from_millis(300));
     let t0 = Instant::now();
     signal(child.id() as u64, Signal::SIGTERM);
-    let st = wait_with_watchdog(&mut child, Duration::from_secs(15), "launcher after SIGTERM");
+    let st = wait_with_watchdog(
+        &mut child,
+        Duration::from_secs(15),
+        "launcher after SIGTERM",
+    );
     assert_eq!(st.code(), Some(130), "{}", stderr_text(&mut child));
-    assert!(t0.elapsed() < Duration::from_secs(10), "took {:?}", t0.elapsed());
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "took {:?}",
+        t0.elapsed()
+    );
     assert_no_tmp(&run);
 }
 
@@ -144,7 +212,12 @@ fn the_first_failure_gives_the_exit_code() {
     let _g = process_lock();
     let dir = fresh_dir("abuse-first");
     // The plant stopped (SIGSTOP): the controller fails first, with 4.
-    let scn = scenario_variant(&dir, "samg1", "long", &[("duration = 5.0", "duration = 600.0")]);
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "long",
+        &[("duration = 5.0", "duration = 600.0")],
+    );
     let run = dir.join("stopped-plant");
     let mut launcher = spawn_tauguard(&[
         "run",
@@ -185,7 +258,10 @@ fn the_first_failure_gives_the_exit_code() {
     );
     assert_code(&out, 3);
     let t = output_text(&out);
-    assert!(t.contains("plant exited with code 1 (not a tauguard exit code: it died, exit 3)"), "{t}");
+    assert!(
+        t.contains("plant exited with code 1 (not a tauguard exit code: it died, exit 3)"),
+        "{t}"
+    );
     assert!(!t.contains("verdict failed"), "{t}");
 }
 
@@ -221,7 +297,14 @@ impl SmallDisk {
     fn mount(at: &Path) -> Option<SmallDisk> {
         std::fs::create_dir_all(at).unwrap();
         let st = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", "size=200k", "tmpfs", at.to_str().unwrap()])
+            .args([
+                "-t",
+                "tmpfs",
+                "-o",
+                "size=200k",
+                "tmpfs",
+                at.to_str().unwrap(),
+            ])
             .status()
             .ok()?;
         st.success().then(|| SmallDisk(at.to_path_buf()))
@@ -247,13 +330,24 @@ fn a_full_disk_is_exit_7_naming_the_file_with_whole_rows_and_no_tmp() {
     };
     let run = disk.0.join("run");
     let out = run_tauguard(
-        &["run", "samg1", "--duration", "1", "--out", run.to_str().unwrap(), "--no-plot"],
+        &[
+            "run",
+            "samg1",
+            "--duration",
+            "1",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ],
         Duration::from_secs(120),
     );
     let t = output_text(&out);
     assert_code(&out, 7);
     assert!(t.contains("No space left on device"), "{t}");
-    assert!(t.contains(&run.display().to_string()), "no file named:\n{t}");
+    assert!(
+        t.contains(&run.display().to_string()),
+        "no file named:\n{t}"
+    );
     // The plant's own message, kept by the launcher although plant.log could
     // not hold it.
     assert!(t.contains("plant> "), "the plant's stderr is lost:\n{t}");
@@ -263,10 +357,24 @@ fn a_full_disk_is_exit_7_naming_the_file_with_whole_rows_and_no_tmp() {
     read_samples(&run.join("samples.csv")).expect("samples.csv reads");
     // sim into the same full disk: 7, the file named, nothing partial.
     let sim_dir = disk.0.join("sim");
-    let out = run_tauguard(&["sim", "samg1", "--duration", "1", "--out", sim_dir.to_str().unwrap(), "--no-plot"], T);
+    let out = run_tauguard(
+        &[
+            "sim",
+            "samg1",
+            "--duration",
+            "1",
+            "--out",
+            sim_dir.to_str().unwrap(),
+            "--no-plot",
+        ],
+        T,
+    );
     assert_code(&out, 7);
     let t = output_text(&out);
-    assert!(t.contains("No space left on device") && t.contains(&sim_dir.display().to_string()), "{t}");
+    assert!(
+        t.contains("No space left on device") && t.contains(&sim_dir.display().to_string()),
+        "{t}"
+    );
     assert_no_tmp(&sim_dir);
     drop(disk);
 }
@@ -287,7 +395,12 @@ fn pid_gone(pid: u64) -> bool {
 fn failed_run_folders_stay_readable() {
     let _g = process_lock();
     let dir = fresh_dir("abuse-failed");
-    let scn = scenario_variant(&dir, "samg1", "long", &[("duration = 5.0", "duration = 600.0")]);
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "long",
+        &[("duration = 5.0", "duration = 600.0")],
+    );
     let start_run = |name: &str, mode: &str| {
         let run = dir.join(name);
         let child = spawn_tauguard(&[
@@ -316,7 +429,11 @@ fn failed_run_folders_stay_readable() {
         a.push(run.to_str().unwrap());
         let out = run_tauguard(&a, T);
         assert_code(&out, 0);
-        assert!(output_text(&out).contains("VERDICT"), "{}", output_text(&out));
+        assert!(
+            output_text(&out).contains("VERDICT"),
+            "{}",
+            output_text(&out)
+        );
     }
     // Realtime, controller killed: report --plot names what is missing; replay runs.
     let (run, mut l, procs) = start_run("realtime-controller", "realtime");
@@ -325,8 +442,14 @@ fn failed_run_folders_stay_readable() {
     let out = run_tauguard(&["report", run.to_str().unwrap(), "--plot"], T);
     assert_code(&out, 0);
     let t = output_text(&out);
-    assert!(t.contains("controller.hlog"), "the missing file is not named:\n{t}");
-    let out = run_tauguard(&["replay", run.to_str().unwrap(), "--no-plot"], Duration::from_secs(120));
+    assert!(
+        t.contains("controller.hlog"),
+        "the missing file is not named:\n{t}"
+    );
+    let out = run_tauguard(
+        &["replay", run.to_str().unwrap(), "--no-plot"],
+        Duration::from_secs(120),
+    );
     let t = output_text(&out);
     assert!(!t.contains("mode null") && t.contains("replayed"), "{t}");
     // The launcher killed: its processes stop in order (SIGTERM from the
@@ -336,9 +459,15 @@ fn failed_run_folders_stay_readable() {
     let _ = l.wait();
     for side in ["plant_pid", "controller_pid"] {
         let pid = procs[side].as_u64().unwrap();
-        wait_until(Duration::from_secs(10), &format!("{side} {pid} to stop"), || pid_gone(pid));
+        wait_until(
+            Duration::from_secs(10),
+            &format!("{side} {pid} to stop"),
+            || pid_gone(pid),
+        );
     }
-    wait_until(Duration::from_secs(10), "plant.json", || run.join("plant.json").exists());
+    wait_until(Duration::from_secs(10), "plant.json", || {
+        run.join("plant.json").exists()
+    });
     let plant = json(&run.join("plant.json"));
     assert_eq!(plant["interrupted"], true, "{}", plant["ending"]);
     assert!(!run.join("summary.json").exists());
@@ -374,17 +503,36 @@ fn edited_records_are_refused_not_read_in_part() {
         v[line - 1] = f(&v[line - 1]);
         std::fs::write(&p, v.join("\n") + "\n").unwrap();
     };
+    // The first applied row from line 30 on (a stalled run has watchdog rows).
+    let applied = {
+        let text = std::fs::read_to_string(run.join("timing.csv")).unwrap();
+        text.lines()
+            .enumerate()
+            .skip(29)
+            .find(|(_, l)| l.contains(",applied,"))
+            .map(|(i, _)| i + 1)
+            .unwrap()
+    };
     let extra = copy("extra");
     edit(&extra, "timing.csv", 20, &|l| format!("{l},9"));
     let out = run_tauguard(&["replay", extra.to_str().unwrap(), "--no-plot"], T);
     assert_code(&out, 2);
     let t = output_text(&out);
-    assert!(t.contains("timing.csv:20") && t.contains("expected 12 fields, found 13"), "{t}");
+    assert!(
+        t.contains("timing.csv:20") && t.contains("expected 12 fields, found 13"),
+        "{t}"
+    );
     let status = copy("status");
-    edit(&status, "timing.csv", 30, &|l| l.replacen("applied", "lost", 1));
+    edit(&status, "timing.csv", applied, &|l| {
+        l.replacen("applied", "lost", 1)
+    });
     let out = run_tauguard(&["replay", status.to_str().unwrap(), "--no-plot"], T);
     assert_code(&out, 2);
-    assert!(output_text(&out).contains("unknown status \"lost\""), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("unknown status \"lost\""),
+        "{}",
+        output_text(&out)
+    );
     // samples.csv cut to 10 bytes: report refuses it.
     let cut = copy("cut");
     let p = cut.join("samples.csv");
@@ -392,9 +540,16 @@ fn edited_records_are_refused_not_read_in_part() {
     std::fs::write(&p, &bytes[..10]).unwrap();
     let out = run_tauguard(&["report", cut.to_str().unwrap()], T);
     assert_code(&out, 2);
-    assert!(output_text(&out).contains("samples.csv"), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("samples.csv"),
+        "{}",
+        output_text(&out)
+    );
     // The original replays bit for bit; DIFFERS is exit 1 with no Debug output.
-    let out = run_tauguard(&["replay", run.to_str().unwrap(), "--no-plot"], Duration::from_secs(120));
+    let out = run_tauguard(
+        &["replay", run.to_str().unwrap(), "--no-plot"],
+        Duration::from_secs(120),
+    );
     assert_code(&out, 0);
     let differs = copy("differs");
     edit(&differs, "samples.csv", 50, &|l| {
@@ -402,7 +557,10 @@ fn edited_records_are_refused_not_read_in_part() {
         f[3] = "0.125".into();
         f.join(",")
     });
-    let out = run_tauguard(&["replay", differs.to_str().unwrap(), "--no-plot"], Duration::from_secs(120));
+    let out = run_tauguard(
+        &["replay", differs.to_str().unwrap(), "--no-plot"],
+        Duration::from_secs(120),
+    );
     assert_code(&out, 1);
     let t = output_text(&out);
     assert!(t.contains("DIFFERS       at sample 48"), "{t}");
@@ -411,21 +569,47 @@ fn edited_records_are_refused_not_read_in_part() {
 
 #[test]
 fn tune_refuses_what_a_scenario_refuses() {
-    let out = run_tauguard(&["tune", "--tau", "1e-4", "--c1", "1e200", "--g2", "1e200"], T);
+    let out = run_tauguard(
+        &["tune", "--tau", "1e-4", "--c1", "1e200", "--g2", "1e200"],
+        T,
+    );
     assert_code(&out, 2);
     let t = output_text(&out);
-    assert!(t.contains("not a finite number") && !t.contains("eps > inf"), "{t}");
-    let out = run_tauguard(&["tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "6"], T);
+    assert!(
+        t.contains("not a finite number") && !t.contains("eps > inf"),
+        "{t}"
+    );
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "6",
+        ],
+        T,
+    );
     assert_code(&out, 1);
     assert!(output_text(&out).contains("NO admissible c1"));
-    let out = run_tauguard(&["tune", "--eps", "0.01", "--c1", "5", "--g2", "1.5", "--dbar", "6"], T);
+    let out = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--c1", "5", "--g2", "1.5", "--dbar", "6",
+        ],
+        T,
+    );
     assert_code(&out, 2);
-    assert!(output_text(&out).contains("Assumption 3"), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("Assumption 3"),
+        "{}",
+        output_text(&out)
+    );
     // A negative value after a space is a value, and refused as one.
-    let out = run_tauguard(&["tune", "--eps", "-0.01", "--tau", "1e-4", "--g2", "1.5"], T);
+    let out = run_tauguard(
+        &["tune", "--eps", "-0.01", "--tau", "1e-4", "--g2", "1.5"],
+        T,
+    );
     assert_code(&out, 2);
     let t = output_text(&out);
-    assert!(t.contains("--eps = -0.01: must be a finite number > 0"), "{t}");
+    assert!(
+        t.contains("--eps = -0.01: must be a finite number > 0"),
+        "{t}"
+    );
 }
 
 #[test]
@@ -433,47 +617,118 @@ fn realtime_scenarios_that_will_lose_records_or_share_a_core_are_warned_about() 
     let out = run_tauguard(&["check", "samg1", "--set", "controller.tau=1e-6"], T);
     assert_code(&out, 0);
     let t = output_text(&out);
-    assert!(t.contains("WARNING (realtime runs): controller.tau = 0.000001") && t.contains("drops most rows"), "{t}");
-    let out = run_tauguard(&["check", "samg1", "--set", "plant.core=1", "--set", "controller.core=1"], T);
+    assert!(
+        t.contains("WARNING (realtime runs): controller.tau = 0.000001")
+            && t.contains("drops most rows"),
+        "{t}"
+    );
+    let out = run_tauguard(
+        &[
+            "check",
+            "samg1",
+            "--set",
+            "plant.core=1",
+            "--set",
+            "controller.core=1",
+        ],
+        T,
+    );
     assert_code(&out, 0);
-    assert!(output_text(&out).contains("both processes on one core"), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("both processes on one core"),
+        "{}",
+        output_text(&out)
+    );
     let out = run_tauguard(&["check", "samg1"], T);
-    assert!(!output_text(&out).contains("WARNING"), "{}", output_text(&out));
+    assert!(
+        !output_text(&out).contains("WARNING"),
+        "{}",
+        output_text(&out)
+    );
 }
 
 #[test]
 fn messages_name_programs_paths_and_values() {
     let dir = fresh_dir("abuse-messages");
     let long = "n".repeat(300);
-    let scn = scenario_variant(&dir, "samg1", "long-name", &[("name = \"samg1\"", &format!("name = \"{long}\""))]);
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "long-name",
+        &[("name = \"samg1\"", &format!("name = \"{long}\""))],
+    );
     let out = run_tauguard(&["check", scn.to_str().unwrap()], T);
     assert_code(&out, 2);
     let t = output_text(&out);
-    assert!(t.contains("name = \"nnnn") && t.contains("(300 characters)") && t.contains("at most 64"), "{t}");
-    let scn = scenario_variant(&dir, "samg1", "rho", &[("name = \"samg1\"", "name = \"ρ-test\"")]);
+    assert!(
+        t.contains("name = \"nnnn") && t.contains("(300 characters)") && t.contains("at most 64"),
+        "{t}"
+    );
+    let scn = scenario_variant(
+        &dir,
+        "samg1",
+        "rho",
+        &[("name = \"samg1\"", "name = \"ρ-test\"")],
+    );
     let out = run_tauguard(&["check", scn.to_str().unwrap()], T);
     assert_code(&out, 2);
     let t = output_text(&out);
-    assert!(t.contains("name = \"ρ-test\"") && t.contains("'ρ' (U+03C1)"), "{t}");
+    assert!(
+        t.contains("name = \"ρ-test\"") && t.contains("'ρ' (U+03C1)"),
+        "{t}"
+    );
     // check prints the driver program run would start, and refuses a missing one.
     let out = run_tauguard(
-        &["check", scenario("dc-motor").to_str().unwrap(), "--set", "driver.command=/bin/true", "--set", "driver.args=[\"--gain\", \"two words\"]"],
+        &[
+            "check",
+            scenario("dc-motor").to_str().unwrap(),
+            "--set",
+            "driver.command=/bin/true",
+            "--set",
+            "driver.args=[\"--gain\", \"two words\"]",
+        ],
         T,
     );
     assert_code(&out, 0);
     let t = output_text(&out);
-    assert!(t.contains("run starts the plant side as: /bin/true --gain 'two words' --scenario"), "{t}");
+    assert!(
+        t.contains("run starts the plant side as: /bin/true --gain 'two words' --scenario"),
+        "{t}"
+    );
     let out = run_tauguard(
-        &["check", scenario("dc-motor").to_str().unwrap(), "--set", "driver.command=/nonexistent/driver"],
+        &[
+            "check",
+            scenario("dc-motor").to_str().unwrap(),
+            "--set",
+            "driver.command=/nonexistent/driver",
+        ],
         T,
     );
     assert_code(&out, 2);
-    assert!(output_text(&out).contains("/nonexistent/driver"), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("/nonexistent/driver"),
+        "{}",
+        output_text(&out)
+    );
     // run names a program it cannot start, before starting anything.
     let run = dir.join("r");
-    let out = run_tauguard(&["run", "samg1", "--out", run.to_str().unwrap(), "--plant-command", "/nonexistent/plant"], T);
+    let out = run_tauguard(
+        &[
+            "run",
+            "samg1",
+            "--out",
+            run.to_str().unwrap(),
+            "--plant-command",
+            "/nonexistent/plant",
+        ],
+        T,
+    );
     assert_code(&out, 2);
-    assert!(output_text(&out).contains("/nonexistent/plant"), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains("/nonexistent/plant"),
+        "{}",
+        output_text(&out)
+    );
     assert!(!run.exists());
     // --out under a file.
     let file = dir.join("a-file");
@@ -481,7 +736,11 @@ fn messages_name_programs_paths_and_values() {
     let bad = file.join("run");
     let out = run_tauguard(&["sim", "samg1", "--out", bad.to_str().unwrap()], T);
     assert_code(&out, 2);
-    assert!(output_text(&out).contains(&bad.display().to_string()), "{}", output_text(&out));
+    assert!(
+        output_text(&out).contains(&bad.display().to_string()),
+        "{}",
+        output_text(&out)
+    );
     // check shows the law by its name.
     let out = run_tauguard(&["check", "samg1"], T);
     lines_without_debug(&output_text(&out));
@@ -493,8 +752,24 @@ fn run_names_the_programs_it_starts() {
     let _g = process_lock();
     let dir = fresh_dir("abuse-names");
     let run = dir.join("r");
-    let out = run_tauguard(&["run", "samg1", "--duration", "0.05", "--out", run.to_str().unwrap(), "--no-plot"], T);
+    let out = run_tauguard(
+        &[
+            "run",
+            "samg1",
+            "--duration",
+            "0.05",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ],
+        T,
+    );
     assert_code(&out, 0);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("starting      plant: ") && err.contains(" plant") && err.contains("controller: "), "{err}");
+    assert!(
+        err.contains("starting      plant: ")
+            && err.contains(" plant")
+            && err.contains("controller: "),
+        "{err}"
+    );
 }

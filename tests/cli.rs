@@ -29,6 +29,8 @@ fn check_flag_turns_a_failed_verdict_into_exit_1() {
     assert_code(&run_tauguard(&args, Duration::from_secs(60)), 0);
     let mut strict = args.to_vec();
     strict.push("--check");
+    // The same folder again: --force clears the first run's records.
+    strict.push("--force");
     let out = run_tauguard(&strict, Duration::from_secs(60));
     assert_code(&out, 1);
     assert!(text(&out).contains("LEFT THE BARRIER"), "{}", text(&out));

@@ -191,19 +191,26 @@ fn records_that_cannot_be_written_are_exit_7() {
     let scn = scenario_variant(&dir, "samg1", "io", &[("duration = 5.0", "duration = 0.2")]);
     for mode in ["lockstep", "realtime"] {
         // samples.csv cannot be created: a folder has its name (root may
-        // write anywhere, so permissions would not stop it).
+        // write anywhere, so permissions would not stop it). `tauguard run`
+        // takes only an empty --out folder, so the processes are started by
+        // hand (the launcher's exit 7 on a full disk is in abuse.rs).
         let run_dir = dir.join(mode);
         std::fs::create_dir_all(run_dir.join("samples.csv")).unwrap();
-        let out = run_mode(&scn, mode, &run_dir);
-        assert_code(&out, 7);
-        let s = json(&run_dir.join("summary.json"));
-        assert_eq!(
-            s["processes"]["plant"]["code"], 7,
-            "{mode}: {}",
-            s["processes"]
+        let id = RunId::fresh("io");
+        let ctl = side(
+            "controller",
+            &scn,
+            id.as_str(),
+            &run_dir,
+            mode,
+            &["--peer-timeout", "0.5"],
         );
-        assert_eq!(s["processes"]["first_failure"], "plant");
-        let log = std::fs::read_to_string(run_dir.join("plant.log")).unwrap();
+        let c: Vec<&str> = ctl.iter().map(String::as_str).collect();
+        let mut controller = spawn_tauguard(&c);
+        let out = run(&side("plant", &scn, id.as_str(), &run_dir, mode, &[]));
+        wait_with_watchdog(&mut controller, Duration::from_secs(30), "controller");
+        assert_code(&out, 7);
+        let log = output_text(&out);
         assert!(
             log.contains("samples.csv") && log.contains("Is a directory"),
             "{mode}: {log}"

@@ -38,6 +38,7 @@ fn loop_fields(v: &serde_json::Value) -> serde_json::Value {
             "verdict",
             "interrupted",
             "recorded",
+            "provenance",
         ]
         .contains(&k.as_str())
     });

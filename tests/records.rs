@@ -176,18 +176,10 @@ fn whole_file_outputs_are_renamed_into_place() {
     let _g = process_lock();
     let dir = fresh_dir("atomic");
     let scn = scenario_variant(&dir, "ic-0.201", "at", &[]);
+    // `--out` takes only a new or empty folder, so what is rewritten in
+    // place is what a run folder gets again: its plots (`report --plot`),
+    // and the processes' reports when they are started by hand.
     let run = dir.join("run");
-    let names = [
-        "summary.json",
-        "plant.json",
-        "controller.json",
-        "plant.hlog",
-        "x.svg",
-        "x-zoom.svg",
-        "u.svg",
-        "scenario.toml",
-    ];
-    link_before_writing(&run, &names);
     let out = run_tauguard(
         &[
             "run",
@@ -200,12 +192,21 @@ fn whole_file_outputs_are_renamed_into_place() {
         Duration::from_secs(120),
     );
     assert_code(&out, 0);
-    assert_renamed_into_place(&run, &names);
-    let sim_dir = dir.join("sim");
-    let sim_names = ["summary.json", "x.svg", "u.svg", "trajectory.csv"];
-    link_before_writing(&sim_dir, &sim_names);
-    sim(&scn, &sim_dir, true);
-    assert_renamed_into_place(&sim_dir, &sim_names);
+    let plots = ["x.svg", "x-zoom.svg", "u.svg"];
+    for p in plots {
+        std::fs::remove_file(run.join(p)).unwrap();
+    }
+    link_before_writing(&run, &plots);
+    let out = run_tauguard(
+        &["report", run.to_str().unwrap(), "--plot"],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    assert_renamed_into_place(&run, &plots);
+    let reports = ["plant.json", "controller.json", "plant.hlog"];
+    link_before_writing(&dir.join("rerun"), &reports);
+    rerun_on_run_id(&dir, tauguard::transport::RunId::fresh("atomic").as_str());
+    assert_renamed_into_place(&dir.join("rerun"), &reports);
 }
 
 #[test]

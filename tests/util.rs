@@ -538,4 +538,3 @@ pub fn python_hdrhistogram() -> PathBuf {
     }
     python
 }
-

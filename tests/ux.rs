@@ -54,19 +54,43 @@ fn run_shows_a_live_view_on_a_terminal_and_not_with_quiet() {
     let dir = fresh_dir("ux-live");
     let out = dir.join("a");
     let (code, text) = on_a_terminal(&[
-        "run", "samg1", "--duration", "2", "--out", out.to_str().unwrap(), "--no-plot",
+        "run",
+        "samg1",
+        "--duration",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-plot",
     ]);
     assert_eq!(code, 0, "{text}");
     // Redrawn in place: several frames, each with every count.
-    let frames: Vec<&str> = text.split('\r').filter(|f| f.contains("samples ")).collect();
+    let frames: Vec<&str> = text
+        .split('\r')
+        .filter(|f| f.contains("samples "))
+        .collect();
     assert!(frames.len() >= 2, "no live view:\n{text}");
     let last = frames.iter().rev().find(|f| f.contains("max|x|")).unwrap();
-    for want in ["samg1 lockstep", " s  t ", "holds>=tau* 0", "late 0", "watchdog 0", "max|x| "] {
+    for want in [
+        "samg1 lockstep",
+        " s  t ",
+        "holds>=tau* 0",
+        "late 0",
+        "watchdog 0",
+        "max|x| ",
+    ] {
         assert!(last.contains(want), "{want:?} not in {last:?}");
     }
     // The largest |x| so far: from x0 = 0.005 up to (at most) the run's own.
-    let shown: f64 = last.split("max|x| ").nth(1).unwrap().trim().parse().unwrap();
-    let max = json(&out.join("summary.json"))["max_abs_x"].as_f64().unwrap();
+    let shown: f64 = last
+        .split("max|x| ")
+        .nth(1)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let max = json(&out.join("summary.json"))["max_abs_x"]
+        .as_f64()
+        .unwrap();
     assert!(shown >= 0.005 && shown <= max, "{shown} vs the run's {max}");
     let n: u64 = last
         .split("samples ")
@@ -77,12 +101,30 @@ fn run_shows_a_live_view_on_a_terminal_and_not_with_quiet() {
     assert!(n > 0, "{last}");
     let out = dir.join("b");
     let (code, text) = on_a_terminal(&[
-        "run", "samg1", "--duration", "0.5", "--out", out.to_str().unwrap(), "--no-plot", "--quiet",
+        "run",
+        "samg1",
+        "--duration",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-plot",
+        "--quiet",
     ]);
     assert_eq!(code, 0, "{text}");
     assert!(!text.contains("holds>=tau*"), "--quiet showed it:\n{text}");
     // Not a terminal: nothing of it either.
-    let r = run_tauguard(&["run", "samg1", "--duration", "0.3", "--out", dir.join("c").to_str().unwrap(), "--no-plot"], T);
+    let r = run_tauguard(
+        &[
+            "run",
+            "samg1",
+            "--duration",
+            "0.3",
+            "--out",
+            dir.join("c").to_str().unwrap(),
+            "--no-plot",
+        ],
+        T,
+    );
     assert_code(&r, 0);
     assert!(!output_text(&r).contains("holds>=tau*"));
 }
@@ -109,7 +151,17 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
     let dir = fresh_dir("ux-intervals");
     let run = dir.join("run");
     let r = run_tauguard(
-        &["run", "samg1", "--mode", "realtime", "--duration", "2.5", "--out", run.to_str().unwrap(), "--no-plot"],
+        &[
+            "run",
+            "samg1",
+            "--mode",
+            "realtime",
+            "--duration",
+            "2.5",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ],
         T,
     );
     assert_code(&r, 0);
@@ -125,7 +177,10 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
     assert_eq!(holds.len(), 3, "{py:?}");
     // The file's own lines: start, length 1 s, Interval_Max in ms.
     let text = std::fs::read_to_string(&hlog).unwrap();
-    let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("Tag=hold_ns,")).collect();
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("Tag=hold_ns,"))
+        .collect();
     assert_eq!(lines.len(), 3);
     for (i, (l, h)) in lines.iter().zip(&holds).enumerate() {
         let f: Vec<&str> = l.split(',').collect();
@@ -136,7 +191,10 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
         assert!((len - 1.0).abs() < 1e-6, "{l}");
         let max_ns = h["max"].as_f64().unwrap();
         // Written with 3 decimals: within half a microsecond.
-        assert!((max_ms - max_ns / 1e6).abs() <= 0.0005 + 1e-9, "{l} vs max {max_ns} ns");
+        assert!(
+            (max_ms - max_ns / 1e6).abs() <= 0.0005 + 1e-9,
+            "{l} vs max {max_ns} ns"
+        );
     }
     // Their sum is what report reads (summary.json's tables).
     let rep = run_tauguard(&["report", run.to_str().unwrap(), "--json"], T);
@@ -144,21 +202,37 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
     let s = stdout_json(&rep);
     let count: u64 = holds.iter().map(|h| h["count"].as_u64().unwrap()).sum();
     assert_eq!(count, s["timing"]["hold_ns"]["count"].as_u64().unwrap());
-    let max = holds.iter().map(|h| h["max"].as_u64().unwrap()).max().unwrap();
+    let max = holds
+        .iter()
+        .map(|h| h["max"].as_u64().unwrap())
+        .max()
+        .unwrap();
     // In whole plant steps (1000 ns), the same maximum.
     let steps = |ns: u64| (ns as f64 / 1000.0).round() as u64;
-    assert_eq!(steps(max), steps(s["timing"]["hold_ns"]["max"].as_u64().unwrap()));
+    assert_eq!(
+        steps(max),
+        steps(s["timing"]["hold_ns"]["max"].as_u64().unwrap())
+    );
     // report prints whole steps, and states its percentile convention.
     let rep = run_tauguard(&["report", run.to_str().unwrap()], T);
     let t = output_text(&rep);
-    let row = t.lines().find(|l| l.contains("plant hold interval")).unwrap();
+    let row = t
+        .lines()
+        .find(|l| l.contains("plant hold interval"))
+        .unwrap();
     for v in row.split_whitespace().skip(4) {
         let us: f64 = v.trim_start_matches('~').parse().unwrap();
         if !v.starts_with('~') {
-            assert!((us * 1e3 - (us * 1e3).round()).abs() < 1e-6 && (us * 1e3).round() % 1000.0 == 0.0, "{v} in {row}");
+            assert!(
+                (us * 1e3 - (us * 1e3).round()).abs() < 1e-6 && (us * 1e3).round() % 1000.0 == 0.0,
+                "{v} in {row}"
+            );
         }
     }
-    assert!(t.contains("(pN: the smallest recorded value that at least N% of the values do not exceed"), "{t}");
+    assert!(
+        t.contains("(pN: the smallest recorded value that at least N% of the values do not exceed"),
+        "{t}"
+    );
 }
 
 #[test]
@@ -167,7 +241,17 @@ fn summary_json_has_the_provenance() {
     let dir = fresh_dir("ux-provenance");
     let run = dir.join("run");
     let r = run_tauguard(
-        &["sim", "samg1", "--set", "controller.tau=1e-4", "--duration", "0.05", "--out", run.to_str().unwrap(), "--no-plot"],
+        &[
+            "sim",
+            "samg1",
+            "--set",
+            "controller.tau=1e-4",
+            "--duration",
+            "0.05",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ],
         T,
     );
     assert_code(&r, 0);
@@ -190,9 +274,20 @@ fn summary_json_has_the_provenance() {
         assert!(!p[k].as_str().unwrap().is_empty(), "{k}: {p}");
     }
     let started = p["started_utc"].as_str().unwrap();
-    assert!(started.len() == 24 && started.ends_with('Z') && started.as_bytes()[10] == b'T', "{started}");
-    let cl: Vec<&str> = p["command_line"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert!(cl.contains(&"--set") && cl.contains(&"controller.tau=1e-4"), "{cl:?}");
+    assert!(
+        started.len() == 24 && started.ends_with('Z') && started.as_bytes()[10] == b'T',
+        "{started}"
+    );
+    let cl: Vec<&str> = p["command_line"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(
+        cl.contains(&"--set") && cl.contains(&"controller.tau=1e-4"),
+        "{cl:?}"
+    );
     assert_eq!(p["scenario"]["controller"]["tau"], 1e-4);
     assert_eq!(p["scenario"]["duration"], 0.05);
 }
@@ -204,8 +299,17 @@ fn set_and_duration_override_the_scenario_and_are_validated_like_the_file() {
     let run = dir.join("run");
     let r = run_tauguard(
         &[
-            "run", "samg1", "--set", "controller.tau=1e-4", "--set", "bounds.dbar=4.5", "--duration", "0.1",
-            "--out", run.to_str().unwrap(), "--no-plot",
+            "run",
+            "samg1",
+            "--set",
+            "controller.tau=1e-4",
+            "--set",
+            "bounds.dbar=4.5",
+            "--duration",
+            "0.1",
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
         ],
         T,
     );
@@ -215,18 +319,48 @@ fn set_and_duration_override_the_scenario_and_are_validated_like_the_file() {
     let s = json(&run.join("summary.json"));
     assert_eq!(s["plant_steps"], 100_000);
     for (set, want) in [
-        ("controller.tau=1.385e-4", "controller.tau = 0.0001385: must be a whole number of plant steps"),
-        ("controller.eps=-1", "controller.eps = -1: must be a finite number > 0"),
+        (
+            "controller.tau=1.385e-4",
+            "controller.tau = 0.0001385: must be a whole number of plant steps",
+        ),
+        (
+            "controller.eps=-1",
+            "controller.eps = -1: must be a finite number > 0",
+        ),
         ("controller.taux=1", "taux"),
         ("plant.x0=hello", "x0"),
         ("controller.tau.x=1", "not a table"),
     ] {
-        let r = run_tauguard(&["sim", "samg1", "--set", set, "--out", dir.join("no").to_str().unwrap()], T);
+        let r = run_tauguard(
+            &[
+                "sim",
+                "samg1",
+                "--set",
+                set,
+                "--out",
+                dir.join("no").to_str().unwrap(),
+            ],
+            T,
+        );
         assert_code(&r, 2);
         let t = output_text(&r);
-        assert!(t.contains(want) && t.contains(&format!("--set {set}")), "{set}: {t}");
+        assert!(
+            t.contains(want) && t.contains(&format!("--set {set}")),
+            "{set}: {t}"
+        );
     }
-    let r = run_tauguard(&["sweep", "samg1", "--duration", "0.01", "--max", "0.2", "--json"], T);
+    let r = run_tauguard(
+        &[
+            "sweep",
+            "samg1",
+            "--duration",
+            "0.01",
+            "--max",
+            "0.2",
+            "--json",
+        ],
+        T,
+    );
     assert_code(&r, 0);
     assert_eq!(stdout_json(&r)["axis"], "stretch");
 }
@@ -239,7 +373,15 @@ fn out_refuses_a_folder_in_use_unless_force_clears_a_run_folder() {
     std::fs::create_dir_all(&run).unwrap();
     std::fs::write(run.join("notes.txt"), "mine").unwrap();
     let args = |force: bool| {
-        let mut v = vec!["sim", "samg1", "--duration", "0.05", "--no-plot", "--out", run.to_str().unwrap()];
+        let mut v = vec![
+            "sim",
+            "samg1",
+            "--duration",
+            "0.05",
+            "--no-plot",
+            "--out",
+            run.to_str().unwrap(),
+        ];
         if force {
             v.push("--force");
         }
@@ -247,21 +389,37 @@ fn out_refuses_a_folder_in_use_unless_force_clears_a_run_folder() {
     };
     let r = run_tauguard(&args(false), T);
     assert_code(&r, 2);
-    assert!(output_text(&r).contains("is not empty"), "{}", output_text(&r));
+    assert!(
+        output_text(&r).contains("is not empty"),
+        "{}",
+        output_text(&r)
+    );
     let r = run_tauguard(&args(true), T);
     assert_code(&r, 2);
-    assert!(output_text(&r).contains("not a tauguard run folder"), "{}", output_text(&r));
+    assert!(
+        output_text(&r).contains("not a tauguard run folder"),
+        "{}",
+        output_text(&r)
+    );
     assert!(run.join("notes.txt").exists());
     // A realtime run's leftovers beside a new lockstep run: cleared.
     std::fs::remove_file(run.join("notes.txt")).unwrap();
-    for f in ["scenario.toml", "plant.hlog", "controller.csv", "timing.csv"] {
+    for f in [
+        "scenario.toml",
+        "plant.hlog",
+        "controller.csv",
+        "timing.csv",
+    ] {
         std::fs::write(run.join(f), "old").unwrap();
     }
     assert_code(&run_tauguard(&args(false), T), 2);
     let r = run_tauguard(&args(true), T);
     assert_code(&r, 0);
     assert!(!run.join("plant.hlog").exists() && !run.join("controller.csv").exists());
-    assert_ne!(std::fs::read_to_string(run.join("timing.csv")).unwrap(), "old");
+    assert_ne!(
+        std::fs::read_to_string(run.join("timing.csv")).unwrap(),
+        "old"
+    );
 }
 
 #[test]
@@ -274,19 +432,47 @@ fn json_on_check_tune_sim_run_report_sweep() {
     assert_eq!(v["steps_per_sample"], 138);
     assert_eq!(v["x0_division"], 4);
     assert!((v["tau_star"].as_f64().unwrap() - 1.384083e-4).abs() < 1e-9);
-    let r = run_tauguard(&["tune", "--eps", "0.01", "--c1", "5", "--g2", "1.5", "--json"], T);
+    let r = run_tauguard(
+        &[
+            "tune", "--eps", "0.01", "--c1", "5", "--g2", "1.5", "--json",
+        ],
+        T,
+    );
     assert_code(&r, 0);
     let v = stdout_json(&r);
     assert_eq!(v["solved"], "tau");
     assert!((v["tau_max"].as_f64().unwrap() - 1.384083e-4).abs() < 1e-9);
     let sim = dir.join("sim");
-    let r = run_tauguard(&["sim", "samg1", "--duration", "0.05", "--out", sim.to_str().unwrap(), "--json"], T);
+    let r = run_tauguard(
+        &[
+            "sim",
+            "samg1",
+            "--duration",
+            "0.05",
+            "--out",
+            sim.to_str().unwrap(),
+            "--json",
+        ],
+        T,
+    );
     assert_code(&r, 0);
     let v = stdout_json(&r);
     assert_eq!(v["verdict"]["kind"], "held");
     assert_eq!(v["run_dir"], sim.display().to_string());
     let run = dir.join("run");
-    let r = run_tauguard(&["run", "samg1", "--duration", "0.05", "--out", run.to_str().unwrap(), "--json", "--no-plot"], T);
+    let r = run_tauguard(
+        &[
+            "run",
+            "samg1",
+            "--duration",
+            "0.05",
+            "--out",
+            run.to_str().unwrap(),
+            "--json",
+            "--no-plot",
+        ],
+        T,
+    );
     assert_code(&r, 0);
     let v = stdout_json(&r);
     assert_eq!(v["mode"], "lockstep");
@@ -304,21 +490,44 @@ fn check_passes_held_and_held_verified_only() {
     for (name, extra) in [
         ("samg1", vec![]),
         ("samg1-rt", vec![]),
-        ("samg1", vec!["--set", "plant.actuation={ at = \"deadline\", offset = 1e-4 }"]),
+        (
+            "samg1",
+            vec![
+                "--set",
+                "plant.actuation={ at = \"deadline\", offset = 1e-4 }",
+            ],
+        ),
         ("pert", vec![]),
     ] {
         let out = dir.join(format!("{name}-{}", kinds.len()));
-        let mut args = vec!["sim", name, "--duration", "0.5", "--no-plot", "--check", "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "sim",
+            name,
+            "--duration",
+            "0.5",
+            "--no-plot",
+            "--check",
+            "--out",
+            out.to_str().unwrap(),
+        ];
         args.extend(extra);
         let r = run_tauguard(&args, T);
         let s = json(&out.join("summary.json"));
         let kind = s["verdict"]["kind"].as_str().unwrap().to_string();
         let passes = kind == "held" || kind == "held_verified";
-        assert_eq!(r.status.code(), Some(if passes { 0 } else { 1 }), "{name} {kind}: {}", output_text(&r));
+        assert_eq!(
+            r.status.code(),
+            Some(if passes { 0 } else { 1 }),
+            "{name} {kind}: {}",
+            output_text(&r)
+        );
         kinds.push(kind);
     }
     assert!(kinds.contains(&"held_verified".to_string()), "{kinds:?}");
-    assert!(kinds.iter().any(|k| k != "held" && k != "held_verified"), "{kinds:?}");
+    assert!(
+        kinds.iter().any(|k| k != "held" && k != "held_verified"),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -327,22 +536,57 @@ fn diff_puts_two_runs_side_by_side_and_gates_a_regression() {
     let dir = fresh_dir("ux-diff");
     let a = dir.join("a");
     let b = dir.join("b");
-    assert_code(&run_tauguard(&["sim", "samg1", "--duration", "0.5", "--no-plot", "--out", a.to_str().unwrap()], T), 0);
-    assert_code(&run_tauguard(&["sim", "pert", "--no-plot", "--out", b.to_str().unwrap()], T), 0);
+    assert_code(
+        &run_tauguard(
+            &[
+                "sim",
+                "samg1",
+                "--duration",
+                "0.5",
+                "--no-plot",
+                "--out",
+                a.to_str().unwrap(),
+            ],
+            T,
+        ),
+        0,
+    );
+    assert_code(
+        &run_tauguard(
+            &["sim", "pert", "--no-plot", "--out", b.to_str().unwrap()],
+            T,
+        ),
+        0,
+    );
     let r = run_tauguard(&["diff", a.to_str().unwrap(), a.to_str().unwrap()], T);
     assert_code(&r, 0);
-    assert!(output_text(&r).contains("no regression (threshold 10.0%)"), "{}", output_text(&r));
+    assert!(
+        output_text(&r).contains("no regression (threshold 10.0%)"),
+        "{}",
+        output_text(&r)
+    );
     let r = run_tauguard(&["diff", a.to_str().unwrap(), b.to_str().unwrap()], T);
     assert_code(&r, 1);
     let t = output_text(&r);
-    assert!(t.contains("REGRESSED") && t.contains("max |x|") && t.contains("B/A"), "{t}");
-    let r = run_tauguard(&["diff", a.to_str().unwrap(), b.to_str().unwrap(), "--json"], T);
+    assert!(
+        t.contains("REGRESSED") && t.contains("max |x|") && t.contains("B/A"),
+        "{t}"
+    );
+    let r = run_tauguard(
+        &["diff", a.to_str().unwrap(), b.to_str().unwrap(), "--json"],
+        T,
+    );
     assert_code(&r, 1);
     let v = stdout_json(&r);
     assert_eq!(v["regressed"], true);
     assert_eq!(v["passes_a"], true);
     assert_eq!(v["passes_b"], false);
-    let row = v["rows"].as_array().unwrap().iter().find(|r| r["name"] == "max |x|").unwrap();
+    let row = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "max |x|")
+        .unwrap();
     assert_eq!(row["regressed"], true);
     // The other way round B improves: nothing to gate.
     let r = run_tauguard(&["diff", b.to_str().unwrap(), a.to_str().unwrap()], T);
@@ -354,7 +598,15 @@ fn sigint_on_sim_writes_its_partial_run_folder() {
     let _g = process_lock();
     let dir = fresh_dir("ux-sim-int");
     let run = dir.join("run");
-    let mut child = spawn_tauguard(&["sim", "samg1", "--duration", "600", "--no-plot", "--out", run.to_str().unwrap()]);
+    let mut child = spawn_tauguard(&[
+        "sim",
+        "samg1",
+        "--duration",
+        "600",
+        "--no-plot",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
     std::thread::sleep(Duration::from_millis(1500));
     signal(child.id() as u64, Signal::SIGINT);
     let st = wait_with_watchdog(&mut child, Duration::from_secs(60), "sim after SIGINT");
@@ -362,7 +614,11 @@ fn sigint_on_sim_writes_its_partial_run_folder() {
     let s = json(&run.join("summary.json"));
     assert_eq!(s["interrupted"], true);
     let n = read_samples(&run.join("samples.csv")).unwrap().len() as u64;
-    assert!(n > 0 && n == s["samples"].as_u64().unwrap(), "{n} vs {}", s["samples"]);
+    assert!(
+        n > 0 && n == s["samples"].as_u64().unwrap(),
+        "{n} vs {}",
+        s["samples"]
+    );
 }
 
 fn texts(svg: &str) -> Vec<(f64, String)> {
@@ -384,8 +640,16 @@ fn plots_read_at_a_glance() {
     // Stretched periods: holds above tau*, and a state that leaves Div 4.
     let r = run_tauguard(
         &[
-            "sim", "samg1", "--duration", "1", "--out", run.to_str().unwrap(),
-            "--set", "faults.seed=3", "--set", "faults.stretch={ every = 20, by = 3.0 }",
+            "sim",
+            "samg1",
+            "--duration",
+            "1",
+            "--out",
+            run.to_str().unwrap(),
+            "--set",
+            "faults.seed=3",
+            "--set",
+            "faults.stretch={ every = 20, by = 3.0 }",
         ],
         T,
     );
@@ -393,18 +657,36 @@ fn plots_read_at_a_glance() {
     let s = json(&run.join("summary.json"));
     let x = std::fs::read_to_string(run.join("x.svg")).unwrap();
     let t = texts(&x);
-    assert!(t.iter().any(|(_, s)| s.starts_with("samg1 (sim): x(t)")), "title: {t:?}");
+    assert!(
+        t.iter().any(|(_, s)| s.starts_with("samg1 (sim): x(t)")),
+        "title: {t:?}"
+    );
     assert!(t.iter().any(|(_, s)| s == "t [s]"), "units");
     // The legend is right of the data (the plot area ends at 1200 - 260).
-    for label in ["barrier +-eps", "x(t) min/max", "Div 4 (final set)", "hold above tau* (open)"] {
-        let (lx, _) = t.iter().find(|(_, s)| s == label).unwrap_or_else(|| panic!("no {label}: {t:?}"));
+    for label in [
+        "barrier +-eps",
+        "x(t) min/max",
+        "Div 4 (final set)",
+        "hold above tau* (open)",
+    ] {
+        let (lx, _) = t
+            .iter()
+            .find(|(_, s)| s == label)
+            .unwrap_or_else(|| panic!("no {label}: {t:?}"));
         assert!(*lx > 940.0, "{label} at x = {lx}: inside the data");
     }
     if s["excursions"]["final_set"].as_u64().unwrap_or(0) > 0 {
-        assert!(t.iter().any(|(_, s)| s.starts_with("first exit: Div 4, t = ")), "{t:?}");
+        assert!(
+            t.iter()
+                .any(|(_, s)| s.starts_with("first exit: Div 4, t = ")),
+            "{t:?}"
+        );
     }
     for (_, label) in &t {
-        assert!(!label.contains("e-17") && !label.contains("e-16"), "tick {label:?}");
+        assert!(
+            !label.contains("e-17") && !label.contains("e-16"),
+            "tick {label:?}"
+        );
     }
     let u = std::fs::read_to_string(run.join("u.svg")).unwrap();
     assert!(texts(&u).iter().any(|(_, s)| s == "u [command]"));
@@ -414,7 +696,11 @@ fn plots_read_at_a_glance() {
 fn the_readme_lists_every_verdict_and_exit_code() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     for k in tauguard::report::VerdictKind::ALL {
-        assert!(readme.contains(&format!("`{}`", k.label())), "README lacks {}", k.label());
+        assert!(
+            readme.contains(&format!("`{}`", k.label())),
+            "README lacks {}",
+            k.label()
+        );
         let passes = if k.passes() { "passes" } else { "fails" };
         assert!(
             readme.contains(&format!("| `{}` | {passes} |", k.label())),
@@ -423,7 +709,10 @@ fn the_readme_lists_every_verdict_and_exit_code() {
         );
     }
     for code in [0u8, 1, 2, 3, 4, 5, 6, 7, 8, 9, 130] {
-        assert!(readme.contains(&format!("\n| {code} |")), "README's exit codes lack {code}");
+        assert!(
+            readme.contains(&format!("\n| {code} |")),
+            "README's exit codes lack {code}"
+        );
     }
     let _ = Path::new("");
 }

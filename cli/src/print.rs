@@ -210,7 +210,11 @@ pub fn timing_tables(r: &RunReport) {
         "timing (us)                     count        p50        p99      p99.9     p99.99          max"
     );
     pct_row("controller period", m.map(|m| &m.period_ns), None);
-    pct_row("controller wake latency", m.map(|m| &m.wake_latency_ns), None);
+    pct_row(
+        "controller wake latency",
+        m.map(|m| &m.wake_latency_ns),
+        None,
+    );
     pct_row("sampled-state staleness", m.map(|m| &m.staleness_ns), None);
     pct_row("controller compute", m.map(|m| &m.compute_ns), None);
     pct_row("plant period (samples)", Some(&t.period_ns), steps);

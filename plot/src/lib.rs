@@ -197,7 +197,10 @@ impl Context {
                 effects.sort_unstable();
                 for w in timing.iter().filter(|r| r.status == Status::Watchdog) {
                     let i = effects.partition_point(|&e| e < w.effect_step);
-                    let back = effects.get(i).copied().unwrap_or(report.summary.plant_steps);
+                    let back = effects
+                        .get(i)
+                        .copied()
+                        .unwrap_or(report.summary.plant_steps);
                     safe.push((w.effect_step as f64 * h, back as f64 * h));
                 }
             }
@@ -229,19 +232,28 @@ struct Entry {
 }
 
 /// The legend column right of the data.
-fn legend(area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>, entries: &[Entry]) -> Result<(), String> {
+fn legend(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    entries: &[Entry],
+) -> Result<(), String> {
     let style = ("sans-serif", 14).into_font().color(&BLACK);
     for (i, e) in entries.iter().enumerate() {
         let y = 60 + i as i32 * 22;
         let mark: Box<dyn Fn() -> Result<(), String>> = if e.filled {
             Box::new(|| {
-                area.draw(&Rectangle::new([(8, y - 6), (28, y + 6)], e.color.mix(0.6).filled()))
-                    .map_err(|x| format!("{x:?}"))
+                area.draw(&Rectangle::new(
+                    [(8, y - 6), (28, y + 6)],
+                    e.color.mix(0.6).filled(),
+                ))
+                .map_err(|x| format!("{x:?}"))
             })
         } else {
             Box::new(|| {
-                area.draw(&PathElement::new(vec![(8, y), (28, y)], e.color.stroke_width(2)))
-                    .map_err(|x| format!("{x:?}"))
+                area.draw(&PathElement::new(
+                    vec![(8, y), (28, y)],
+                    e.color.stroke_width(2),
+                ))
+                .map_err(|x| format!("{x:?}"))
             })
         };
         mark()?;
@@ -268,10 +280,7 @@ fn hline(chart: &mut RunChart<'_, '_>, y: f64, t_end: f64, color: RGBColor) -> R
 }
 
 /// Marks at the frame's edge where values were clipped: up to 200.
-fn off_scale(
-    chart: &mut RunChart<'_, '_>,
-    clipped: &[(f64, f64)],
-) -> Result<(), String> {
+fn off_scale(chart: &mut RunChart<'_, '_>, clipped: &[(f64, f64)]) -> Result<(), String> {
     let stride = (clipped.len() / 200).max(1);
     chart
         .draw_series(
@@ -289,12 +298,30 @@ const LEGEND: u32 = 260;
 
 /// `x.svg`: the trajectory envelope with Div 4, Div 3, Div 2 shaded and the
 /// barrier `+-eps` dashed; `zoom` frames the barrier whatever the state did.
-pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool, ctx: &Context) -> Result<(), Skipped> {
+pub fn state(
+    path: &Path,
+    scn: &Scenario,
+    traj: &[TrajectoryPoint],
+    zoom: bool,
+    ctx: &Context,
+) -> Result<(), Skipped> {
     let t_end = traj.last().map_or(scn.duration, |p| p.t).max(1e-12);
     let frame = 1.15 * scn.eps;
-    let lo = traj.iter().map(|p| p.x_min).filter(|v| v.is_finite()).fold(-frame, f64::min);
-    let hi = traj.iter().map(|p| p.x_max).filter(|v| v.is_finite()).fold(frame, f64::max);
-    let (ylo, yhi) = if zoom { (-frame, frame) } else { (lo * 1.02, hi * 1.02) };
+    let lo = traj
+        .iter()
+        .map(|p| p.x_min)
+        .filter(|v| v.is_finite())
+        .fold(-frame, f64::min);
+    let hi = traj
+        .iter()
+        .map(|p| p.x_max)
+        .filter(|v| v.is_finite())
+        .fold(frame, f64::max);
+    let (ylo, yhi) = if zoom {
+        (-frame, frame)
+    } else {
+        (lo * 1.02, hi * 1.02)
+    };
     let named = |e: String| format!("{} not drawn: {e}", path.display());
     let (ylo, yhi) = axis("x", ylo, yhi).map_err(named)?;
     let (_, t_end) = axis("t", 0.0, t_end).map_err(named)?;
@@ -328,17 +355,39 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool, 
         let mut entries = Vec::new();
         for &(a, b) in &ctx.over_tau_star {
             chart
-                .draw_series([Rectangle::new([(a, ylo), (b.max(a + t_end * 1e-4), yhi)], RGBColor(255, 120, 120).mix(0.35).filled())])
+                .draw_series([Rectangle::new(
+                    [(a, ylo), (b.max(a + t_end * 1e-4), yhi)],
+                    RGBColor(255, 120, 120).mix(0.35).filled(),
+                )])
                 .map_err(err(path))?;
         }
         if !ctx.over_tau_star.is_empty() {
-            entries.push(Entry { label: "hold above tau* (open)".into(), color: RGBColor(255, 120, 120), filled: true });
+            entries.push(Entry {
+                label: "hold above tau* (open)".into(),
+                color: RGBColor(255, 120, 120),
+                filled: true,
+            });
         }
         if let Some(d) = scn.divisions() {
             let bands = [
-                (d.div34_bound, scn.eps, RGBColor(250, 200, 120), "Div 2 (saturation)"),
-                (d.final_set_bound, d.div34_bound, RGBColor(250, 240, 150), "Div 3"),
-                (0.0, d.final_set_bound, RGBColor(170, 230, 170), "Div 4 (final set)"),
+                (
+                    d.div34_bound,
+                    scn.eps,
+                    RGBColor(250, 200, 120),
+                    "Div 2 (saturation)",
+                ),
+                (
+                    d.final_set_bound,
+                    d.div34_bound,
+                    RGBColor(250, 240, 150),
+                    "Div 3",
+                ),
+                (
+                    0.0,
+                    d.final_set_bound,
+                    RGBColor(170, 230, 170),
+                    "Div 4 (final set)",
+                ),
             ];
             for (a, b, color, label) in bands {
                 let (a, b) = (a.clamp(ylo, yhi), b.clamp(ylo, yhi));
@@ -346,10 +395,17 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool, 
                 chart
                     .draw_series([
                         Rectangle::new([(0.0, a), (t_end, b)], style),
-                        Rectangle::new([(0.0, (-b).clamp(ylo, yhi)), (t_end, (-a).clamp(ylo, yhi))], style),
+                        Rectangle::new(
+                            [(0.0, (-b).clamp(ylo, yhi)), (t_end, (-a).clamp(ylo, yhi))],
+                            style,
+                        ),
                     ])
                     .map_err(err(path))?;
-                entries.push(Entry { label: label.into(), color, filled: true });
+                entries.push(Entry {
+                    label: label.into(),
+                    color,
+                    filled: true,
+                });
             }
         }
         for y in [scn.eps, -scn.eps] {
@@ -357,31 +413,62 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool, 
                 hline(&mut chart, y, t_end, RED).map_err(e)?;
             }
         }
-        entries.push(Entry { label: "barrier +-eps".into(), color: RED, filled: false });
+        entries.push(Entry {
+            label: "barrier +-eps".into(),
+            color: RED,
+            filled: false,
+        });
         let mut clipped = Vec::new();
         let mut clip = |t: f64, v: f64| {
             let c = v.clamp(ylo, yhi);
             if c != v || !v.is_finite() {
                 clipped.push((t, if v > 0.0 || v.is_nan() { yhi } else { ylo }));
             }
-            if v.is_finite() { c } else { yhi }
+            if v.is_finite() {
+                c
+            } else {
+                yhi
+            }
         };
         let upper: Vec<(f64, f64)> = traj.iter().map(|p| (p.t, clip(p.t, p.x_max))).collect();
         let lower: Vec<(f64, f64)> = traj.iter().map(|p| (p.t, clip(p.t, p.x_min))).collect();
-        chart.draw_series(LineSeries::new(upper, BLUE.mix(0.5))).map_err(err(path))?;
-        chart.draw_series(LineSeries::new(lower, BLUE.mix(0.5))).map_err(err(path))?;
-        entries.push(Entry { label: "x(t) min/max".into(), color: BLUE, filled: false });
+        chart
+            .draw_series(LineSeries::new(upper, BLUE.mix(0.5)))
+            .map_err(err(path))?;
+        chart
+            .draw_series(LineSeries::new(lower, BLUE.mix(0.5)))
+            .map_err(err(path))?;
+        entries.push(Entry {
+            label: "x(t) min/max".into(),
+            color: BLUE,
+            filled: false,
+        });
         if !clipped.is_empty() {
             off_scale(&mut chart, &clipped).map_err(e)?;
-            entries.push(Entry { label: "off scale (clipped)".into(), color: MAGENTA, filled: true });
+            entries.push(Entry {
+                label: "off scale (clipped)".into(),
+                color: MAGENTA,
+                filled: true,
+            });
         }
-        let colors = [RGBColor(180, 0, 0), RGBColor(200, 100, 0), RGBColor(120, 0, 160)];
+        let colors = [
+            RGBColor(180, 0, 0),
+            RGBColor(200, 100, 0),
+            RGBColor(120, 0, 160),
+        ];
         for (i, (set, t)) in ctx.first_exits.iter().enumerate() {
             let c = colors[i % colors.len()];
             chart
-                .draw_series(LineSeries::new(vec![(*t, ylo), (*t, yhi)], c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    vec![(*t, ylo), (*t, yhi)],
+                    c.stroke_width(2),
+                ))
                 .map_err(err(path))?;
-            entries.push(Entry { label: format!("first exit: {set}, t = {t:.6} s"), color: c, filled: false });
+            entries.push(Entry {
+                label: format!("first exit: {set}, t = {t:.6} s"),
+                color: c,
+                filled: false,
+            });
         }
         legend(&right, &entries).map_err(e)?;
         root.present().map_err(err(path))
@@ -389,14 +476,25 @@ pub fn state(path: &Path, scn: &Scenario, traj: &[TrajectoryPoint], zoom: bool, 
 }
 
 /// `u.svg`: the held command with `+-c1`.
-pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord], ctx: &Context) -> Result<(), Skipped> {
+pub fn command(
+    path: &Path,
+    scn: &Scenario,
+    samples: &[SampleRecord],
+    ctx: &Context,
+) -> Result<(), Skipped> {
     let t_end = samples
         .last()
         .map_or(scn.duration, |s| s.t + s.steps as f64 * scn.plant.h)
         .max(1e-12);
-    let umax = samples.iter().map(|s| s.u.abs()).filter(|u| u.is_finite()).fold(0.0, f64::max);
+    let umax = samples
+        .iter()
+        .map(|s| s.u.abs())
+        .filter(|u| u.is_finite())
+        .fold(0.0, f64::max);
     let c1 = scn.c1.unwrap_or(umax);
-    let lim = (1.15 * c1).max(1e-9).max(umax.min(10.0 * c1.max(1e-9)) * 1.05);
+    let lim = (1.15 * c1)
+        .max(1e-9)
+        .max(umax.min(10.0 * c1.max(1e-9)) * 1.05);
     let named = |e: String| format!("{} not drawn: {e}", path.display());
     let (ylo, yhi) = axis("u", -lim, lim).map_err(named)?;
     let (_, t_end) = axis("t", 0.0, t_end).map_err(named)?;
@@ -426,35 +524,60 @@ pub fn command(path: &Path, scn: &Scenario, samples: &[SampleRecord], ctx: &Cont
         let mut entries = Vec::new();
         for &(a, b) in &ctx.safe {
             chart
-                .draw_series([Rectangle::new([(a, ylo), (b.max(a + t_end * 1e-4), yhi)], RGBColor(120, 120, 255).mix(0.3).filled())])
+                .draw_series([Rectangle::new(
+                    [(a, ylo), (b.max(a + t_end * 1e-4), yhi)],
+                    RGBColor(120, 120, 255).mix(0.3).filled(),
+                )])
                 .map_err(err(path))?;
         }
         if !ctx.safe.is_empty() {
-            entries.push(Entry { label: format!("watchdog: safe u = {}", scn.safe_command), color: RGBColor(120, 120, 255), filled: true });
+            entries.push(Entry {
+                label: format!("watchdog: safe u = {}", scn.safe_command),
+                color: RGBColor(120, 120, 255),
+                filled: true,
+            });
         }
         if let Some(c1) = scn.c1 {
             for y in [c1, -c1] {
                 hline(&mut chart, y, t_end, RED).map_err(e)?;
             }
-            entries.push(Entry { label: "+-c1".into(), color: RED, filled: false });
+            entries.push(Entry {
+                label: "+-c1".into(),
+                color: RED,
+                filled: false,
+            });
         }
         // Staircase of the held signal, thinned to ~4000 stairs so the SVG stays small.
         let stride = (samples.len() / 4000).max(1);
         let mut pts = Vec::with_capacity(2 * samples.len() / stride + 2);
         let mut clipped = Vec::new();
         for s in samples.iter().step_by(stride) {
-            let u = if s.u.is_finite() { s.u.clamp(-lim, lim) } else { lim };
+            let u = if s.u.is_finite() {
+                s.u.clamp(-lim, lim)
+            } else {
+                lim
+            };
             if u != s.u {
                 clipped.push((s.t, if s.u > 0.0 || s.u.is_nan() { yhi } else { ylo }));
             }
             pts.push((s.t, u));
             pts.push((s.t + (stride as f64) * s.steps as f64 * scn.plant.h, u));
         }
-        chart.draw_series(LineSeries::new(pts, BLUE.stroke_width(1))).map_err(err(path))?;
-        entries.push(Entry { label: "u_k held".into(), color: BLUE, filled: false });
+        chart
+            .draw_series(LineSeries::new(pts, BLUE.stroke_width(1)))
+            .map_err(err(path))?;
+        entries.push(Entry {
+            label: "u_k held".into(),
+            color: BLUE,
+            filled: false,
+        });
         if !clipped.is_empty() {
             off_scale(&mut chart, &clipped).map_err(e)?;
-            entries.push(Entry { label: "off scale (clipped)".into(), color: MAGENTA, filled: true });
+            entries.push(Entry {
+                label: "off scale (clipped)".into(),
+                color: MAGENTA,
+                filled: true,
+            });
         }
         legend(&right, &entries).map_err(e)?;
         root.present().map_err(err(path))
@@ -508,8 +631,15 @@ pub fn histogram(
     let (lo, hi, width) = match step_ns {
         Some(step) if step >= 1.0 => {
             let mlo = markers.iter().map(|m| m.ns).fold(f64::INFINITY, f64::min);
-            let mhi = markers.iter().map(|m| m.ns).fold(f64::NEG_INFINITY, f64::max);
-            let (mlo, mhi) = if mlo.is_finite() { (mlo, mhi) } else { (p.p50 as f64, p.p50 as f64) };
+            let mhi = markers
+                .iter()
+                .map(|m| m.ns)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let (mlo, mhi) = if mlo.is_finite() {
+                (mlo, mhi)
+            } else {
+                (p.p50 as f64, p.p50 as f64)
+            };
             let lo = ((mlo / step).round() - 6.0).max(0.0) * step - step / 2.0;
             let hi = ((mhi / step).round() + 6.0) * step + step / 2.0;
             (lo.max(0.0), hi, step)
@@ -524,7 +654,11 @@ pub fn histogram(
                 hi = hi.max(2.5 * m.ns);
             }
             let span = (hi - lo).max(1000.0);
-            ((lo - 0.05 * span).max(0.0), hi + 0.05 * span, (span / 200.0).max(1.0))
+            (
+                (lo - 0.05 * span).max(0.0),
+                hi + 0.05 * span,
+                (span / 200.0).max(1.0),
+            )
         }
     };
     let named = |e: String| format!("{} not drawn: {e}", path.display());
@@ -570,9 +704,16 @@ pub fn histogram(
         let first_extra = if step_ns.is_some() { below } else { 0 };
         chart
             .draw_series(bins.iter().enumerate().filter_map(|(i, &(a, b, c))| {
-                let c = if i == 0 { c.saturating_sub(first_extra) } else { c };
+                let c = if i == 0 {
+                    c.saturating_sub(first_extra)
+                } else {
+                    c
+                };
                 (c > 0).then(|| {
-                    Rectangle::new([(us(a as f64), 0.5), (us(b as f64), c as f64)], BLUE.mix(0.6).filled())
+                    Rectangle::new(
+                        [(us(a as f64), 0.5), (us(b as f64), c as f64)],
+                        BLUE.mix(0.6).filled(),
+                    )
                 })
             }))
             .map_err(err(path))?;
@@ -583,19 +724,38 @@ pub fn histogram(
         }];
         if over > 0 {
             chart
-                .draw_series([TriangleMarker::new((us(hi), over as f64), 7, MAGENTA.filled())])
+                .draw_series([TriangleMarker::new(
+                    (us(hi), over as f64),
+                    7,
+                    MAGENTA.filled(),
+                )])
                 .map_err(err(path))?;
-            entries.push(Entry { label: format!("{over} above the axis (off scale)"), color: MAGENTA, filled: true });
+            entries.push(Entry {
+                label: format!("{over} above the axis (off scale)"),
+                color: MAGENTA,
+                filled: true,
+            });
         }
         if step_ns.is_some() && below > 0 {
-            entries.push(Entry { label: format!("{below} below the axis"), color: MAGENTA, filled: true });
+            entries.push(Entry {
+                label: format!("{below} below the axis"),
+                color: MAGENTA,
+                filled: true,
+            });
         }
         for m in markers {
             let c = m.color;
             chart
-                .draw_series(LineSeries::new(vec![(us(m.ns), 0.5), (us(m.ns), ymax)], c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    vec![(us(m.ns), 0.5), (us(m.ns), ymax)],
+                    c.stroke_width(2),
+                ))
                 .map_err(err(path))?;
-            entries.push(Entry { label: m.label.clone(), color: c, filled: false });
+            entries.push(Entry {
+                label: m.label.clone(),
+                color: c,
+                filled: false,
+            });
         }
         legend(&right, &entries).map_err(e)?;
         root.present().map_err(err(path))
@@ -633,7 +793,9 @@ pub fn percentiles_with(
             (*name, pts)
         })
         .collect();
-    let ts_us = tau_star_ns.map(|t| t / 1e3).filter(|t| t.is_finite() && *t > 0.0);
+    let ts_us = tau_star_ns
+        .map(|t| t / 1e3)
+        .filter(|t| t.is_finite() && *t > 0.0);
     let ymax = curves
         .iter()
         .flat_map(|(_, p)| p.iter().map(|v| v.1))
@@ -676,18 +838,40 @@ pub fn percentiles_with(
             .y_label_formatter(&|v| tick(*v, *v))
             .draw()
             .map_err(err(path))?;
-        let colors = [BLUE, RGBColor(0, 150, 0), RGBColor(200, 120, 0), MAGENTA, CYAN, BLACK];
+        let colors = [
+            BLUE,
+            RGBColor(0, 150, 0),
+            RGBColor(200, 120, 0),
+            MAGENTA,
+            CYAN,
+            BLACK,
+        ];
         let mut entries = Vec::new();
         for (i, (name, pts)) in curves.into_iter().enumerate() {
             let c = colors[i % colors.len()];
-            chart.draw_series(LineSeries::new(pts, c.stroke_width(2))).map_err(err(path))?;
-            entries.push(Entry { label: name.to_string(), color: c, filled: false });
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+                .map_err(err(path))?;
+            entries.push(Entry {
+                label: name.to_string(),
+                color: c,
+                filled: false,
+            });
         }
         if let Some(t) = ts_us {
             chart
-                .draw_series(DashedLineSeries::new(vec![(1.0, t), (1e6, t)], 8, 5, RED.stroke_width(2)))
+                .draw_series(DashedLineSeries::new(
+                    vec![(1.0, t), (1e6, t)],
+                    8,
+                    5,
+                    RED.stroke_width(2),
+                ))
                 .map_err(err(path))?;
-            entries.push(Entry { label: format!("tau* = {t:.2} us"), color: RED, filled: false });
+            entries.push(Entry {
+                label: format!("tau* = {t:.2} us"),
+                color: RED,
+                filled: false,
+            });
         }
         legend(&right, &entries).map_err(e)?;
         root.present().map_err(err(path))

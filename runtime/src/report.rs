@@ -797,9 +797,7 @@ fn first_line(path: &str) -> Option<String> {
 /// RFC 3339 UTC of a time since the epoch (civil-from-days, proleptic
 /// Gregorian).
 pub fn utc_rfc3339(t: std::time::SystemTime) -> String {
-    let d = t
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
+    let d = t.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     let secs = d.as_secs() as i64;
     let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let z = days + 719_468;
@@ -837,9 +835,12 @@ impl Provenance {
             "PREEMPT_RT".to_string()
         } else if version.contains("PREEMPT_DYNAMIC") {
             // The mode in force, where debugfs shows it: "none voluntary (full)".
-            match first_line("/sys/kernel/debug/sched/preempt")
-                .and_then(|m| m.split('(').nth(1).and_then(|r| r.split(')').next()).map(str::to_string))
-            {
+            match first_line("/sys/kernel/debug/sched/preempt").and_then(|m| {
+                m.split('(')
+                    .nth(1)
+                    .and_then(|r| r.split(')').next())
+                    .map(str::to_string)
+            }) {
                 Some(mode) => format!("PREEMPT_DYNAMIC ({mode})"),
                 None => "PREEMPT_DYNAMIC".to_string(),
             }

@@ -439,12 +439,18 @@ impl Scenario {
     /// TOML (`1e-4`, `true`, `"bfa"`, `{ kind = "zero" }`) or, when it is
     /// not TOML, as a string. The result is validated like a file; errors
     /// name the overrides.
-    pub fn from_arg_with(arg: &Path, overrides: &[(String, String)]) -> Result<Scenario, ScenarioError> {
+    pub fn from_arg_with(
+        arg: &Path,
+        overrides: &[(String, String)],
+    ) -> Result<Scenario, ScenarioError> {
         if overrides.is_empty() {
             return Self::from_arg(arg);
         }
         let (text, origin) = Self::text_of(arg)?;
-        let shown: Vec<String> = overrides.iter().map(|(k, v)| format!("--set {k}={v}")).collect();
+        let shown: Vec<String> = overrides
+            .iter()
+            .map(|(k, v)| format!("--set {k}={v}"))
+            .collect();
         let origin = format!("{origin} with {}", shown.join(" "));
         let parse_err = |message: String| ScenarioError::Parse {
             path: origin.clone(),
@@ -573,7 +579,9 @@ pub const REALTIME_ROWS_PER_SECOND: f64 = 50_000.0;
 fn set_dotted(table: &mut toml::Table, path: &str, value: &str) -> Result<(), String> {
     let keys: Vec<&str> = path.split('.').collect();
     if path.is_empty() || keys.iter().any(|k| k.trim().is_empty()) {
-        return Err(format!("--set {path}={value}: the path must be dotted field names, e.g. controller.tau"));
+        return Err(format!(
+            "--set {path}={value}: the path must be dotted field names, e.g. controller.tau"
+        ));
     }
     let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
         .ok()
@@ -663,7 +671,10 @@ impl ScenarioFile {
         let shown = |name: &str| {
             let n = name.chars().count();
             if n > 40 {
-                format!("\"{}...\" ({n} characters)", name.chars().take(32).collect::<String>())
+                format!(
+                    "\"{}...\" ({n} characters)",
+                    name.chars().take(32).collect::<String>()
+                )
             } else {
                 format!("\"{name}\"")
             }

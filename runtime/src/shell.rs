@@ -69,7 +69,9 @@ fn connect<O: Versioned, I: Versioned>(
             // Not hung: it never came (not started, or failed before it connected).
             transport::WaitError::Timeout(t) => Failure::new(
                 exit::PEER_TIMEOUT,
-                format!("the peer never connected within {t:?} (--connect-timeout): was it started?"),
+                format!(
+                    "the peer never connected within {t:?} (--connect-timeout): was it started?"
+                ),
             ),
             e => e.into(),
         })?;

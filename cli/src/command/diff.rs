@@ -30,13 +30,13 @@ pub struct Row {
 }
 
 fn dropped(r: &RunReport) -> u64 {
-    r.plant
+    r.plant.as_ref().map_or(0, |p| {
+        p.recorders.iter().map(|(_, s)| s.dropped).sum::<u64>()
+    }) + r
+        .controller
         .as_ref()
-        .map_or(0, |p| p.recorders.iter().map(|(_, s)| s.dropped).sum::<u64>())
-        + r.controller
-            .as_ref()
-            .and_then(|c| c.recorder)
-            .map_or(0, |s| s.dropped)
+        .and_then(|c| c.recorder)
+        .map_or(0, |s| s.dropped)
 }
 
 fn quantities(r: &RunReport) -> Vec<(&'static str, f64, bool)> {
@@ -102,10 +102,7 @@ pub fn run(a: DiffArgs) -> Result<ExitCode> {
     } else {
         println!("A  {}", a.run_a.display());
         println!("B  {}", a.run_b.display());
-        println!(
-            "{:<20} {:>16} {:>16} {:>10}",
-            "", "A", "B", "B/A"
-        );
+        println!("{:<20} {:>16} {:>16} {:>10}", "", "A", "B", "B/A");
         let pass = |r: &RunReport| if r.passes() { "passes" } else { "fails" };
         println!(
             "{:<20} {:>16} {:>16} {:>10}",

@@ -72,7 +72,12 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
         let scn = Scenario::load(&scn_path)?;
         let samples = match samples {
             Some(s) => s,
-            None => return Err(coded(2, format!("no plots: {} is missing", samples_path.display()))),
+            None => {
+                return Err(coded(
+                    2,
+                    format!("no plots: {} is missing", samples_path.display()),
+                ))
+            }
         };
         let traj_path = dir.join("trajectory.csv");
         let traj = rows::read_trajectory(&traj_path)
@@ -108,22 +113,39 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
             let h_ns = scn.plant.h * 1e9;
             for (name, file, what) in [
                 ("hold_ns", "hold-histogram.svg", "plant hold intervals"),
-                ("age_ns", "age-histogram.svg", "age of the command's sample at replacement"),
+                (
+                    "age_ns",
+                    "age-histogram.svg",
+                    "age of the command's sample at replacement",
+                ),
             ] {
                 if let Some(h) = tag(&plant, name) {
                     let title = ctx.title(what);
-                    warnings.extend(plot::histogram(&dir.join(file), &title, &h, &marks, None).err());
+                    warnings
+                        .extend(plot::histogram(&dir.join(file), &title, &h, &marks, None).err());
                     let zoom = file.replace(".svg", "-zoom.svg");
                     warnings.extend(
-                        plot::histogram(&dir.join(&zoom), &format!("{title}, one bin per plant step"), &h, &marks, Some(h_ns))
-                            .err(),
+                        plot::histogram(
+                            &dir.join(&zoom),
+                            &format!("{title}, one bin per plant step"),
+                            &h,
+                            &marks,
+                            Some(h_ns),
+                        )
+                        .err(),
                     );
                 }
             }
             if let Some(h) = tag(&ctl, "period_ns") {
                 warnings.extend(
-                    plot::histogram(&dir.join("period-histogram.svg"), &ctx.title("controller periods"), &h, &marks, None)
-                        .err(),
+                    plot::histogram(
+                        &dir.join("period-histogram.svg"),
+                        &ctx.title("controller periods"),
+                        &h,
+                        &marks,
+                        None,
+                    )
+                    .err(),
                 );
             }
             let named: Vec<(&str, NsHistogram)> = [

@@ -111,10 +111,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         controller: self_role("controller")?,
         peer_timeout: a.peer_timeout,
     };
-    eprintln!(
-        "starting      plant: {}",
-        launch::command_line(&spec.plant)
-    );
+    eprintln!("starting      plant: {}", launch::command_line(&spec.plant));
     eprintln!(
         "              controller: {}",
         launch::command_line(&spec.controller)

@@ -12,7 +12,6 @@ use serde_json::{json, Value};
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::{records as record, Mode};
 
-
 use crate::cli::SoakArgs;
 use crate::command::run::self_role;
 
@@ -104,7 +103,9 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     let outcome = handle
         .join()
         .map_err(|_| anyhow::anyhow!("launcher thread panicked"))?
-        .map_err(|e| crate::command::coded(tauguard::exit::IO, format!("launching the processes: {e}")))?;
+        .map_err(|e| {
+            crate::command::coded(tauguard::exit::IO, format!("launching the processes: {e}"))
+        })?;
     crate::guard::after_stop_exit_within(&stop, &dir, crate::guard::GRACE);
     let s = launch::gather_with(
         &scn,

@@ -177,14 +177,20 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
         };
         let over = value / tau_star;
         if !base[i] {
-            say(format!("{name:<26} {:>14} {:>16} {:>12}", "fails at s=0", "-", "-"));
+            say(format!(
+                "{name:<26} {:>14} {:>16} {:>12}",
+                "fails at s=0", "-", "-"
+            ));
         } else if hi[i].is_infinite() {
             say(format!(
                 "{name:<26} {:>13.4}+ {:>16.4e} {:>11.3}+  (held up to --max)",
                 lo[i], value, over
             ));
         } else {
-            say(format!("{name:<26} {:>14.4} {:>16.4e} {:>12.3}", lo[i], value, over));
+            say(format!(
+                "{name:<26} {:>14.4} {:>16.4e} {:>12.3}",
+                lo[i], value, over
+            ));
         }
         let entry = match a.axis {
             SweepAxis::Stretch => json!(Tolerance {
@@ -213,7 +219,10 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
             .map_err(|e| crate::command::coded(2, format!("--out {}: {e}", dir.display())))?;
         tauguard::records::write_json(&dir.join("sweep.json"), &out)
             .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
-        say(format!("sweep table   {}", dir.join("sweep.json").display()));
+        say(format!(
+            "sweep table   {}",
+            dir.join("sweep.json").display()
+        ));
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);

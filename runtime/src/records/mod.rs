@@ -9,11 +9,11 @@ pub mod writer;
 use std::io;
 use std::path::Path;
 
+use crate::histo::NsHistogram;
 use crate::rows::{
     CsvRow, ExcursionRow, FaultRow, SampleRow, TimingRow, TrajectoryPoint, TrajectoryRow,
     ViolationRow,
 };
-use crate::histo::NsHistogram;
 use writer::{Overflow, Recorder, RecorderStats};
 
 pub use files::{default_run_dir, write_atomic, write_json, CsvStream};
@@ -241,7 +241,9 @@ impl FileRecords {
 
     /// The interval histograms kept so far (taken: empty afterwards).
     pub fn take_intervals(&mut self) -> Vec<(&'static str, f64, f64, NsHistogram)> {
-        self.intervals.as_mut().map_or_else(Vec::new, Intervals::take)
+        self.intervals
+            .as_mut()
+            .map_or_else(Vec::new, Intervals::take)
     }
 
     /// Stop the writers, wait until every row is on disk, and write

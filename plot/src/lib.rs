@@ -97,6 +97,16 @@ pub fn tick(v: f64, span: f64) -> String {
     }
 }
 
+/// A tick label on a log axis: `0.001`, `0.1`, `10`, `1e5`.
+pub fn log_tick(v: f64) -> String {
+    if !(1e-3..1e5).contains(&v.abs()) {
+        return format!("{v:.0e}");
+    }
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
 /// What the plots say beyond the samples: the run's name for titles, each
 /// set's first exit, the holds above tau*, the watchdog's safe intervals.
 #[derive(Debug, Clone, Default)]
@@ -835,7 +845,7 @@ pub fn percentiles_with(
                 1 => "p90".into(),
                 n => format!("p99{}{}", if n > 2 { "." } else { "" }, "9".repeat(n - 2)),
             })
-            .y_label_formatter(&|v| tick(*v, *v))
+            .y_label_formatter(&|v| log_tick(*v))
             .draw()
             .map_err(err(path))?;
         let colors = [
@@ -889,6 +899,9 @@ mod tests {
         assert_eq!(tick(1.5, 5.0), "1.5");
         assert_eq!(tick(2.0, 5.0), "2.0");
         assert!(tick(3e-6, 1e-5).contains('e'), "{}", tick(3e-6, 1e-5));
+        assert_eq!(log_tick(0.001), "0.001");
+        assert_eq!(log_tick(100.0), "100");
+        assert_eq!(log_tick(1e5), "1e5");
         assert!(axis("x", 0.0, f64::INFINITY).is_err());
         assert!(axis("x", -1e308, 1e308).is_err());
         let (a, b) = axis("x", 1.0, 1.0).unwrap();

@@ -705,6 +705,59 @@ mod tests {
     }
 
     #[test]
+    fn the_survivor_bound_is_representable_for_any_peer_timeout() {
+        for t in [f64::INFINITY, f64::NAN, 1e30, -1.0, f64::NEG_INFINITY] {
+            let b = survivor_bound(t);
+            assert!(
+                b <= Duration::from_secs_f64(exit::MAX_FLAG_SECONDS + 2.0),
+                "{t}: {b:?}"
+            );
+        }
+        assert_eq!(
+            survivor_bound(2.0),
+            Duration::from_secs(3) + crate::transport::PEER_POLL
+        );
+    }
+
+    #[test]
+    fn a_code_outside_tauguards_table_counts_as_died() {
+        let o = |code: Option<i32>, role| ProcessOutcome {
+            role,
+            pid: 1,
+            code,
+            signal: None,
+            killed_by_launcher: false,
+            wall_seconds: 0.0,
+            how: String::new(),
+        };
+        let outcome = |p, c, first| LaunchOutcome {
+            run_id: "r".into(),
+            plant: o(p, Role::Plant),
+            controller: o(c, Role::Controller),
+            first_failure: first,
+            interrupted: false,
+            output: Default::default(),
+        };
+        assert_eq!(
+            outcome(Some(1), None, Some(Role::Plant)).exit_code(),
+            exit::PEER_LOST
+        );
+        assert_eq!(
+            outcome(Some(101), Some(3), Some(Role::Plant)).exit_code(),
+            exit::PEER_LOST
+        );
+        assert_eq!(
+            outcome(Some(9), Some(3), Some(Role::Plant)).exit_code(),
+            exit::DEVICE
+        );
+        // The controller first: its own code, not the plant's.
+        assert_eq!(
+            outcome(None, Some(4), Some(Role::Controller)).exit_code(),
+            exit::PEER_TIMEOUT
+        );
+    }
+
+    #[test]
     fn a_peer_lost_exit_seen_first_does_not_take_the_blame() {
         use Role::{Controller, Plant};
         // The controller's "peer lost" was seen before the failing plant's exit 9.

@@ -200,7 +200,8 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
         "anomalies": anomalies,
         "wall_seconds": start.elapsed().as_secs_f64(),
     });
-    record::write_json(&dir.join("soak.json"), &report)?;
+    record::write_json(&dir.join("soak.json"), &report)
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(if !outcome.ok() {
         ExitCode::from(outcome.exit_code())

@@ -130,3 +130,36 @@ pub fn default_run_dir(name: &str) -> PathBuf {
         .unwrap_or(0);
     PathBuf::from("runs").join(format!("{name}-{secs}-{}", std::process::id()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_atomic_renames_a_new_file_into_place_and_leaves_no_tmp() {
+        use std::os::unix::fs::MetadataExt;
+        let dir = std::env::temp_dir().join(format!("tg-atomic-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("summary.json");
+        let keep = dir.join("keep");
+        fs::write(&keep, "old").unwrap();
+        fs::hard_link(&keep, &p).unwrap();
+        write_atomic(&p, b"new").unwrap();
+        assert_eq!(fs::read_to_string(&keep).unwrap(), "old");
+        assert_eq!(fs::read_to_string(&p).unwrap(), "new");
+        assert_ne!(
+            fs::metadata(&keep).unwrap().ino(),
+            fs::metadata(&p).unwrap().ino()
+        );
+        // A write that cannot happen names the file and leaves no *.tmp.
+        let e = write_atomic(&dir.join("no-such-dir").join("x.json"), b"x").unwrap_err();
+        assert!(e.to_string().contains("no-such-dir/x.json"), "{e}");
+        let left: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -21,3 +21,4 @@ mod records;
 mod reliability;
 mod replay;
 mod ux;
+mod verify;

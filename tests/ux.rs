@@ -112,6 +112,22 @@ fn run_shows_a_live_view_on_a_terminal_and_not_with_quiet() {
     ]);
     assert_eq!(code, 0, "{text}");
     assert!(!text.contains("holds>=tau*"), "--quiet showed it:\n{text}");
+    // soak shows it too.
+    let out = dir.join("soak");
+    let (code, text) = on_a_terminal(&[
+        "soak",
+        "samg1",
+        "--duration",
+        "1.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(code == 0 || code == 1, "{text}");
+    assert!(
+        text.split('\r')
+            .any(|f| f.contains("soak samg1") && f.contains("samples ")),
+        "no live view of the soak:\n{text}"
+    );
     // Not a terminal: nothing of it either.
     let r = run_tauguard(
         &[
@@ -702,10 +718,13 @@ fn the_readme_lists_every_verdict_and_exit_code() {
             k.label()
         );
         let passes = if k.passes() { "passes" } else { "fails" };
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", k.label())))
+            .unwrap_or_else(|| panic!("README's verdict table lacks `{}`", k.label()));
         assert!(
-            readme.contains(&format!("| `{}` | {passes} |", k.label())),
-            "README's verdict table lacks `{}` {passes}",
-            k.label()
+            row.ends_with(&format!("| {passes} |")),
+            "{row}: --check {passes}"
         );
     }
     for code in [0u8, 1, 2, 3, 4, 5, 6, 7, 8, 9, 130] {

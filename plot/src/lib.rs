@@ -17,6 +17,8 @@ use tauguard::report::RunReport;
 use tauguard::rows::{SampleRecord, TrajectoryPoint};
 use tauguard::Scenario;
 
+pub mod region;
+
 pub use plotters::style::{RGBColor, RED};
 
 /// Why a plot was skipped: one line naming its file.

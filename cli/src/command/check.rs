@@ -54,6 +54,7 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print::theory_of(&scn);
+        print_verified(&scn);
         if let Some(d) = &driver {
             println!(
                 "  run starts the plant side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
@@ -73,6 +74,33 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
     match &a.from {
         None => Ok(ExitCode::SUCCESS),
         Some(dir) => from_run(&scn, dir),
+    }
+}
+
+/// The zero-delay limits verified for every admissible plant, beside tau*.
+fn print_verified(scn: &Scenario) {
+    let (Some(p), Some(ts)) = (premise::problem(scn), scn.tau_star()) else {
+        return;
+    };
+    match tauguard_verify::period_limits(&p) {
+        Ok(limits) => {
+            let parts: Vec<String> = limits
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{} {:.4e} s ({:.3} tau*)",
+                        l.set.name(),
+                        l.value,
+                        l.value / ts
+                    )
+                })
+                .collect();
+            println!(
+                "  verified for every admissible plant from x0, zero delay: {} (tauguard verify: with delay)",
+                parts.join(", ")
+            );
+        }
+        Err(e) => println!("  no verified limits: {e}"),
     }
 }
 

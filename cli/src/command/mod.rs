@@ -12,6 +12,7 @@ pub mod sim;
 pub mod soak;
 pub mod sweep;
 pub mod tune;
+pub mod verify;
 
 use std::path::{Path, PathBuf};
 
@@ -56,6 +57,11 @@ pub fn tool() -> (&'static str, &'static str) {
 pub fn provenance(scn: &Scenario, start: std::time::SystemTime) -> Provenance {
     let (version, commit) = tool();
     Provenance::collect(version, commit, scn, start)
+}
+
+/// A scenario argument: a file, or the name of a built-in scenario.
+pub fn load_scenario(arg: &Path) -> Result<Scenario> {
+    Ok(Scenario::from_arg(arg)?)
 }
 
 /// A scenario argument with its `--set` and `--duration` overrides.

@@ -93,9 +93,15 @@ impl Live {
         let over = scn.tau_star().map(|ts| (ts / h).ceil() as u64);
         let offset = scn.actuation.offset_steps();
         let duration = scn.duration;
+        // Off the plant's core, as the launcher's supervisor: a wake-up there
+        // is a late step of the spinning plant.
+        let core = scn.housekeeping_core();
         let thread = std::thread::Builder::new()
             .name("tauguard-live".into())
             .spawn(move || {
+                if let Some(c) = core {
+                    tauguard::timing::pin_to_core(c);
+                }
                 let start = Instant::now();
                 let mut timing = Follow::new(dir.join("timing.csv"));
                 let mut samples = Follow::new(dir.join("samples.csv"));

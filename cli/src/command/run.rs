@@ -89,6 +89,23 @@ pub fn print_failure(outcome: &LaunchOutcome, dir: &std::path::Path) {
     }
 }
 
+/// The controller side to start: --controller-command, the scenario's
+/// [controller] command, or this executable's built-in controller.
+fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
+    let words: Option<Vec<String>> = match &a.controller_command {
+        Some(c) => Some(c.split_whitespace().map(str::to_string).collect()),
+        None => scn.controller_command.clone(),
+    };
+    match words {
+        Some(w) if !w.is_empty() => Ok(ProcessCommand {
+            program: resolve(std::path::Path::new(&w[0])),
+            args: w[1..].iter().map(Into::into).collect(),
+        }),
+        Some(_) => anyhow::bail!("--controller-command: empty (give the program to start)"),
+        None => self_role("controller"),
+    }
+}
+
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
     let scn = super::load_with(&a.scn)?;
@@ -103,12 +120,19 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             format!("the plant side cannot be started: {e}"),
         ));
     }
+    let controller = controller_side(&a, &scn)?;
+    if let Err(e) = launch::check_program(&controller) {
+        return Err(coded(
+            exit::BAD_INPUT,
+            format!("the controller side cannot be started: {e}"),
+        ));
+    }
     let dir = super::out_dir(&a.out, &scn.name)?;
     let spec = LaunchSpec {
         dir: dir.clone(),
         mode: a.mode,
         plant,
-        controller: self_role("controller")?,
+        controller,
         peer_timeout: a.peer_timeout,
     };
     eprintln!("starting      plant: {}", launch::command_line(&spec.plant));

@@ -710,6 +710,58 @@ fn messages_name_programs_paths_and_values() {
         "{}",
         output_text(&out)
     );
+    // The same for a scenario's own controller program (docs/CONTROLLER.md).
+    let out = run_tauguard(
+        &[
+            "check",
+            "samg1",
+            "--set",
+            "controller.command=/bin/true",
+            "--set",
+            "controller.args=[\"my law.py\"]",
+        ],
+        T,
+    );
+    assert_code(&out, 0);
+    let t = output_text(&out);
+    assert!(
+        t.contains("run starts the controller side as: /bin/true 'my law.py' --scenario"),
+        "{t}"
+    );
+    let out = run_tauguard(
+        &[
+            "check",
+            "samg1",
+            "--set",
+            "controller.command=/nonexistent/controller",
+        ],
+        T,
+    );
+    assert_code(&out, 2);
+    let t = output_text(&out);
+    assert!(
+        t.contains("[controller] command") && t.contains("/nonexistent/controller"),
+        "{t}"
+    );
+    let run = dir.join("rc");
+    let out = run_tauguard(
+        &[
+            "run",
+            "samg1",
+            "--out",
+            run.to_str().unwrap(),
+            "--controller-command",
+            "/nonexistent/controller --gain 2",
+        ],
+        T,
+    );
+    assert_code(&out, 2);
+    assert!(
+        output_text(&out).contains("/nonexistent/controller"),
+        "{}",
+        output_text(&out)
+    );
+    assert!(!run.exists());
     // run names a program it cannot start, before starting anything.
     let run = dir.join("r");
     let out = run_tauguard(

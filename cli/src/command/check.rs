@@ -24,11 +24,16 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
     let driver_error = driver
         .as_ref()
         .and_then(|d| tauguard::launch::check_program(d).err());
+    // And for the controller side, when the scenario names its own.
+    let controller = crate::command::run::external_controller(None, &scn)?;
+    let controller_error = controller
+        .as_ref()
+        .and_then(|c| tauguard::launch::check_program(c).err());
     if a.json {
         let d = scn.divisions();
         let v = serde_json::json!({
             "scenario": scn.name,
-            "valid": driver_error.is_none(),
+            "valid": driver_error.is_none() && controller_error.is_none(),
             "law": tauguard::report::law_kind(&scn.law).name(),
             "eps": scn.eps,
             "tau": scn.tau,
@@ -50,6 +55,11 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
                 "program": d.program,
                 "error": driver_error,
             })),
+            "controller": controller.as_ref().map(|c| serde_json::json!({
+                "command_line": tauguard::launch::command_line(c),
+                "program": c.program,
+                "error": controller_error,
+            })),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -61,11 +71,23 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
                 tauguard::launch::command_line(d)
             );
         }
+        if let Some(c) = &controller {
+            println!(
+                "  run starts the controller side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
+                tauguard::launch::command_line(c)
+            );
+        }
     }
     if let Some(e) = driver_error {
         return Err(crate::command::coded(
             tauguard::exit::BAD_INPUT,
             format!("[driver] command: {e}; `tauguard run` could not start it"),
+        ));
+    }
+    if let Some(e) = controller_error {
+        return Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!("[controller] command: {e}; `tauguard run` could not start it"),
         ));
     }
     if !a.json {

@@ -89,19 +89,34 @@ pub fn print_failure(outcome: &LaunchOutcome, dir: &std::path::Path) {
     }
 }
 
-/// The controller side to start: --controller-command, the scenario's
-/// [controller] command, or this executable's built-in controller.
-fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
-    let words: Option<Vec<String>> = match &a.controller_command {
+/// The external controller a scenario's [controller] command or
+/// `--controller-command` names, if any.
+pub fn external_controller(
+    controller_command: Option<&str>,
+    scn: &tauguard::Scenario,
+) -> Result<Option<ProcessCommand>> {
+    let words: Option<Vec<String>> = match controller_command {
         Some(c) => Some(c.split_whitespace().map(str::to_string).collect()),
         None => scn.controller_command.clone(),
     };
     match words {
-        Some(w) if !w.is_empty() => Ok(ProcessCommand {
+        Some(w) if !w.is_empty() => Ok(Some(ProcessCommand {
             program: resolve(std::path::Path::new(&w[0])),
             args: w[1..].iter().map(Into::into).collect(),
-        }),
-        Some(_) => anyhow::bail!("--controller-command: empty (give the program to start)"),
+        })),
+        Some(_) => Err(coded(
+            exit::BAD_INPUT,
+            "--controller-command: empty (give the program to start)".to_string(),
+        )),
+        None => Ok(None),
+    }
+}
+
+/// The controller side to start: --controller-command, the scenario's
+/// [controller] command, or this executable's built-in controller.
+fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessCommand> {
+    match external_controller(a.controller_command.as_deref(), scn)? {
+        Some(c) => Ok(c),
         None => self_role("controller"),
     }
 }

@@ -157,8 +157,42 @@ while True:
         break
     out.append({"tag": h.get_tag(), "count": h.get_total_count(), "max": h.get_max_value(),
                 "p50": h.get_value_at_percentile(50), "p99": h.get_value_at_percentile(99)})
-print(json.dumps(out))
+# The whole run per tag: the intervals added up, with its recorded buckets
+# (lowest and highest equivalent value, count) and this reader's own
+# percentiles.
+whole = {}
+reader = HistogramLogReader(sys.argv[1], HdrHistogram(1, 2**40, 3))
+while True:
+    h = reader.get_next_interval_histogram()
+    if h is None:
+        break
+    whole.setdefault(h.get_tag(), HdrHistogram(1, 2**40, 3)).add(h)
+merged = {}
+for tag, h in whole.items():
+    merged[tag] = {
+        "count": h.get_total_count(),
+        "p": {str(q): h.get_value_at_percentile(q) for q in (50, 90, 99, 99.9)},
+        "buckets": [
+            [h.get_lowest_equivalent_value(i.value_iterated_to),
+             h.get_highest_equivalent_value(i.value_iterated_to),
+             i.count_added_in_this_iter_step]
+            for i in h.get_recorded_iterator()
+        ],
+    }
+print(json.dumps({"intervals": out, "whole": merged}))
 "#;
+
+/// The highest equivalent value of the bucket holding the `rank`-th value.
+fn value_at_rank(buckets: &[serde_json::Value], rank: u64) -> u64 {
+    let mut seen = 0;
+    for b in buckets {
+        seen += b[2].as_u64().unwrap();
+        if seen >= rank {
+            return b[1].as_u64().unwrap();
+        }
+    }
+    panic!("rank {rank} past the {seen} recorded values");
+}
 
 #[test]
 fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
@@ -187,7 +221,8 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", output_text(&out));
-    let py: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let all: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let py: Vec<serde_json::Value> = all["intervals"].as_array().unwrap().clone();
     let holds: Vec<&serde_json::Value> = py.iter().filter(|i| i["tag"] == "hold_ns").collect();
     // One interval per second of a 2.5 s run.
     assert_eq!(holds.len(), 3, "{py:?}");
@@ -229,6 +264,46 @@ fn the_hlog_is_an_interval_log_that_hdrhistogram_py_reads_as_report_does() {
         steps(max),
         steps(s["timing"]["hold_ns"]["max"].as_u64().unwrap())
     );
+    // The percentiles of the intervals added up (decoded by hdrhistogram.py)
+    // are report's. report's convention is the value of rank ceil(q n);
+    // hdrhistogram.py rounds the rank (floor(q n + 0.5)): both are checked
+    // against the independently decoded buckets, so the two agree exactly
+    // where the ranks fall in one bucket.
+    for tag in ["hold_ns", "age_ns", "delay_ns", "period_ns"] {
+        let w = &all["whole"][tag];
+        let ours = &s["timing"][tag];
+        let n = w["count"].as_u64().unwrap();
+        assert_eq!(n, ours["count"].as_u64().unwrap(), "{tag}");
+        let buckets = w["buckets"].as_array().unwrap();
+        for (q, key) in [(50.0, "p50"), (90.0, "p90"), (99.0, "p99"), (99.9, "p999")] {
+            let exact = q / 100.0 * n as f64;
+            let ceil_rank = (exact.ceil() as u64).max(1);
+            let round_rank = ((exact + 0.5).floor() as u64).max(1);
+            let report_p = ours[key].as_u64().unwrap();
+            assert_eq!(
+                report_p,
+                value_at_rank(buckets, ceil_rank),
+                "{tag} {key}: report vs the decoded buckets"
+            );
+            let qkey = if q == 99.9 {
+                "99.9".to_string()
+            } else {
+                format!("{}", q as u64)
+            };
+            assert_eq!(
+                w["p"][qkey.as_str()].as_u64().unwrap(),
+                value_at_rank(buckets, round_rank),
+                "{tag} {key}: hdrhistogram.py's own percentile"
+            );
+            if value_at_rank(buckets, ceil_rank) == value_at_rank(buckets, round_rank) {
+                assert_eq!(
+                    report_p,
+                    w["p"][qkey.as_str()].as_u64().unwrap(),
+                    "{tag} {key}"
+                );
+            }
+        }
+    }
     // report prints whole steps, and states its percentile convention.
     let rep = run_tauguard(&["report", run.to_str().unwrap()], T);
     let t = output_text(&rep);

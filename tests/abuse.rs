@@ -446,6 +446,7 @@ fn failed_run_folders_stay_readable() {
         t.contains("controller.hlog"),
         "the missing file is not named:\n{t}"
     );
+    crate::ux::assert_realtime_plots_read_at_a_glance(&run);
     let out = run_tauguard(
         &["replay", run.to_str().unwrap(), "--no-plot"],
         Duration::from_secs(120),

@@ -783,6 +783,71 @@ fn plots_read_at_a_glance() {
     assert!(texts(&u).iter().any(|(_, s)| s == "u [command]"));
 }
 
+/// The plots of a realtime run whose watchdog engaged (its controller was
+/// killed; abuse::failed_run_folders_stay_readable draws them): every title
+/// names the scenario, the mode and the run id; u(t) shades the watchdog's
+/// safe command; the hold and age zooms have one bin per plant step with tau
+/// and tau* as two lines and count what lies off the axis; the latency
+/// percentiles have the tau* line.
+pub fn assert_realtime_plots_read_at_a_glance(run: &Path) {
+    let s = json(&run.join("summary.json"));
+    assert!(
+        s["watchdog"]["engaged"].as_u64().unwrap() > 0,
+        "{}",
+        s["watchdog"]
+    );
+    let head = format!("samg1 (realtime, run {}): ", s["run_id"].as_str().unwrap());
+    let read = |f: &str| {
+        let svg = std::fs::read_to_string(run.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        texts(&svg)
+    };
+    for f in [
+        "x.svg",
+        "u.svg",
+        "hold-histogram.svg",
+        "hold-histogram-zoom.svg",
+        "age-histogram-zoom.svg",
+        "latency-percentiles.svg",
+    ] {
+        let t = read(f);
+        assert!(
+            t.iter().any(|(_, l)| l.starts_with(&head)),
+            "{f}: no {head:?} in {t:?}"
+        );
+    }
+    let u = read("u.svg");
+    assert!(u.iter().any(|(_, l)| l == "watchdog: safe u = 0"), "{u:?}");
+    for f in ["hold-histogram-zoom.svg", "age-histogram-zoom.svg"] {
+        let t = read(f);
+        assert!(
+            t.iter().any(|(_, l)| l.ends_with("one bin per plant step")),
+            "{f}: {t:?}"
+        );
+        for m in ["tau = 138.00 us", "tau* = 138.41 us"] {
+            assert!(t.iter().any(|(_, l)| l == m), "{f}: no {m:?} in {t:?}");
+        }
+        // The axis is tau +- 6 steps: ticks on whole microseconds (steps).
+        let ticks: Vec<f64> = t
+            .iter()
+            .filter_map(|(_, l)| l.parse::<f64>().ok())
+            .filter(|v| (130.0..=146.0).contains(v))
+            .collect();
+        assert!(ticks.len() >= 3, "{f}: {t:?}");
+        assert!(ticks.iter().all(|v| v.fract() == 0.0), "{f}: {ticks:?}");
+    }
+    // The hold zoom ends at 144.5 us: a longer hold is counted off scale.
+    if s["timing"]["hold_ns"]["max"].as_u64().unwrap() > 145_000 {
+        let t = read("hold-histogram-zoom.svg");
+        assert!(
+            t.iter()
+                .any(|(_, l)| l.ends_with("above the axis (off scale)")),
+            "{t:?}"
+        );
+    }
+    let t = read("latency-percentiles.svg");
+    assert!(t.iter().any(|(_, l)| l == "tau* = 138.41 us"), "{t:?}");
+}
+
 #[test]
 fn the_readme_lists_every_verdict_and_exit_code() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();

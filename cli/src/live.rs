@@ -108,7 +108,11 @@ impl Live {
                 let mut traj = Follow::new(dir.join("trajectory.csv"));
                 let mut c = Counts::default();
                 let mut err = std::io::stderr();
-                while !d.load(Ordering::Relaxed) {
+                loop {
+                    // Read after the stop too: the last frame shows the whole
+                    // run, however fast it went (a lockstep run can end
+                    // within one redraw).
+                    let last = d.load(Ordering::Relaxed);
                     samples.rows(|col, f| {
                         c.samples += 1;
                         if let Some(t) = col("t_k").and_then(|i| f.get(i)?.parse().ok()) {
@@ -152,6 +156,9 @@ impl Live {
                         c.max_abs_x
                     );
                     let _ = err.flush();
+                    if last {
+                        break;
+                    }
                     std::thread::sleep(Duration::from_millis(250));
                 }
                 let _ = write!(err, "\r\x1b[2K");

@@ -166,45 +166,47 @@ fn assert_no_tmp(dir: &Path) {
 }
 
 #[test]
-fn run_stops_on_sigterm_while_it_gathers() {
+fn run_stops_on_sigterm_and_sigint_while_it_gathers() {
     let _g = process_lock();
     let dir = fresh_dir("abuse-gather-stop");
-    let run = dir.join("run");
-    // A test hook holds the launcher after both processes ended, before
-    // it gathers: the phase a signal used to be ignored in.
-    let mut child = Command::new(tauguard())
-        .args([
-            "run",
-            "samg1",
-            "--duration",
-            "0.2",
-            "--out",
-            run.to_str().unwrap(),
-            "--no-plot",
-        ])
-        .env("TAUGUARD_PAUSE_BEFORE_GATHER_MS", "20000")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_until(Duration::from_secs(60), "both processes' reports", || {
-        run.join("plant.json").exists() && run.join("controller.json").exists()
-    });
-    std::thread::sleep(Duration::from_millis(300));
-    let t0 = Instant::now();
-    signal(child.id() as u64, Signal::SIGTERM);
-    let st = wait_with_watchdog(
-        &mut child,
-        Duration::from_secs(15),
-        "launcher after SIGTERM",
-    );
-    assert_eq!(st.code(), Some(130), "{}", stderr_text(&mut child));
-    assert!(
-        t0.elapsed() < Duration::from_secs(10),
-        "took {:?}",
-        t0.elapsed()
-    );
-    assert_no_tmp(&run);
+    for sig in [Signal::SIGTERM, Signal::SIGINT] {
+        let run = dir.join(format!("run-{sig}"));
+        // A test hook holds the launcher after both processes ended, before
+        // it gathers: the phase a signal used to be ignored in.
+        let mut child = Command::new(tauguard())
+            .args([
+                "run",
+                "samg1",
+                "--duration",
+                "0.2",
+                "--out",
+                run.to_str().unwrap(),
+                "--no-plot",
+            ])
+            .env("TAUGUARD_PAUSE_BEFORE_GATHER_MS", "20000")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        wait_until(Duration::from_secs(60), "both processes' reports", || {
+            run.join("plant.json").exists() && run.join("controller.json").exists()
+        });
+        std::thread::sleep(Duration::from_millis(300));
+        let t0 = Instant::now();
+        signal(child.id() as u64, sig);
+        let st = wait_with_watchdog(
+            &mut child,
+            Duration::from_secs(15),
+            &format!("launcher after {sig}"),
+        );
+        assert_eq!(st.code(), Some(130), "{sig}: {}", stderr_text(&mut child));
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{sig} took {:?}",
+            t0.elapsed()
+        );
+        assert_no_tmp(&run);
+    }
 }
 
 #[test]

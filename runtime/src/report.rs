@@ -762,6 +762,9 @@ pub struct RunReport {
     /// user typed writes it; a process's own report has none).
     #[serde(default)]
     pub provenance: Option<Provenance>,
+    /// What tauguard's observer of the wire judged (launched runs).
+    #[serde(default)]
+    pub observer: Option<ObserverSide>,
 }
 
 /// Where, when and by what a run was made, and from which scenario.
@@ -879,6 +882,22 @@ impl Provenance {
     }
 }
 
+/// What tauguard's observer judged from the plant side's feed and the
+/// commands, whoever wrote the plant side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObserverSide {
+    /// Its verdict.
+    pub verdict: VerdictKind,
+    /// Whether the run's report is the observer's (the plant side wrote
+    /// none, as a driver that records nothing).
+    pub judged: bool,
+    /// Whether it agrees with the plant side's own verdict (kind, first
+    /// exit, premise breaks and timing box); none when there was none.
+    pub agrees: Option<bool>,
+    /// What it counted of the wire.
+    pub feed: crate::observer::FeedCounts,
+}
+
 impl RunReport {
     /// The report of a finished loop.
     pub fn from_loop<R>(
@@ -906,6 +925,7 @@ impl RunReport {
             controller: None,
             recorded: None,
             provenance: None,
+            observer: None,
         };
         report.compose_line();
         report

@@ -3,6 +3,7 @@
 
 mod util;
 
+mod abuse;
 mod access;
 mod bench;
 mod cli;
@@ -25,5 +26,6 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod ux;
 mod vector;
 mod verify;

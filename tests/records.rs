@@ -3,7 +3,7 @@
 //! whole files are renamed into place, CSV rows are whole, and the `.hlog`
 //! files are read by an independent HdrHistogram implementation.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -176,18 +176,10 @@ fn whole_file_outputs_are_renamed_into_place() {
     let _g = process_lock();
     let dir = fresh_dir("atomic");
     let scn = scenario_variant(&dir, "ic-0.201", "at", &[]);
+    // `--out` takes only a new or empty folder, so what is rewritten in
+    // place is what a run folder gets again: its plots (`report --plot`),
+    // and the processes' reports when they are started by hand.
     let run = dir.join("run");
-    let names = [
-        "summary.json",
-        "plant.json",
-        "controller.json",
-        "plant.hlog",
-        "x.svg",
-        "x-zoom.svg",
-        "u.svg",
-        "scenario.toml",
-    ];
-    link_before_writing(&run, &names);
     let out = run_tauguard(
         &[
             "run",
@@ -200,12 +192,21 @@ fn whole_file_outputs_are_renamed_into_place() {
         Duration::from_secs(120),
     );
     assert_code(&out, 0);
-    assert_renamed_into_place(&run, &names);
-    let sim_dir = dir.join("sim");
-    let sim_names = ["summary.json", "x.svg", "u.svg", "trajectory.csv"];
-    link_before_writing(&sim_dir, &sim_names);
-    sim(&scn, &sim_dir, true);
-    assert_renamed_into_place(&sim_dir, &sim_names);
+    let plots = ["x.svg", "x-zoom.svg", "u.svg"];
+    for p in plots {
+        std::fs::remove_file(run.join(p)).unwrap();
+    }
+    link_before_writing(&run, &plots);
+    let out = run_tauguard(
+        &["report", run.to_str().unwrap(), "--plot"],
+        Duration::from_secs(120),
+    );
+    assert_code(&out, 0);
+    assert_renamed_into_place(&run, &plots);
+    let reports = ["plant.json", "controller.json", "plant.hlog"];
+    link_before_writing(&dir.join("rerun"), &reports);
+    rerun_on_run_id(&dir, tauguard::transport::RunId::fresh("atomic").as_str());
+    assert_renamed_into_place(&dir.join("rerun"), &reports);
 }
 
 #[test]
@@ -249,11 +250,6 @@ fn a_csv_row_cut_mid_field_is_refused() {
         assert!(output_text(&rep).contains("cut"), "{}", output_text(&rep));
         std::fs::write(&p, &whole).unwrap();
     }
-}
-
-/// A Python with HdrHistogram_py (PyPI `hdrhistogram`).
-fn python_hdrhistogram() -> PathBuf {
-    python_venv("py-hdrhistogram", "hdrhistogram==0.10.8", "hdrh.log")
 }
 
 const READ_HLOG: &str = r#"

@@ -541,3 +541,9 @@ pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
     }
     python
 }
+
+/// A Python with HdrHistogram_py (PyPI `hdrhistogram`): reads `.hlog`
+/// files independently of tauguard.
+pub fn python_hdrhistogram() -> PathBuf {
+    python_venv("py-hdrhistogram", "hdrhistogram==0.10.8", "hdrh.log")
+}

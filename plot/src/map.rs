@@ -4,11 +4,10 @@
 
 use std::path::Path;
 
-use anyhow::Result;
 use plotters::prelude::*;
 use tauguard::map::{Axis, Cell, Knob};
 
-use super::{err, into_place, partial};
+use super::{err, into_place, partial, Skipped};
 
 const KEPT_DIV4: RGBColor = RGBColor(46, 160, 67);
 const KEPT_DIV34: RGBColor = RGBColor(230, 200, 40);
@@ -25,7 +24,7 @@ pub fn map(
     y: &Axis,
     cells: &[Cell],
     tau_star: Option<f64>,
-) -> Result<()> {
+) -> Result<(), Skipped> {
     let half = |a: &Axis| {
         if a.n > 1 {
             0.5 * (a.hi - a.lo) / (a.n - 1) as f64
@@ -36,7 +35,7 @@ pub fn map(
     let (hx, hy) = (half(x), half(y));
     let tmp = partial(path);
     let root = SVGBackend::new(&tmp, (1120, 620)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
+    root.fill(&WHITE).map_err(err(path))?;
     let (plot_area, legend_area) = root.split_horizontally(800);
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(title, ("sans-serif", 18))
@@ -44,7 +43,7 @@ pub fn map(
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d((x.lo - hx)..(x.hi + hx), (y.lo - hy)..(y.hi + hy))
-        .map_err(err)?;
+        .map_err(err(path))?;
     let unit = |k: Knob| match k {
         Knob::Tau => "tau (s)",
         Knob::Stretch => "stretch (fraction of tau*)",
@@ -63,7 +62,7 @@ pub fn map(
         .x_label_formatter(&|v| format!("{v:.3e}"))
         .y_label_formatter(&|v| format!("{v:.3}"))
         .draw()
-        .map_err(err)?;
+        .map_err(err(path))?;
     chart
         .draw_series(cells.iter().map(|c| {
             let color = if c.div4 {
@@ -80,7 +79,7 @@ pub fn map(
                 color.mix(0.85).filled(),
             )
         }))
-        .map_err(err)?;
+        .map_err(err(path))?;
     let mut legend: Vec<(String, RGBColor)> = vec![
         ("Div 4 kept at every step".into(), KEPT_DIV4),
         ("Div 3 u Div 4 kept, Div 4 left".into(), KEPT_DIV34),
@@ -95,7 +94,7 @@ pub fn map(
                 vec![(ts, y0), (ts, y1)],
                 BLACK.stroke_width(3),
             )))
-            .map_err(err)?;
+            .map_err(err(path))?;
         legend.push((
             format!("tau* = {ts:.4e} s (the theorem, zero delay)"),
             BLACK,
@@ -109,7 +108,7 @@ pub fn map(
                 .collect();
             chart
                 .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(1)))
-                .map_err(err)?;
+                .map_err(err(path))?;
             legend.push(("tau + delay = tau* (not a criterion)".into(), BLACK));
         }
     }
@@ -117,12 +116,12 @@ pub fn map(
         let yy = 40 + 24 * i as i32;
         legend_area
             .draw(&Rectangle::new([(4, yy - 6), (24, yy + 6)], color.filled()))
-            .map_err(err)?;
+            .map_err(err(path))?;
         legend_area
             .draw(&Text::new(text.clone(), (30, yy - 7), ("sans-serif", 13)))
-            .map_err(err)?;
+            .map_err(err(path))?;
     }
-    root.present().map_err(err)?;
+    root.present().map_err(err(path))?;
     drop(chart);
     drop(root);
     into_place(path)

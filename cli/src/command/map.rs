@@ -26,20 +26,11 @@ fn one_core_rate(scn: &tauguard::Scenario, x: &Axis, y: &Axis, cells: usize) -> 
 
 /// Run the map.
 pub fn run(a: MapArgs) -> Result<ExitCode> {
-    let mut scn = crate::command::load_scenario(&a.scenario)?;
+    let mut overrides = a.set.clone();
     if let Some(d) = a.duration {
-        let mut f = scn.file.clone();
-        f.duration = d;
-        scn = f.validate().map_err(|e| {
-            anyhow!(
-                "--duration {d}: {}",
-                e.iter()
-                    .map(ToString::to_string)
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            )
-        })?;
+        overrides.push(("duration".into(), format!("{d:e}")));
     }
+    let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
     if a.x.knob == a.y.knob {
         anyhow::bail!("--x and --y both vary {}: give two knobs", a.x.knob.name());
     }

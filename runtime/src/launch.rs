@@ -398,8 +398,8 @@ pub fn launch_with_stop(
     crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
     let run = RunId::fresh(&scn.name);
     // The observer's ports open before the processes start, so that
-    // nothing they publish is missed. It polls seldom (the feed is 4096
-    // deep), off the plant's core: a wake-up is a late step of the plant.
+    // nothing they publish is missed; off the plant's core: a wake-up is a
+    // late step of the plant.
     let observer_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let observer = crate::observer::spawn(
         scn.clone(),
@@ -410,7 +410,12 @@ pub fn launch_with_stop(
         },
         scn.housekeeping_core(),
         observer_done.clone(),
-        Duration::from_millis(50),
+        // Lockstep outpaces real time: poll often; realtime sleeps longer
+        // on a core it shares with the controller.
+        match spec.mode {
+            Mode::Lockstep => Duration::from_millis(2),
+            Mode::Realtime => Duration::from_millis(50),
+        },
     );
     let _observer_stops = SetOnDrop(observer_done.clone());
     let start = Instant::now();

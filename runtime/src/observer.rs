@@ -104,11 +104,12 @@ impl<'s> Observer<'s> {
         self.feed
     }
 
-    /// Take whatever is waiting on the ports; returns whether anything was.
-    pub fn poll(&mut self, ports: &ObserverPorts) -> bool {
-        let mut any = false;
+    /// Take whatever is waiting on the ports; returns how many messages
+    /// were.
+    pub fn poll(&mut self, ports: &ObserverPorts) -> usize {
+        let mut any = 0;
         while let Ok(Some(c)) = ports.try_command() {
-            any = true;
+            any += 1;
             if c.flags & msg::CMD_FINAL != 0 {
                 // The controller's goodbye, not a command.
             } else if c.run_tag != self.tag {
@@ -121,12 +122,12 @@ impl<'s> Observer<'s> {
         loop {
             match ports.try_report() {
                 Ok(Some(r)) => {
-                    any = true;
+                    any += 1;
                     self.report(&r);
                 }
                 // A report of another layout: counted as foreign, never read.
                 Err(crate::transport::ChannelError::LayoutVersion { .. }) => {
-                    any = true;
+                    any += 1;
                     self.feed.foreign += 1;
                 }
                 _ => break,
@@ -330,6 +331,9 @@ impl std::fmt::Debug for Observed {
     }
 }
 
+/// Messages in one poll above which the observer polls again at once.
+const BUSY_POLL: usize = 256;
+
 /// Take what waits on `ports` every `every` until `done` is set (both
 /// processes ended), then what is left.
 pub fn watch(
@@ -340,8 +344,12 @@ pub fn watch(
 ) {
     use std::sync::atomic::Ordering;
     while !done.load(Ordering::Acquire) {
-        obs.poll(ports);
-        std::thread::sleep(every);
+        // A full poll means the plant side outpaces the sleep (lockstep
+        // runs tens of times faster than real time): take the rest at once,
+        // before the 4096-deep feed overflows.
+        if obs.poll(ports) < BUSY_POLL {
+            std::thread::sleep(every);
+        }
     }
     obs.poll(ports);
 }

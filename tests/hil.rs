@@ -7,6 +7,7 @@ mod abuse;
 mod access;
 mod bench;
 mod cli;
+mod conformance;
 mod delay;
 mod driver;
 mod exit_codes;

@@ -21,7 +21,7 @@ use iceoryx2::prelude::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
-pub use msg::{ControlCommand, PlantState, LAYOUT_VERSION};
+pub use msg::{ControlCommand, PlantState, Wire, LAYOUT_VERSION};
 
 /// Samples a command subscriber can hold unread: lockstep has one in
 /// flight; the realtime plant drains and records every one, and a VM stall
@@ -170,11 +170,43 @@ impl Versioned for ControlCommand {
     }
 }
 
+/// Environment variable: the iceoryx2 prefix of this process's shared
+/// memory and files (default `iox2_`). Processes see each other only with
+/// the same prefix and root: two "hosts" on one machine (the cross-host
+/// tests, `tauguard-bridge`) use two prefixes so shared memory cannot be a
+/// shortcut between them.
+pub const PREFIX_ENV: &str = "TAUGUARD_IOX2_PREFIX";
+/// Environment variable: the iceoryx2 root folder (default `/tmp/iceoryx2/`).
+pub const ROOT_ENV: &str = "TAUGUARD_IOX2_ROOT";
+
 /// The iceoryx2 configuration every tauguard process uses: the defaults,
 /// explicitly (the global config would read `./config/iceoryx2.toml` from
-/// whatever the current directory is).
-fn config() -> Config {
-    Config::default()
+/// whatever the current directory is), with the prefix and root of
+/// [`PREFIX_ENV`] and [`ROOT_ENV`] when set. A value iceoryx2 cannot take
+/// (a prefix with `/`, a relative root) is reported on stderr and the
+/// default is kept, so the process still meets the peers of the default
+/// domain rather than failing half-configured.
+pub fn config() -> Config {
+    use iceoryx2::prelude::{FileName, Path, SemanticString as _};
+    let mut c = Config::default();
+    if let Ok(p) = std::env::var(PREFIX_ENV) {
+        match FileName::new(p.as_bytes()) {
+            Ok(f) => c.global.prefix = f,
+            Err(_) => eprintln!(
+                "tauguard: {PREFIX_ENV}={p:?} is not a valid file name prefix: using the default"
+            ),
+        }
+    }
+    if let Ok(r) = std::env::var(ROOT_ENV) {
+        let r = if r.ends_with('/') { r } else { format!("{r}/") };
+        match Path::new(r.as_bytes()) {
+            Ok(path) if r.starts_with('/') => c.global.set_root_path(&path),
+            _ => eprintln!(
+                "tauguard: {ROOT_ENV}={r:?} is not an absolute folder path: using the default"
+            ),
+        }
+    }
+    c
 }
 
 /// Quiet iceoryx2's own logging to errors only (it writes to stderr).
@@ -198,8 +230,9 @@ pub fn cleanup_dead_nodes() -> usize {
 }
 
 /// Open (or create) one of the run's services with the settings both sides
-/// share. The only place those settings are written.
-fn service<T: Versioned>(
+/// share. The only place those settings are written; public so that a
+/// process standing in for a peer (`tauguard-bridge`) opens them exactly so.
+pub fn service<T: Versioned>(
     node: &Node<ipc::Service>,
     run: &RunId,
     channel: &'static str,
@@ -258,20 +291,26 @@ pub type PlantLink = Link<PlantState, ControlCommand>;
 /// The controller side: publishes [`ControlCommand`], receives [`PlantState`].
 pub type ControllerLink = Link<ControlCommand, PlantState>;
 
+/// A node named `tauguard-<role>` in this process's iceoryx2 domain
+/// ([`config`]), with iceoryx2's signal handling off (tauguard handles
+/// SIGINT/SIGTERM itself).
+pub fn node(role: &str) -> Result<Node<ipc::Service>, ChannelError> {
+    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|_| ChannelError::Node)
+}
+
 fn open_link<Out: Versioned, In: Versioned>(
     run: &RunId,
     role: &str,
     out_name: &'static str,
     in_name: &'static str,
 ) -> Result<Link<Out, In>, ChannelError> {
-    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&config())
-        // tauguard handles SIGINT/SIGTERM itself.
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|_| ChannelError::Node)?;
+    let node = node(role)?;
     let out_svc = service::<Out>(&node, run, out_name)?;
     let in_svc = service::<In>(&node, run, in_name)?;
     let publisher = out_svc

@@ -118,6 +118,116 @@ impl ControlCommand {
     }
 }
 
+/// A message as the fixed-size little-endian bytes of its documented
+/// layout (docs/HARDWARE.md): what a transport that is not shared memory
+/// (`tauguard-bridge` over the network) carries. Written here, next to the
+/// layout, so a layout change changes these with it and nothing else.
+pub trait Wire: Sized + Copy {
+    /// The size in bytes (`size_of::<Self>()`).
+    const SIZE: usize;
+    /// Write the message into `out` (exactly [`Wire::SIZE`] bytes).
+    fn write_bytes(&self, out: &mut [u8]);
+    /// Read a message from `b` (exactly [`Wire::SIZE`] bytes); `None` for
+    /// another length. The layout version is read, not checked.
+    fn read_bytes(b: &[u8]) -> Option<Self>;
+}
+
+/// The words of a message after its two `u32` header fields.
+fn write_words(out: &mut [u8], head: [u32; 2], words: &[u64]) {
+    out[0..4].copy_from_slice(&head[0].to_le_bytes());
+    out[4..8].copy_from_slice(&head[1].to_le_bytes());
+    for (c, w) in out[8..].chunks_exact_mut(8).zip(words) {
+        c.copy_from_slice(&w.to_le_bytes());
+    }
+}
+
+fn read_words<const N: usize>(b: &[u8]) -> ([u32; 2], [u64; N]) {
+    let u32_at = |i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    let mut words = [0u64; N];
+    for (w, c) in words.iter_mut().zip(b[8..].chunks_exact(8)) {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(c);
+        *w = u64::from_le_bytes(a);
+    }
+    ([u32_at(0), u32_at(4)], words)
+}
+
+impl Wire for PlantState {
+    const SIZE: usize = core::mem::size_of::<PlantState>();
+    fn write_bytes(&self, out: &mut [u8]) {
+        let words = [
+            self.seq,
+            self.step,
+            self.t.to_bits(),
+            self.x.to_bits(),
+            self.u_applied.to_bits(),
+            self.u_k,
+            self.mono_ns,
+            self.t0_ns,
+        ];
+        write_words(
+            &mut out[..Self::SIZE],
+            [self.layout_version, self.flags],
+            &words,
+        );
+    }
+    fn read_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != Self::SIZE {
+            return None;
+        }
+        let ([layout_version, flags], w) = read_words::<8>(b);
+        Some(PlantState {
+            layout_version,
+            flags,
+            seq: w[0],
+            step: w[1],
+            t: f64::from_bits(w[2]),
+            x: f64::from_bits(w[3]),
+            u_applied: f64::from_bits(w[4]),
+            u_k: w[5],
+            mono_ns: w[6],
+            t0_ns: w[7],
+        })
+    }
+}
+
+impl Wire for ControlCommand {
+    const SIZE: usize = core::mem::size_of::<ControlCommand>();
+    fn write_bytes(&self, out: &mut [u8]) {
+        let words = [
+            self.k,
+            self.u.to_bits(),
+            self.state_seq,
+            self.state_step,
+            self.x_sampled.to_bits(),
+            self.wake_ns,
+            self.publish_ns,
+        ];
+        write_words(
+            &mut out[..Self::SIZE],
+            [self.layout_version, self.flags],
+            &words,
+        );
+    }
+    fn read_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != Self::SIZE {
+            return None;
+        }
+        let ([layout_version, flags], w) = read_words::<7>(b);
+        Some(ControlCommand {
+            layout_version,
+            flags,
+            k: w[0],
+            u: f64::from_bits(w[1]),
+            state_seq: w[2],
+            state_step: w[3],
+            x_sampled: f64::from_bits(w[4]),
+            wake_ns: w[5],
+            publish_ns: w[6],
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,5 +267,48 @@ mod tests {
             ],
             [4, 8, 16, 24, 32, 40, 48, 56]
         );
+    }
+
+    /// The byte form puts every field at its documented offset, little
+    /// endian, and reads back to the same bits (NaN payloads too).
+    #[test]
+    fn the_byte_form_is_the_documented_layout() {
+        let s = PlantState {
+            flags: STATE_SAFE,
+            seq: 0x0102_0304_0506_0708,
+            step: 9,
+            t: -0.0,
+            x: f64::from_bits(0x7ff8_0000_dead_beef),
+            u_applied: 1.5,
+            u_k: NO_COMMAND,
+            mono_ns: 11,
+            t0_ns: 12,
+            ..PlantState::new()
+        };
+        let mut b = [0u8; PlantState::SIZE];
+        s.write_bytes(&mut b);
+        assert_eq!(b[..4], LAYOUT_VERSION.to_le_bytes());
+        assert_eq!(b[offset_of!(PlantState, seq)], 0x08);
+        assert_eq!(b[offset_of!(PlantState, step)], 9);
+        assert_eq!(b[offset_of!(PlantState, t0_ns)], 12);
+        let back = PlantState::read_bytes(&b).unwrap();
+        assert_eq!(back.x.to_bits(), s.x.to_bits());
+        assert_eq!(back.t.to_bits(), s.t.to_bits());
+        assert_eq!((back.seq, back.u_k, back.t0_ns), (s.seq, s.u_k, s.t0_ns));
+        assert!(PlantState::read_bytes(&b[1..]).is_none());
+
+        let c = ControlCommand {
+            k: 7,
+            u: -2.25,
+            state_step: 99,
+            publish_ns: 5,
+            ..ControlCommand::new()
+        };
+        let mut b = [0u8; ControlCommand::SIZE];
+        c.write_bytes(&mut b);
+        assert_eq!(b[offset_of!(ControlCommand, k)], 7);
+        assert_eq!(b[offset_of!(ControlCommand, state_step)], 99);
+        assert_eq!(b[offset_of!(ControlCommand, publish_ns)], 5);
+        assert_eq!(ControlCommand::read_bytes(&b), Some(c));
     }
 }

@@ -660,8 +660,8 @@ fn print_table(a: &BenchArgs, r: &BenchResult) {
         a.round_trips, a.rounds, a.poll_us
     );
     println!(
-        "{:<44} {:>9} {:>9} {:>9} {:>9}   {}",
-        "path (median of the rounds)", "p50 us", "p90 us", "p99 us", "max us", "p50 ratio"
+        "{:<44} {:>9} {:>9} {:>9} {:>9}   p50 ratio",
+        "path (median of the rounds)", "p50 us", "p90 us", "p99 us", "max us"
     );
     let med = |i: usize, f: fn(&OneWay) -> u64| {
         let mut v: Vec<u64> = r.rounds.iter().map(|x| f(&x[i])).collect();

@@ -39,6 +39,12 @@ const SPIN_BELOW_NS: u64 = 30_000;
 /// After the other side said the run ended there, how long the local
 /// process may stay before the bridge lets it go.
 const END_GRACE_NS: u64 = 2_000_000_000;
+/// Clock probes before the ports open (the best of them bounds the error
+/// of the plant's step 0 rebased for the controller).
+const MIN_PROBES: u64 = 8;
+/// While the local process is not there, reopen the services every this
+/// many heartbeats (see [`Local::reopen`]).
+const REOPEN_BEATS: u64 = 50;
 /// Messages waiting in the delay queue at most (a longer queue drops its
 /// oldest state; commands are never dropped but the bridge fails first).
 const QUEUE_MAX: usize = 1 << 16;
@@ -65,6 +71,9 @@ pub struct Options {
     pub state_period_ns: u64,
     /// Where to write the report.
     pub report: Option<PathBuf>,
+    /// The core to pin the bridge to (before Zenoh starts its threads, so
+    /// they inherit it).
+    pub core: Option<usize>,
 }
 
 /// A message the bridge carries: its kind, how its channel behaves, which
@@ -77,8 +86,8 @@ pub trait Carried: Versioned + Wire {
     /// Whether it ends the run.
     fn is_final(&self) -> bool;
     /// Rebase its clock fields from the remote's CLOCK_MONOTONIC to this
-    /// host's.
-    fn rebase(&mut self, clock: &ClockOffset);
+    /// host's (at this host's `now`).
+    fn rebase(&mut self, clock: &ClockOffset, now: u64);
 }
 
 impl Carried for PlantState {
@@ -87,8 +96,10 @@ impl Carried for PlantState {
     fn is_final(&self) -> bool {
         self.flags & STATE_FINAL != 0
     }
-    fn rebase(&mut self, clock: &ClockOffset) {
-        self.t0_ns = clock.to_local(self.t0_ns);
+    fn rebase(&mut self, clock: &ClockOffset, now: u64) {
+        // Step 0 at the latest it can be here: the controller's first
+        // wake-up is never before the plant has started.
+        self.t0_ns = clock.to_local_latest(self.t0_ns, now);
         self.mono_ns = clock.to_local(self.mono_ns);
     }
 }
@@ -99,7 +110,7 @@ impl Carried for ControlCommand {
     fn is_final(&self) -> bool {
         self.flags & CMD_FINAL != 0
     }
-    fn rebase(&mut self, clock: &ClockOffset) {
+    fn rebase(&mut self, clock: &ClockOffset, _now: u64) {
         self.wake_ns = clock.to_local(self.wake_ns);
         self.publish_ns = clock.to_local(self.publish_ns);
     }
@@ -119,6 +130,15 @@ pub fn run(opts: &Options, stop: &StopFlag) -> Outcome {
     tauguard::transport::quiet_logs();
     // Sleeps of tens of us must not be stretched by the default 50 us slack.
     let _ = nix::sys::prctl::set_timerslack(1);
+    if let Some(core) = opts.core {
+        let pin = tauguard::timing::pin_to_core(core);
+        if !pin.took_effect {
+            eprintln!(
+                "tauguard-bridge: warning: --core {core} not applied: {}",
+                pin.reason.unwrap_or_default()
+            );
+        }
+    }
     let start = mono_ns();
     let outcome = match opts.side {
         Side::Plant => Bridge::<PlantState, ControlCommand>::start(opts, "state", "command")
@@ -159,6 +179,7 @@ fn empty_report(opts: &Options, code: u8, message: String) -> Report {
         refused: Refusals::default(),
         link: LinkCounts::default(),
         clock: None,
+        clock_error_max_ns: 0,
         clock_probes: 0,
         wall_seconds: 0.0,
     }
@@ -218,6 +239,9 @@ struct Bridge<Up: Carried, Down: Carried> {
     refused: Refusals,
     link: LinkCounts,
     session_refusal_said: bool,
+    /// The largest error bound of the clock offset when a message was
+    /// rebased.
+    clock_error_max_ns: u64,
 }
 
 impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
@@ -253,6 +277,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             refused: Refusals::default(),
             link: LinkCounts::default(),
             session_refusal_said: false,
+            clock_error_max_ns: 0,
         })
     }
 
@@ -298,8 +323,10 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
     fn finish(mut self, ending: Ending, code: u8, message: String) -> Outcome {
         let now = mono_ns();
         self.note_silence(now);
-        let _ = self.send_status(now, ending);
+        // The local process first: it sees its peer leave at once, whatever
+        // the link does with the last status.
         self.local.close_ports();
+        let _ = self.send_status(now, ending);
         let report = Report {
             side: self.opts.side,
             run_id: self.run_id.clone(),
@@ -323,6 +350,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             refused: self.refused,
             link: self.link,
             clock: self.clock.best(),
+            clock_error_max_ns: self.clock_error_max_ns,
             clock_probes: self.clock.probes,
             wall_seconds: 0.0,
         };
@@ -598,7 +626,10 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
                 self.down.stale_dropped += 1;
                 continue;
             }
-            m.rebase(&self.clock);
+            m.rebase(&self.clock, now);
+            if let Some(e) = self.clock.error_ns(now) {
+                self.clock_error_max_ns = self.clock_error_max_ns.max(e);
+            }
             self.local.send(m).map_err(|e| {
                 let (c, s) = channel_failure(e);
                 (Ending::Failed, c, s)
@@ -740,7 +771,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
         } else if present
             && remote.status.local_present
             && remote.ended_at.is_none()
-            && self.clock.best().is_some()
+            && self.clock.probes >= MIN_PROBES
         {
             if let Err(e) = self.local.open_ports() {
                 let (c, s) = channel_failure(e);
@@ -751,7 +782,13 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
                 self.run_id,
                 self.opts.delay_ns / 1000
             );
-        } else if !self.local_seen && now - self.start_ns > timeout {
+        } else if !present && beats.is_multiple_of(REOPEN_BEATS) {
+            if let Err(e) = self.local.reopen() {
+                let (c, s) = channel_failure(e);
+                return Some((Ending::Failed, c, s));
+            }
+        }
+        if !self.local_seen && now - self.start_ns > timeout {
             return Some((
                 Ending::LocalLost,
                 exit::LOCAL_LOST,

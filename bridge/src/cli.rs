@@ -59,8 +59,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 0)]
     pub delay_us: u64,
     /// Seconds without anything from the other bridge after which the link
-    /// counts as lost and the bridge ends (its process then sees its peer leave).
-    #[arg(long, default_value_t = 1.0)]
+    /// counts as lost and the bridge ends (its process then sees its peer
+    /// leave). Below the processes' --peer-timeout (2 s), so they end as
+    /// "peer lost"; above QUIC's recovery after a short outage (~0.5 s).
+    #[arg(long, default_value_t = 1.5)]
     pub link_timeout: f64,
     /// Seconds within which the other bridge and the local process must be there.
     #[arg(long, default_value_t = 60.0)]
@@ -75,6 +77,10 @@ pub struct RunArgs {
     /// Zenoh's link lease, ms (a silent TCP link is closed after it).
     #[arg(long, default_value_t = 10_000)]
     pub lease_ms: u64,
+    /// Pin the bridge (its loop and Zenoh's threads) to this core: keep it
+    /// off the spinning plant's core.
+    #[arg(long)]
+    pub core: Option<usize>,
     /// Write the bridge's counts here (JSON) when it ends.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -132,6 +138,7 @@ impl RunArgs {
             poll_ns: self.poll_us * 1000,
             state_period_ns: self.state_period_us * 1000,
             report: self.report.clone(),
+            core: self.core,
         })
     }
 }

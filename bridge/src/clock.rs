@@ -8,9 +8,10 @@
 //! offset only lets the remote controller wake on the plant's grid and
 //! lets `transport_ns` read as a one-way time (within half the round trip).
 
-/// Probes kept: the best of the last this many (about 0.6 s of heartbeats)
-/// is used, so the estimate follows drift but not one slow probe.
-const WINDOW: usize = 64;
+/// How fast two hosts' CLOCK_MONOTONIC may drift apart, ns per s (100
+/// ppm: a generous bound for crystal oscillators; NTP-disciplined clocks do
+/// far better). It ages a probe: an old probe's error grows by it.
+const DRIFT_NS_PER_S: u64 = 100_000;
 
 /// One probe: the remote's clock minus this one's, and the round trip that
 /// bounds its error.
@@ -22,11 +23,11 @@ pub struct Probe {
     pub rtt_ns: u64,
 }
 
-/// The estimator.
+/// The estimator: the probe with the smallest error bound (half its round
+/// trip, grown by the drift since it was taken).
 #[derive(Debug, Clone, Default)]
 pub struct ClockOffset {
-    ring: Vec<Probe>,
-    next: usize,
+    best: Option<(Probe, u64)>,
     /// Probes taken.
     pub probes: u64,
 }
@@ -52,18 +53,23 @@ impl ClockOffset {
             offset_ns: offset as i64,
             rtt_ns: rtt,
         };
-        if self.ring.len() < WINDOW {
-            self.ring.push(p);
-        } else {
-            self.ring[self.next] = p;
-        }
-        self.next = (self.next + 1) % WINDOW;
         self.probes += 1;
+        if self.error_ns(arrival).is_none_or(|e| p.rtt_ns / 2 <= e) {
+            self.best = Some((p, arrival));
+        }
     }
 
-    /// The best recent probe (shortest round trip), once there is one.
+    /// The probe in use, once there is one.
     pub fn best(&self) -> Option<Probe> {
-        self.ring.iter().copied().min_by_key(|p| p.rtt_ns)
+        self.best.map(|(p, _)| p)
+    }
+
+    /// The bound of the estimate's error at `now` (this host's clock), ns.
+    pub fn error_ns(&self, now: u64) -> Option<u64> {
+        self.best.map(|(p, at)| {
+            let age_ns = now.saturating_sub(at);
+            p.rtt_ns / 2 + (age_ns as u128 * DRIFT_NS_PER_S as u128 / 1_000_000_000) as u64
+        })
     }
 
     /// A remote clock reading in this host's clock (0 stays 0: "not set").
@@ -71,6 +77,18 @@ impl ClockOffset {
         match (remote_ns, self.best()) {
             (0, _) | (_, None) => remote_ns,
             (t, Some(p)) => (t as i128 - p.offset_ns as i128).max(1) as u64,
+        }
+    }
+
+    /// The latest instant on this host's clock that a remote reading can
+    /// be: the estimate plus its error bound at `now` (whatever the two
+    /// directions' latencies, the true offset is within half the probe's
+    /// round trip, plus the drift since). A controller woken at the
+    /// plant's step 0 rebased so never samples before the plant started.
+    pub fn to_local_latest(&self, remote_ns: u64, now: u64) -> u64 {
+        match (remote_ns, self.best(), self.error_ns(now)) {
+            (0, _, _) | (_, None, _) | (_, _, None) => remote_ns,
+            (t, Some(p), Some(e)) => (t as i128 - p.offset_ns as i128 + e as i128).max(1) as u64,
         }
     }
 }
@@ -94,6 +112,24 @@ mod tests {
         assert_eq!(p.rtt_ns, 60_000);
         assert_eq!(c.to_local(off + 7), 7);
         assert_eq!(c.to_local(0), 0);
+        assert_eq!(c.to_local_latest(off + 7, arrival), 7 + 30_000);
+        // A second later the drift bound has added 100 us.
+        assert_eq!(c.error_ns(arrival + 1_000_000_000), Some(130_000));
+    }
+
+    #[test]
+    fn an_old_probe_ages_by_the_drift_bound() {
+        let mut c = ClockOffset::default();
+        c.add(200_000, 210_000, 210_000, 220_000);
+        // A slower probe just after does not replace the fast one...
+        c.add(230_000, 250_000, 250_000, 270_000);
+        assert_eq!(c.best().unwrap().rtt_ns, 20_000);
+        // ...but 2 s later the fast one's bound is 10 + 200 us, and a
+        // 100 us probe (bound 50 us) takes over.
+        let t = 220_000 + 2_000_000_000;
+        assert_eq!(c.error_ns(t), Some(210_000));
+        c.add(t - 100_000, t - 50_000, t - 50_000, t);
+        assert_eq!(c.best().unwrap().rtt_ns, 100_000);
     }
 
     #[test]

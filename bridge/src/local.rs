@@ -26,18 +26,24 @@ pub enum Received<T> {
     ForeignPublisher,
 }
 
+/// The bridge's two ports: its subscriber to what the local process
+/// publishes, its publisher to the local process.
+type Ports<Up, Down> = (
+    Subscriber<ipc::Service, Up, ()>,
+    Publisher<ipc::Service, Down, ()>,
+);
+
 /// The local services and, once opened, the bridge's ports on them.
 pub struct Local<Up: Versioned + Wire, Down: Versioned + Wire> {
-    ports: Option<(
-        Subscriber<ipc::Service, Up, ()>,
-        Publisher<ipc::Service, Down, ()>,
-    )>,
+    ports: Option<Ports<Up, Down>>,
     up: PortFactory<ipc::Service, Up, ()>,
     down: PortFactory<ipc::Service, Down, ()>,
     up_name: &'static str,
     down_name: &'static str,
     /// The one publisher the bridge forwards from: the first it saw.
     publisher: Option<UniquePublisherId>,
+    run: RunId,
+    role: String,
     // Dropped last: ports and services must go before their node.
     _node: Node<ipc::Service>,
 }
@@ -61,8 +67,23 @@ impl<Up: Versioned + Wire, Down: Versioned + Wire> Local<Up, Down> {
             up_name,
             down_name,
             publisher: None,
+            run: run.clone(),
+            role: role.to_string(),
             _node: node,
         })
+    }
+
+    /// Open the services again, before the ports are open: a process that
+    /// starts at the same moment as the bridge may take the bridge's
+    /// half-created node for a dead one and remove its resources (every
+    /// tauguard process cleans up dead nodes when it starts), leaving the
+    /// bridge on services nobody else sees. Reopening finds the live ones.
+    pub fn reopen(&mut self) -> Result<(), ChannelError> {
+        if self.ports.is_some() {
+            return Ok(());
+        }
+        *self = Local::open(&self.run, &self.role, self.up_name, self.down_name)?;
+        Ok(())
     }
 
     /// Whether the local process holds both of its ports (its publisher on

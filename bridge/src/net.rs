@@ -3,10 +3,11 @@
 //! sends, handed to the bridge's loop through a channel with their arrival
 //! time on this host's clock.
 //!
-//! QoS: both channels are reliable and blocking (never dropped by Zenoh on
-//! congestion; the bridge itself sends only the newest state), commands of
-//! the highest priority; both are `express` (sent at once, never held for
-//! batching).
+//! QoS: both channels are reliable; commands block on congestion (never
+//! dropped) and have the highest priority; states and heartbeats may be
+//! dropped when the link cannot take them (a newer one follows); all are
+//! `express` (sent at once, never held for batching). The last state of a
+//! run is sent blocking.
 
 use std::time::Duration;
 
@@ -83,11 +84,11 @@ impl Net {
             Side::Plant => (key(run_id, "state"), key(run_id, "command")),
             Side::Controller => (key(run_id, "command"), key(run_id, "state")),
         };
-        // States block too: a state Zenoh dropped would stall a lockstep
-        // run for good. The latest-value dropping happens before, in the
-        // bridge (it sends only the newest state it has).
+        // States may be dropped when the link cannot take them (latest
+        // value: a newer one follows; during an outage the queue would
+        // otherwise fill and block the bridge's loop); commands never are.
         let (prio, cc) = match side {
-            Side::Plant => (Priority::InteractiveHigh, CongestionControl::Block),
+            Side::Plant => (Priority::InteractiveHigh, CongestionControl::Drop),
             Side::Controller => (Priority::RealTime, CongestionControl::Block),
         };
         let data = session
@@ -97,9 +98,11 @@ impl Net {
             .express(true)
             .wait()
             .map_err(|e| net_err("declaring the data publisher", e))?;
+        // Heartbeats are droppable: a blocked heartbeat would stall the
+        // loop exactly when the link is down.
         let status = session
             .declare_publisher(status_key(run_id, side))
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(CongestionControl::Drop)
             .priority(prio)
             .express(true)
             .wait()

@@ -27,6 +27,8 @@ pub struct Host {
     pub addr: String,
     /// Its iceoryx2 prefix (`TAUGUARD_IOX2_PREFIX`).
     pub iox_prefix: String,
+    /// Its iceoryx2 root folder (`TAUGUARD_IOX2_ROOT`), removed with it.
+    pub iox_root: std::path::PathBuf,
     /// Seconds added to CLOCK_MONOTONIC for its processes (0: none).
     pub monotonic_offset_s: u64,
 }
@@ -94,12 +96,18 @@ impl Hosts {
             dev: format!("tgv{}{n}{}", pid % 10_000_000, &side[..1]),
             addr: addr.to_string(),
             iox_prefix: format!("tgb{pid}x{n}{}_", &side[..1]),
+            iox_root: std::env::temp_dir()
+                .join("tauguard-hosts")
+                .join(format!("{NS_PREFIX}{tag}-{pid}-{n}-{side}")),
             monotonic_offset_s: offset,
         };
         let hosts = Hosts {
             plant: host("p", "10.199.0.1", plant_clock_offset_s),
             controller: host("c", "10.199.0.2", 0),
         };
+        for h in [&hosts.plant, &hosts.controller] {
+            std::fs::create_dir_all(&h.iox_root)?;
+        }
         hosts.setup()?;
         Ok(hosts)
     }
@@ -147,10 +155,29 @@ impl Drop for Hosts {
         // Deleting a namespace deletes its end of the veth, and so the pair.
         let _ = ip(&["netns", "del", &self.plant.ns]);
         let _ = ip(&["netns", "del", &self.controller.ns]);
+        for h in [&self.plant, &self.controller] {
+            h.remove_iceoryx2_files();
+        }
     }
 }
 
 impl Host {
+    /// Remove what iceoryx2 left of this host: its root folder and its
+    /// shared memory (named after its prefix), however its processes ended.
+    fn remove_iceoryx2_files(&self) {
+        let _ = std::fs::remove_dir_all(&self.iox_root);
+        if let Ok(d) = std::fs::read_dir("/dev/shm") {
+            for e in d.flatten() {
+                if e.file_name()
+                    .to_string_lossy()
+                    .starts_with(&self.iox_prefix)
+                {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+
     /// `program` to run on this host: in its namespace, with its iceoryx2
     /// prefix, and in a time namespace of its own when it has a clock
     /// offset (its child is killed with it).
@@ -173,6 +200,11 @@ impl Host {
                 "{}={}",
                 tauguard::transport::PREFIX_ENV,
                 self.iox_prefix
+            ))
+            .arg(format!(
+                "{}={}",
+                tauguard::transport::ROOT_ENV,
+                self.iox_root.display()
             ))
             .arg(program);
         c

@@ -55,7 +55,7 @@ pub struct ProbeReport {
     pub peers_max: usize,
     /// State envelopes of the run it received.
     pub states_received: u64,
-    /// Status envelopes of the run it received.
+    /// Status envelopes of the plant's bridge it received.
     pub statuses_received: u64,
     /// Command envelopes it published.
     pub commands_published: u64,
@@ -105,7 +105,9 @@ pub fn run(a: &ProbeArgs) -> anyhow::Result<ProbeReport> {
         let s = session
             .declare_subscriber(k)
             .callback(move |sample| {
-                if envelope::decode(&sample.payload().to_bytes(), &id).is_ok() {
+                // Its own statuses come back to it: count the plant's only.
+                let b = sample.payload().to_bytes();
+                if envelope::decode(&b, &id).is_ok_and(|(h, _)| h.side == Side::Plant) {
                     counter.fetch_add(1, Ordering::Relaxed);
                 }
             })

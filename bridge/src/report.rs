@@ -101,6 +101,11 @@ pub struct Report {
     /// The clock offset to the other host (remote - local) and its probe's
     /// round trip, the best of the last ones.
     pub clock: Option<Probe>,
+    /// The largest error bound of the offset when a message was rebased
+    /// (half the probe's round trip, plus the drift since), ns: what the
+    /// rebased clock fields (`t0_ns`, `publish_ns`, and so `transport_ns`)
+    /// may be off by.
+    pub clock_error_max_ns: u64,
     /// Clock probes taken.
     pub clock_probes: u64,
     /// Seconds from start to the end.

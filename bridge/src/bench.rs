@@ -29,12 +29,15 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3)]
     pub rounds: u32,
     /// The bridges' --poll-us on the bridge path.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 20)]
     pub poll_us: u64,
+    /// The bridges' --spin-us on the bridge path.
+    #[arg(long, default_value_t = 50)]
+    pub spin_us: u64,
     /// Write bench.json here (default: bench-out/cross-host-<time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Plain TCP for both the raw Zenoh and the bridge path (default: mutual TLS).
+    /// Plain TCP for both the raw Zenoh and the bridge path (default: QUIC, mutual TLS).
     #[arg(long)]
     pub insecure: bool,
 }
@@ -204,12 +207,16 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
                 })
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
-            // Answer from a thread of its own, as the bridge does.
-            while let Ok(b) = rx.recv() {
-                if b.first() == Some(&0xff) {
-                    break;
+            // Answer from a thread of its own, as the bridge does, polling
+            // without sleeping (as the bridge path's processes do): the
+            // floor of Zenoh itself, not of a thread's wake-up.
+            loop {
+                match rx.try_recv() {
+                    Ok(b) if b.first() == Some(&0xff) => break,
+                    Ok(b) => pong.put(b).wait().map_err(|e| anyhow::anyhow!("{e}"))?,
+                    Err(crossbeam_channel::TryRecvError::Empty) => std::thread::yield_now(),
+                    Err(_) => break,
                 }
-                pong.put(b).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
             }
             std::thread::sleep(Duration::from_millis(100));
             let _ = s.close().wait();
@@ -260,9 +267,13 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
                     .wait()
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
                 loop {
-                    let b = rx.recv_timeout(REPLY).context("no pong within 2 s")?;
-                    if b.get(1..9) == Some(&i.to_le_bytes()[..]) {
-                        break;
+                    match rx.try_recv() {
+                        Ok(b) if b.get(1..9) == Some(&i.to_le_bytes()[..]) => break,
+                        Ok(_) => {}
+                        Err(_) => {
+                            ensure!(t0.elapsed() < REPLY, "no pong within 2 s");
+                            std::thread::yield_now();
+                        }
                     }
                 }
                 rec.add(i, t0.elapsed());
@@ -479,6 +490,7 @@ struct Setup<'a> {
     insecure: bool,
     round_trips: u64,
     poll_us: u64,
+    spin_us: u64,
     dir: &'a Path,
 }
 
@@ -537,6 +549,7 @@ impl Setup<'_> {
                 "--state-period-us",
                 "0",
             ])
+            .args(["--spin-us", &self.spin_us.to_string()])
             .args(["--link-timeout", "5"]);
         self.link_args(&mut c, side, side == "plant");
         Proc::spawn(c, "a bridge")
@@ -614,6 +627,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         insecure: a.insecure,
         round_trips: a.round_trips,
         poll_us: a.poll_us,
+        spin_us: a.spin_us,
         dir: &dir,
     };
     let mut rounds = Vec::new();
@@ -653,11 +667,11 @@ fn print_table(a: &BenchArgs, r: &BenchResult) {
     let link = if a.insecure {
         "plain TCP"
     } else {
-        "mutual TLS"
+        "QUIC, mutual TLS"
     };
     println!(
-        "cross-host transport: veth between two network namespaces, {link}; one-way = round trip / 2; {} round trips x {} rounds; bridges --poll-us {}",
-        a.round_trips, a.rounds, a.poll_us
+        "cross-host transport: veth between two network namespaces, {link}; one-way = round trip / 2; {} round trips x {} rounds; bridges --poll-us {} --spin-us {}",
+        a.round_trips, a.rounds, a.poll_us, a.spin_us
     );
     println!(
         "{:<44} {:>9} {:>9} {:>9} {:>9}   p50 ratio",

@@ -69,6 +69,10 @@ pub struct Options {
     pub poll_ns: u64,
     /// Forward the plant's newest state at most every this many ns.
     pub state_period_ns: u64,
+    /// After delivering a message to the local process, poll it without
+    /// sleeping for this many ns (its answer, in lockstep, comes within
+    /// microseconds; a sleep's wake-up takes tens).
+    pub spin_ns: u64,
     /// Where to write the report.
     pub report: Option<PathBuf>,
     /// The core to pin the bridge to (before Zenoh starts its threads, so
@@ -242,6 +246,8 @@ struct Bridge<Up: Carried, Down: Carried> {
     /// The largest error bound of the clock offset when a message was
     /// rebased.
     clock_error_max_ns: u64,
+    /// Poll the local process without sleeping until then.
+    spin_until: u64,
 }
 
 impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
@@ -278,6 +284,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             link: LinkCounts::default(),
             session_refusal_said: false,
             clock_error_max_ns: 0,
+            spin_until: 0,
         })
     }
 
@@ -635,6 +642,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
                 (Ending::Failed, c, s)
             })?;
             self.down.delivered += 1;
+            self.spin_until = now + self.opts.spin_ns;
             if m.is_final() {
                 self.end_passed = true;
             }
@@ -822,7 +830,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
         if until <= now {
             return None;
         }
-        if open && self.opts.poll_ns == 0 {
+        if open && (self.opts.poll_ns == 0 || now < self.spin_until) {
             // Spinning, but letting whatever shares the core run.
             std::thread::yield_now();
             return self.net.rx.try_recv().ok();

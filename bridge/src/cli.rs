@@ -70,6 +70,11 @@ pub struct RunArgs {
     /// Poll the local process every this many microseconds (0: spin a core).
     #[arg(long, default_value_t = 20)]
     pub poll_us: u64,
+    /// After delivering a message to the local process, poll it without
+    /// sleeping for this many microseconds (lockstep answers come within
+    /// microseconds: set it to ~50 there; it costs CPU).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
     /// Forward the plant's newest state at most every this many microseconds
     /// (0: every new one the poll finds).
     #[arg(long, default_value_t = 50)]
@@ -137,6 +142,7 @@ impl RunArgs {
             connect_timeout_ns: secs("--connect-timeout", self.connect_timeout, 0.1, 86400.0)?,
             poll_ns: self.poll_us * 1000,
             state_period_ns: self.state_period_us * 1000,
+            spin_ns: self.spin_us.min(100_000) * 1000,
             report: self.report.clone(),
             core: self.core,
         })

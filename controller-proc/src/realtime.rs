@@ -67,6 +67,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
     let latched = matches!(scn.actuation, Actuation::Deadline { .. });
     let mut faults = TransportFaults::new(scn);
     let mut samples_missed = 0u64;
+    let mut last_answered: Option<u64> = None;
     let t0 = first.t0_ns;
     let end_ns = t0 + (scn.duration * 1e9).round() as u64;
     // Sample indices of the run: deadlines t0 + k tau before the end.
@@ -95,35 +96,54 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
         let stretch = faults.plan().at(k).stretch_steps * h_ns;
         let wake = strategy.wait_until(deadline + stretch);
         let mut fresh = false;
+        // The sample index this tick answers: the tick's own, or with
+        // deadline actuation the plant's latched sample.
+        let mut answer = k;
         if latched {
-            // Deadline actuation: the plant latches sample k at this very
-            // instant; wait for it (up to one period), never act on an older one.
-            match sh.link.recv_until(Duration::from_nanos(tau_ns), |s| {
-                s.seq >= k || s.flags & msg::STATE_FINAL != 0
+            // Deadline actuation: the plant latches sample k m at about this
+            // instant. Wait for a sample newer than the last one answered,
+            // up to the next deadline; the plant's index is the one that
+            // counts (a plant behind wall time latches older indices).
+            match sh.link.poll_until(deadline + tau_ns, |s| {
+                last_answered.is_none_or(|a| s.seq > a) || s.flags & msg::STATE_FINAL != 0
             }) {
-                Ok(s) => {
+                Ok(Some(s)) => {
                     if s.flags & msg::STATE_FINAL != 0 {
                         completed = s.flags & msg::STATE_STOP == 0;
                         if !completed {
-                            end = End::interrupted(&stop, true, k.checked_sub(1), 0);
+                            end = End::interrupted(&stop, true, last_answered, 0);
                         }
                         break;
                     }
+                    if let Some(a) = last_answered {
+                        samples_missed += s.seq - a - 1;
+                    }
                     latest = s;
                     fresh = true;
-                    if s.seq > k {
-                        // Behind: the samples in between are gone.
-                        for m in k..s.seq {
-                            rec.push(mon.on_missed(m, t0 + m * tau_ns));
-                        }
-                        samples_missed += s.seq - k;
-                        k = s.seq;
-                    }
+                    answer = s.seq;
                 }
-                Err(WaitError::Timeout(_)) => {}
-                Err(WaitError::Stopped) => {
-                    end = End::interrupted(&stop, false, k.checked_sub(1), 0);
-                    break;
+                Ok(None) => {
+                    // No new sample this period: nothing to answer.
+                    rec.push(mon.on_missed(k, deadline));
+                    k += 1;
+                    if sh.stop.requested() {
+                        end = End::interrupted(&stop, false, last_answered, 0);
+                        break;
+                    }
+                    if wake >= next_peer_check {
+                        next_peer_check = wake + 20_000_000;
+                        if let Err(e) = sh.link.check_peer() {
+                            end = End::Failed(e.into());
+                            break;
+                        }
+                    }
+                    if wake.saturating_sub(t0 + latest.step * h_ns) > silence_ns {
+                        end = End::Failed(
+                            WaitError::Timeout(Duration::from_nanos(silence_ns)).into(),
+                        );
+                        break;
+                    }
+                    continue;
                 }
                 Err(e) => {
                     end = End::Failed(e.into());
@@ -154,6 +174,10 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
         if completed || !matches!(end, End::Completed) {
             break;
         }
+        if latched {
+            // A newer sample may have come while this one was read.
+            answer = latest.seq;
+        }
         if !fresh || latest.step == last_step {
             mon.no_new_state += 1;
             stale_ticks += 1;
@@ -183,13 +207,14 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
             continue;
         }
         let u = law.compute(latest.x);
-        let c = ControlCommand::answering(k, u, &latest, wake, mono_ns());
+        let c = ControlCommand::answering(answer, u, &latest, wake, mono_ns());
         if let Err(e) = faults.send(&mut sh.link, c) {
             end = End::Failed(e.into());
             break;
         }
+        last_answered = Some(answer);
         rec.push(mon.on_sent(
-            k,
+            answer,
             deadline,
             wake,
             c.publish_ns,

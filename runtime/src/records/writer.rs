@@ -44,6 +44,11 @@ pub struct Recorder<T: CsvRow> {
     path: PathBuf,
 }
 
+/// An i/o error that names the file it happened to (the OS's own does not).
+fn named(path: &Path, doing: &str, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{doing} {}: {e}", path.display()))
+}
+
 /// How often the writer looks at its queue.
 pub const POLL: Duration = Duration::from_millis(10);
 
@@ -110,7 +115,7 @@ impl<T: CsvRow> Recorder<T> {
         core: Option<usize>,
         overflow: Overflow,
     ) -> io::Result<Self> {
-        let file = std::fs::File::create(path)?;
+        let file = std::fs::File::create(path).map_err(|e| named(path, "creating", e))?;
         let (tx, rx) = bounded::<T>(capacity.max(16));
         let handle = std::thread::Builder::new()
             .name("tauguard-recorder".into())
@@ -153,9 +158,12 @@ impl<T: CsvRow> Recorder<T> {
     pub fn finish(mut self) -> io::Result<RecorderStats> {
         self.tx.take();
         let written = match self.handle.take() {
-            Some(h) => h.join().map_err(|_| {
-                io::Error::other(format!("recorder of {} panicked", self.path.display()))
-            })??,
+            Some(h) => h
+                .join()
+                .map_err(|_| {
+                    io::Error::other(format!("recorder of {} panicked", self.path.display()))
+                })?
+                .map_err(|e| named(&self.path, "writing", e))?,
             None => 0,
         };
         Ok(RecorderStats {
@@ -197,6 +205,9 @@ mod tests {
             r.push(Row(i));
         }
         let st = r.finish().unwrap();
+        // The writer sleeps 10 ms between polls and the burst takes far
+        // less: rows were dropped, and counted.
+        assert!(st.dropped > 0 && st.written >= 16, "{st:?}");
         assert_eq!(st.written + st.dropped, 100_000);
         let text = std::fs::read_to_string(&p).unwrap();
         assert_eq!(text.lines().count() as u64, st.written + 1);

@@ -603,10 +603,6 @@ pub struct BenchResult {
 
 /// Run the bench.
 pub fn run(a: &BenchArgs) -> Result<()> {
-    ensure!(
-        nix::unistd::geteuid().is_root(),
-        "the bench creates network namespaces: run it as root"
-    );
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
@@ -616,7 +612,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("bench-out").join(format!("cross-host-{secs}")));
     std::fs::create_dir_all(&dir)?;
-    let hosts = Hosts::create("bench", 0)?;
+    let hosts = Hosts::create("bench", 0)
+        .context("creating two network namespaces (the bench needs root and iproute2)")?;
     let certs = dir.join("certs");
     if !a.insecure {
         make_certificates(&certs, &hosts)?;

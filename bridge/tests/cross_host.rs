@@ -399,7 +399,8 @@ fn a_short_link_loss_engages_the_watchdog_and_the_run_resumes() {
 fn probe(run: &Run, config: &std::path::Path, name: &str) -> serde_json::Value {
     let out = run.dir.join(format!("probe-{name}.json"));
     let mut c = run.hosts.controller.command(bridge_bin());
-    c.args(["probe", "--run-id", &run.id, "--seconds", "2"])
+    // Long enough for a QUIC handshake on a loaded VM.
+    c.args(["probe", "--run-id", &run.id, "--seconds", "3"])
         .arg("--config")
         .arg(config)
         .arg("--connect")
@@ -431,7 +432,7 @@ fn probe(run: &Run, config: &std::path::Path, name: &str) -> serde_json::Value {
 fn a_peer_without_the_right_certificate_can_neither_publish_commands_nor_read_states() {
     let _lock = process_lock();
     let tmp = fresh_dir("certs-scn");
-    let mut spec = realtime_spec(&tmp, "duration = 3.5", &[]);
+    let mut spec = realtime_spec(&tmp, "duration = 8.0", &[]);
     spec.plant_clock_offset_s = 0;
     let mut run = start("certs", &spec);
     wait_bridging(&run, Duration::from_secs(30));
@@ -499,7 +500,7 @@ fn a_peer_without_the_right_certificate_can_neither_publish_commands_nor_read_st
 fn a_named_peer_config_keeps_other_holders_of_the_run_s_ca_from_reading_states() {
     let _lock = process_lock();
     let tmp = fresh_dir("named-scn");
-    let mut spec = realtime_spec(&tmp, "duration = 3.0", &[]);
+    let mut spec = realtime_spec(&tmp, "duration = 5.0", &[]);
     spec.plant_clock_offset_s = 0;
     spec.plant_peer_name = Some("controller".into());
     let mut run = start("named", &spec);
@@ -525,4 +526,65 @@ fn a_named_peer_config_keeps_other_holders_of_the_run_s_ca_from_reading_states()
     let k = json(&run.dir.join("bridge-controller.json"));
     assert!(k["states"]["delivered"].as_u64().unwrap_or(0) > 100, "{k}");
     assert_eq!(k["commands"]["sent"], p["commands"]["delivered"], "{p}");
+}
+
+/// A bridge that dies (SIGKILL) mid-run is reported: its process sees a
+/// dead peer and exits 3 with complete records; the other bridge sees the
+/// link go silent and ends (exit 10), so the other process exits 3 too.
+#[test]
+fn a_bridge_that_dies_is_reported_and_both_processes_end_with_their_records() {
+    let _lock = process_lock();
+    let tmp = fresh_dir("deadbridge-scn");
+    let mut spec = realtime_spec(&tmp, "duration = 4.0", &[]);
+    spec.plant_clock_offset_s = 0;
+    let mut run = start("deadbridge", &spec);
+    wait_bridging(&run, Duration::from_secs(30));
+    std::thread::sleep(Duration::from_millis(600));
+    run.plant_bridge.kill();
+    let codes = run.wait(Duration::from_secs(30));
+    assert_eq!(codes.plant, Some(3), "{codes:?}\n{}", run.logs());
+    assert_eq!(
+        codes.controller_bridge,
+        Some(10),
+        "{codes:?}\n{}",
+        run.logs()
+    );
+    assert_eq!(codes.controller, Some(3), "{codes:?}\n{}", run.logs());
+    let p = json(&run.dir.join("p/plant.json"));
+    assert_eq!(p["ending"]["ended"], "failed", "{}", p["ending"]);
+    assert!(p["samples"].as_u64().unwrap_or(0) > 50, "{}", p["samples"]);
+    let log = std::fs::read_to_string(run.dir.join("plant.log")).unwrap_or_default();
+    assert!(
+        log.contains("died"),
+        "the plant did not report a dead peer: {log}"
+    );
+    assert!(run.dir.join("c/controller.json").exists());
+}
+
+/// A process that dies mid-run (the controller, SIGKILL): its bridge says
+/// so and exits 3, the plant's bridge lets the plant go and exits 11, and
+/// the plant ends as when its controller dies on one host (exit 3).
+#[test]
+fn a_process_that_dies_on_one_host_ends_the_run_on_the_other() {
+    let _lock = process_lock();
+    let tmp = fresh_dir("deadctl-scn");
+    let mut spec = realtime_spec(&tmp, "duration = 4.0", &[]);
+    spec.plant_clock_offset_s = 0;
+    let mut run = start("deadctl", &spec);
+    wait_bridging(&run, Duration::from_secs(30));
+    std::thread::sleep(Duration::from_millis(600));
+    run.controller.kill();
+    let codes = run.wait(Duration::from_secs(30));
+    assert_eq!(
+        codes.controller_bridge,
+        Some(3),
+        "{codes:?}\n{}",
+        run.logs()
+    );
+    assert_eq!(codes.plant_bridge, Some(11), "{codes:?}\n{}", run.logs());
+    assert_eq!(codes.plant, Some(3), "{codes:?}\n{}", run.logs());
+    let p = json(&run.dir.join("p/plant.json"));
+    assert_eq!(p["ending"]["ended"], "failed", "{}", p["ending"]);
+    let b = json(&run.dir.join("bridge-plant.json"));
+    assert_eq!(b["remote_ending"], "local_lost", "{b}");
 }

@@ -40,9 +40,13 @@ pub fn tauguard() -> PathBuf {
                 "test"
             };
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            // The whole workspace's test build, as `cargo test --workspace`
+            // makes it: the same features, so nothing is built twice (a
+            // `-p tauguard-cli` build would unify other features and
+            // rebuild the runtime under the running tests).
             let st = Command::new(cargo)
                 .args(["build", "--quiet", "--profile", profile])
-                .args(["-p", "tauguard-cli", "--bin", "tauguard"])
+                .args(["--workspace", "--bins", "--tests"])
                 .current_dir(root())
                 .status()
                 .expect("run cargo build for the tauguard binary");
@@ -326,6 +330,8 @@ pub fn endpoint(hosts: &Hosts) -> String {
 /// Start a bridged run: both bridges, then the plant and the controller,
 /// each on its host.
 pub fn start(name: &str, spec: &RunSpec) -> Run {
+    // Built (or found up to date) before anything starts its clock.
+    let tauguard = tauguard();
     let dir = fresh_dir(name);
     let hosts = Hosts::create(name, spec.plant_clock_offset_s).expect("create the two hosts");
     let certs = run_certificates(&dir, &hosts);
@@ -365,10 +371,10 @@ pub fn start(name: &str, spec: &RunSpec) -> Run {
         // starve its core's kernel threads). Its stalls are still counted.
         let mut c = if role == "plant" {
             let mut c = host.command("nice");
-            c.args(["-n", "-20"]).arg(tauguard());
+            c.args(["-n", "-20"]).arg(&tauguard);
             c
         } else {
-            host.command(tauguard())
+            host.command(&tauguard)
         };
         c.arg(role)
             .arg("--scenario")

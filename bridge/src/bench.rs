@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 use tauguard::histo::NsHistogram;
-use tauguard::transport::{ControlCommand, ControllerLink, PlantLink, PlantState, RunId};
+use tauguard::transport::{ControlCommand, ControllerLink, PlantLink, PlantState, RunId, Wire};
 use zenoh::Wait;
 
 use crate::netns::{Host, Hosts};
@@ -240,7 +240,7 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
             // The payload of a state envelope: the same bytes as the bridge's.
-            let mut payload = vec![0u8; crate::envelope::HEADER + 72];
+            let mut payload = vec![0u8; crate::envelope::HEADER + PlantState::SIZE];
             // Wait for the echo to be connected: ping until one comes back.
             let start = Instant::now();
             loop {
@@ -323,12 +323,13 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
             let run = RunId::new(&a.id)?;
             let mut link = ControllerLink::open_controller(&run)?;
             link.wait_for_peer(Duration::from_secs(30))?;
+            let tag = tauguard::transport::msg::run_tag(&a.id);
             let mut last = Instant::now();
             loop {
                 match link.try_recv()? {
                     Some(s) if s.flags & tauguard::transport::msg::STATE_FINAL != 0 => break,
                     Some(s) => {
-                        link.send(ControlCommand::answering(s.seq, 0.0, &s, 0, 0))?;
+                        link.send(ControlCommand::answering(s.seq, 0.0, &s, 0, 0, tag))?;
                         last = Instant::now();
                     }
                     None => {

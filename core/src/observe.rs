@@ -91,6 +91,38 @@ impl Decimator {
     }
 }
 
+/// What happened to the sliding variable since the last publication of the
+/// state: its extremes and the first step each set was left (what the wire
+/// carries so that an observer reading only some states loses no excursion).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SincePublished {
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// First step each level (`Level::ALL` order) was left, `u64::MAX` none.
+    pub first_exit: [Tick; 3],
+    /// The sliding variable at each first exit (0 none).
+    pub exit_x: [f64; 3],
+    /// Excursions of each level that started (saturating).
+    pub exits: [u32; 3],
+    /// Steps whose sliding variable was NaN or infinite (saturating).
+    pub non_finite: u32,
+}
+
+impl SincePublished {
+    fn empty() -> Self {
+        SincePublished {
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+            first_exit: [u64::MAX; 3],
+            exit_x: [0.0; 3],
+            exits: [0; 3],
+            non_finite: 0,
+        }
+    }
+}
+
 /// The per-step body of every plant loop.
 #[derive(Debug, Clone)]
 pub struct StepObserver {
@@ -102,6 +134,8 @@ pub struct StepObserver {
     point: Option<TrajectoryPoint>,
     left: u8,
     left_at: Tick,
+    since: SincePublished,
+    interval: SincePublished,
 }
 
 impl StepObserver {
@@ -116,6 +150,8 @@ impl StepObserver {
             point: None,
             left: 0,
             left_at: 0,
+            since: SincePublished::empty(),
+            interval: SincePublished::empty(),
         }
     }
 
@@ -135,11 +171,42 @@ impl StepObserver {
         if let Some(p) = self.dec.push(|| n as f64 * h, x, self.u) {
             self.point = Some(p);
         }
+        self.since.min = self.since.min.min(x);
+        self.since.max = self.since.max.max(x);
+        self.interval.min = self.interval.min.min(x);
+        self.interval.max = self.interval.max.max(x);
+        if !x.is_finite() {
+            self.since.non_finite = self.since.non_finite.saturating_add(1);
+            self.interval.non_finite = self.interval.non_finite.saturating_add(1);
+        }
         if left != 0 {
             self.left = left;
             self.left_at = n;
+            for acc in [&mut self.since, &mut self.interval] {
+                for (i, e) in acc.first_exit.iter_mut().enumerate() {
+                    if left & (1 << i) != 0 && *e == u64::MAX {
+                        *e = n;
+                        acc.exit_x[i] = x;
+                    }
+                }
+                for (i, c) in acc.exits.iter_mut().enumerate() {
+                    if left & (1 << i) != 0 {
+                        *c = c.saturating_add(1);
+                    }
+                }
+            }
         }
         left != 0 || self.point.is_some()
+    }
+
+    /// What happened since the last call (the state is being published),
+    /// the state `x` now included; starts over.
+    #[inline]
+    pub fn take_since_published(&mut self, x: f64) -> SincePublished {
+        let mut s = core::mem::replace(&mut self.since, SincePublished::empty());
+        s.min = s.min.min(x);
+        s.max = s.max.max(x);
+        s
     }
 
     /// The trajectory point that became ready, if any.
@@ -154,6 +221,13 @@ impl StepObserver {
     pub fn take_left(&mut self) -> Option<(u8, Tick)> {
         let l = core::mem::take(&mut self.left);
         (l != 0).then_some((l, self.left_at))
+    }
+
+    /// What happened since the last call (a command's interval closes);
+    /// starts over. Empty extremes (`min > max`) when no step was observed.
+    #[inline]
+    pub fn take_interval(&mut self) -> SincePublished {
+        core::mem::replace(&mut self.interval, SincePublished::empty())
     }
 
     /// The point of the partial last stride, at tick `n` with state `x`.

@@ -6,6 +6,7 @@
 //! runs and tests never collide. Stale resources of dead processes are
 //! removed when a side starts. Nothing here waits without a timeout.
 
+pub mod feed;
 pub mod msg;
 
 use std::time::{Duration, Instant};
@@ -159,6 +160,12 @@ pub trait Versioned: Copy + std::fmt::Debug + ZeroCopySend + 'static {
 }
 
 impl Versioned for PlantState {
+    fn layout_version(&self) -> u32 {
+        self.layout_version
+    }
+}
+
+impl Versioned for msg::IntervalReport {
     fn layout_version(&self) -> u32 {
         self.layout_version
     }

@@ -260,6 +260,57 @@ fn a_delay_knob_of_milliseconds_gives_a_verdict_naming_the_input_delay() {
     }
 }
 
+/// Realtime samg1 (tau = 138 us, tau* = 138.4 us: no room for any delay)
+/// across the hosts, no knob: the veth and the two bridges alone put every
+/// command's delay far beyond what samg1's verified region allows, and the
+/// monitor says so: the verdict is neither HELD nor HELD (verified), it
+/// names the input delay, and its timing box carries the measured delay
+/// (the largest in timing.csv, in plant steps of h = 1 us).
+#[test]
+fn realtime_samg1_across_hosts_leaves_the_verified_region_by_the_measured_delay() {
+    let _lock = process_lock();
+    let tmp = fresh_dir("rt-samg1-scn");
+    let spec = RunSpec {
+        mode: "realtime",
+        scenario: scenario_variant(&tmp, "samg1", &[("duration = 5.0", "duration = 1.0")]),
+        plant_bridge: vec![],
+        controller_bridge: vec![],
+        plant_peer_name: None,
+        plant_clock_offset_s: 0,
+    };
+    let mut run = start("rt-samg1", &spec);
+    let codes = run.wait(Duration::from_secs(60));
+    all_zero(&run, codes);
+    let rows = timing(&run.dir.join("p/timing.csv"));
+    let measured = rows
+        .iter()
+        .filter(|r| r.status == "applied" || r.status == "final")
+        .map(|r| r.delay_steps)
+        .max()
+        .expect("applied commands");
+    let p = json(&run.dir.join("p/plant.json"));
+    let v = &p["verdict"];
+    let kind = v["kind"].as_str().unwrap_or("");
+    assert!(kind != "held" && kind != "held_verified", "{v}");
+    // A round trip through two bridges and two QUIC hops is no faster
+    // than samg1's whole period.
+    assert!(measured > 138, "largest measured delay {measured} steps");
+    let boxed = v["timing_box"]["delay_max"].as_u64().unwrap_or(0);
+    assert!(
+        boxed >= measured,
+        "box delay {boxed} < measured {measured}: {v}"
+    );
+    let line = v["line"].as_str().unwrap_or("");
+    assert!(line.contains("input delay"), "{line}");
+    assert_eq!(v["theorem"]["component"], "delay", "{v}");
+    assert_eq!(v["region_known"], true, "{v}");
+    assert!(
+        !v["verified_region"].is_null(),
+        "samg1 stayed inside its region: {v}"
+    );
+    eprintln!("samg1 across hosts: {line}");
+}
+
 /// Wait until the plant's bridge says both processes are up (the run is
 /// bridging), up to `limit`.
 fn wait_bridging(run: &Run, limit: Duration) {

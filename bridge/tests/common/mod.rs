@@ -333,7 +333,12 @@ pub fn start(name: &str, spec: &RunSpec) -> Run {
     // Built (or found up to date) before anything starts its clock.
     let tauguard = tauguard();
     let dir = fresh_dir(name);
-    let hosts = Hosts::create(name, spec.plant_clock_offset_s).expect("create the two hosts");
+    let hosts = Hosts::create(name, spec.plant_clock_offset_s).unwrap_or_else(|e| {
+        panic!(
+            "the cross-host tests make two hosts with `ip netns` and a veth pair: \
+             they need root and iproute2 (CI runs them as root): {e}"
+        )
+    });
     let certs = run_certificates(&dir, &hosts);
     if let Some(name) = &spec.plant_peer_name {
         write_config(&certs, "plant", "run", Some(name));

@@ -3,7 +3,12 @@
 //! and the baselines themselves. One file per bench.
 
 pub mod baseline;
+pub mod board;
 pub mod engine;
+// The one module that needs `unsafe` (mapping a page another process
+// writes); the rest of the crate denies it.
+#[allow(unsafe_code)]
+pub mod floor;
 pub mod transport;
 pub mod wakeup;
 

@@ -15,9 +15,12 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime};
 
 use crate::baseline::{RawLink, RawPayload, RawRole, RAW_BYTES, RAW_FINAL};
+use crate::board::reqres::{RrClient, RrServer};
+use crate::board::{BoardPayload, RawBoard, RawPayload16};
+use crate::floor::{FloorPage, FloorRole};
 use anyhow::{anyhow, bail, ensure, Context, Result};
 use serde_json::json;
-use tauguard::histo::{write_interval_log, NsHistogram};
+use tauguard::histo::{write_interval_log, NsHistogram, Percentiles};
 use tauguard::timing::{available_cores, pin_to_core};
 use tauguard::transport::msg::STATE_FINAL;
 use tauguard::transport::{
@@ -43,6 +46,9 @@ pub struct BenchTransportArgs {
     /// Core of the echoing side (the peer process).
     #[arg(long, default_value_t = 1)]
     pub core_pong: usize,
+    /// Only these transports, comma separated (default: all of them).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub only: Option<Vec<PeerKind>>,
 }
 
 /// `tauguard bench transport-peer` (internal): the echoing side of one
@@ -55,7 +61,7 @@ pub struct TransportPeerArgs {
     /// iox, raw: the run id the services are named after.
     #[arg(long)]
     pub id: Option<String>,
-    /// uds: the socket path to connect to.
+    /// uds: the socket path to connect to; floor: the page to map.
     #[arg(long)]
     pub path: Option<PathBuf>,
     /// udp: the address of the timing side's socket.
@@ -73,10 +79,22 @@ pub struct TransportPeerArgs {
 /// The transports, in table order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PeerKind {
+    /// The physical floor: one cache line ping-ponged through a shared page.
+    Floor,
     /// tauguard's own link (PlantLink / ControllerLink over iceoryx2).
     Iox,
     /// Raw iceoryx2 publish-subscribe, same payload size.
     Raw,
+    /// Raw iceoryx2 blackboard, the 72-byte payload.
+    Board,
+    /// Raw iceoryx2 blackboard, the 72-byte payload's cell at a cache line's start.
+    BoardLine,
+    /// Raw iceoryx2 blackboard, the 72-byte payload's counter alone at a line's end.
+    BoardApart,
+    /// Raw iceoryx2 blackboard, a 16-byte payload (its cell fits one line).
+    Board16,
+    /// Raw iceoryx2 request-response, same payload size.
+    Reqres,
     /// Unix domain stream socket.
     Uds,
     /// UDP on 127.0.0.1.
@@ -85,19 +103,33 @@ pub enum PeerKind {
     Pipe,
 }
 
-const KINDS: [PeerKind; 5] = [
+/// Every transport, in table order.
+pub const KINDS: [PeerKind; 11] = [
+    PeerKind::Floor,
     PeerKind::Iox,
     PeerKind::Raw,
+    PeerKind::Board,
+    PeerKind::BoardLine,
+    PeerKind::BoardApart,
+    PeerKind::Board16,
+    PeerKind::Reqres,
     PeerKind::Uds,
     PeerKind::Udp,
     PeerKind::Pipe,
 ];
 
 impl PeerKind {
-    fn label(self) -> &'static str {
+    /// The row's name in the printed table.
+    pub fn label(self) -> &'static str {
         match self {
+            PeerKind::Floor => "floor (cache line)",
             PeerKind::Iox => "tauguard link",
-            PeerKind::Raw => "raw iceoryx2",
+            PeerKind::Raw => "raw pub/sub",
+            PeerKind::Board => "raw blackboard",
+            PeerKind::BoardLine => "raw bb, line start",
+            PeerKind::BoardApart => "raw bb, counter apart",
+            PeerKind::Board16 => "raw bb, 16 B value",
+            PeerKind::Reqres => "raw request-resp.",
             PeerKind::Uds => "unix socket",
             PeerKind::Udp => "udp loopback",
             PeerKind::Pipe => "pipe pair",
@@ -105,20 +137,42 @@ impl PeerKind {
     }
 
     /// The hlog tag and JSON key (no whitespace: hlog tags forbid it).
-    fn tag(self) -> &'static str {
+    pub fn tag(self) -> &'static str {
         match self {
+            PeerKind::Floor => "floor",
             PeerKind::Iox => "tauguard",
             PeerKind::Raw => "raw_iceoryx2",
+            PeerKind::Board => "raw_blackboard",
+            PeerKind::BoardLine => "raw_blackboard_line",
+            PeerKind::BoardApart => "raw_blackboard_apart",
+            PeerKind::Board16 => "raw_blackboard_16",
+            PeerKind::Reqres => "raw_request_response",
             PeerKind::Uds => "unix_socket",
             PeerKind::Udp => "udp",
             PeerKind::Pipe => "pipe",
         }
     }
 
+    /// Blackboard kinds: the bytes of padding entry placed before the one
+    /// measured (it starts 16 bytes into a line where iceoryx2 puts it).
+    fn pad(self) -> usize {
+        match self {
+            PeerKind::BoardLine => 48,
+            PeerKind::BoardApart => 32,
+            _ => 0,
+        }
+    }
+
     fn arg(self) -> &'static str {
         match self {
+            PeerKind::Floor => "floor",
             PeerKind::Iox => "iox",
             PeerKind::Raw => "raw",
+            PeerKind::Board => "board",
+            PeerKind::BoardLine => "board-line",
+            PeerKind::BoardApart => "board-apart",
+            PeerKind::Board16 => "board16",
+            PeerKind::Reqres => "reqres",
             PeerKind::Uds => "uds",
             PeerKind::Udp => "udp",
             PeerKind::Pipe => "pipe",
@@ -142,12 +196,12 @@ const WARMUP_MIN: Duration = Duration::from_millis(200);
 const EXIT: Duration = Duration::from_secs(5);
 
 /// One segment's parameters.
-struct Seg {
-    warmup: u64,
-    round_trips: u64,
-    core_pong: usize,
+pub(crate) struct Seg {
+    pub(crate) warmup: u64,
+    pub(crate) round_trips: u64,
+    pub(crate) core_pong: usize,
     /// Past this the watchdog kills the peer, whatever it is doing.
-    budget: Duration,
+    pub(crate) budget: Duration,
 }
 
 /// [`Peer::killed`]: why the watchdog killed the peer.
@@ -527,6 +581,98 @@ fn seg_raw(seg: &Seg) -> Result<NsHistogram> {
     Ok(rec.h)
 }
 
+/// The floor: one cache line of a shared page, ping-ponged.
+pub(crate) fn seg_floor(seg: &Seg) -> Result<NsHistogram> {
+    let id = RunId::fresh("floor");
+    let path = crate::floor::page_path(id.as_str());
+    let page = FloorPage::open(&path, FloorRole::Ping)
+        .with_context(|| format!("creating {}", path.display()))?;
+    let (peer, _) = Peer::spawn(
+        PeerKind::Floor,
+        &["--path".into(), path.clone().into_os_string()],
+        seg,
+        false,
+    )?;
+    let start = Instant::now();
+    let ready = page.wait_ready(CONNECT, || peer.exited().is_none());
+    if !ready {
+        peer.check_alive()?;
+        bail!("the peer did not map the page within {:?}", start.elapsed());
+    }
+    let mut rec = Recorder::new(seg);
+    let mut i = 0;
+    while rec.wants() {
+        let t0 = Instant::now();
+        page.ping(i);
+        spin(&peer, t0, || Ok(page.ponged(i).then_some(())))?;
+        let rtt = t0.elapsed();
+        rec.add(i, rtt);
+        i += 1;
+    }
+    page.finish();
+    peer.finish()?;
+    Ok(rec.h)
+}
+
+fn seg_board<V: BoardPayload>(kind: PeerKind, seg: &Seg) -> Result<NsHistogram> {
+    let run = RunId::fresh("tgbench-bb");
+    let mut link = RawBoard::<V>::open(&run, RawRole::Ping, kind.pad())?;
+    let (peer, _) = Peer::spawn(kind, &["--id".into(), run.as_str().into()], seg, false)?;
+    wait_connected(&peer, || {
+        link.wait_for_peer(Duration::from_millis(20)).is_ok()
+    })?;
+    let mut rec = Recorder::new(seg);
+    let mut i = 0;
+    while rec.wants() {
+        let t0 = Instant::now();
+        link.send(V::with_seq(i));
+        let m = spin(&peer, t0, || Ok(link.try_recv()))?;
+        let rtt = t0.elapsed();
+        ensure!(m.seq() == i, "echo of {} for ping {i}", m.seq());
+        rec.add(i, rtt);
+        i += 1;
+    }
+    link.send(V::with_seq(RAW_FINAL));
+    peer.finish()?;
+    drop(link);
+    Ok(rec.h)
+}
+
+fn seg_reqres(seg: &Seg) -> Result<NsHistogram> {
+    let run = RunId::fresh("tgbench-rr");
+    let client = RrClient::open(&run)?;
+    let (peer, _) = Peer::spawn(
+        PeerKind::Reqres,
+        &["--id".into(), run.as_str().into()],
+        seg,
+        false,
+    )?;
+    wait_connected(&peer, || client.connected())?;
+    let mut rec = Recorder::new(seg);
+    let mut i = 0;
+    while rec.wants() {
+        let t0 = Instant::now();
+        let pending = client
+            .request(RawPayload::new(i))
+            .map_err(|e| peer.fail("sending", e))?;
+        let m = spin(&peer, t0, || {
+            pending
+                .receive()
+                .map(|r| r.map(|r| *r))
+                .map_err(|_| ChannelError::Receive("raw request-response"))
+        })?;
+        let rtt = t0.elapsed();
+        drop(pending);
+        ensure!(m.seq == i, "echo of {} for request {i}", m.seq);
+        rec.add(i, rtt);
+        i += 1;
+    }
+    drop(client.request(RawPayload::new(RAW_FINAL))?);
+    peer.finish()?;
+    drop(client);
+    Ok(rec.h)
+}
+
 /// A private temporary folder, removed when dropped.
 struct TempDir(PathBuf);
 
@@ -651,8 +797,14 @@ fn seg_pipe(seg: &Seg) -> Result<NsHistogram> {
 
 fn segment(kind: PeerKind, seg: &Seg) -> Result<NsHistogram> {
     match kind {
+        PeerKind::Floor => seg_floor(seg),
         PeerKind::Iox => seg_iox(seg),
         PeerKind::Raw => seg_raw(seg),
+        PeerKind::Board => seg_board::<RawPayload>(kind, seg),
+        PeerKind::BoardLine => seg_board::<RawPayload>(kind, seg),
+        PeerKind::BoardApart => seg_board::<RawPayload>(kind, seg),
+        PeerKind::Board16 => seg_board::<RawPayload16>(kind, seg),
+        PeerKind::Reqres => seg_reqres(seg),
         PeerKind::Uds => seg_uds(seg),
         PeerKind::Udp => seg_udp(seg),
         PeerKind::Pipe => seg_pipe(seg),
@@ -687,20 +839,24 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
     };
     let start = SystemTime::now();
     let t_start = Instant::now();
-    let mut hists: Vec<NsHistogram> = KINDS.iter().map(|_| NsHistogram::new()).collect();
+    let kinds: Vec<PeerKind> = match &a.only {
+        None => KINDS.to_vec(),
+        Some(list) => list.clone(),
+    };
+    let mut hists: Vec<NsHistogram> = kinds.iter().map(|_| NsHistogram::new()).collect();
     // Each segment's own percentiles show how much of a tail one VM stall made.
     let mut segments = Vec::new();
     for round in 0..a.rounds as usize {
         // Rotating the order keeps any "first after a spawn" effect off
         // one transport.
-        for j in 0..KINDS.len() {
-            let i = (round + j) % KINDS.len();
-            let h = segment(KINDS[i], &seg).with_context(|| {
-                format!("{} (round {} of {})", KINDS[i].label(), round + 1, a.rounds)
+        for j in 0..kinds.len() {
+            let i = (round + j) % kinds.len();
+            let h = segment(kinds[i], &seg).with_context(|| {
+                format!("{} (round {} of {})", kinds[i].label(), round + 1, a.rounds)
             })?;
             segments.push(json!({
                 "round": round + 1,
-                "transport": KINDS[i].tag(),
+                "transport": kinds[i].tag(),
                 "one_way_ns": h.percentiles(),
             }));
             hists[i].add(&h);
@@ -709,8 +865,10 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
     let elapsed = t_start.elapsed();
 
     let p: Vec<_> = hists.iter().map(|h| h.percentiles()).collect();
-    let raw = p[1];
+    let at = |k: PeerKind| kinds.iter().position(|&x| x == k).map(|i| p[i]);
+    let floor = at(PeerKind::Floor);
     let ratio = |x: u64, base: u64| x as f64 / base.max(1) as f64;
+    let vs_floor = |x: u64, q: fn(&Percentiles) -> u64| floor.map(|f| ratio(x, q(&f)));
     println!(
         "transport bench: one-way latency (round trip / 2) of the {RAW_BYTES}-byte plant state, ns"
     );
@@ -726,43 +884,67 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
         a.core_pong
     );
     println!(
-        "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10} {:>8} {:>8}",
-        "transport", "p50", "p99", "p99.9", "p99.99", "max", "p50/raw", "p99/raw"
+        "{:<21} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10}",
+        "transport", "p50", "p99", "p99.9", "p99.99", "max", "p50/floor", "p99/floor"
     );
+    let shown = |r: Option<f64>| r.map_or("-".to_string(), |r| format!("{r:.2}x"));
     let mut rows = Vec::new();
-    for (k, q) in KINDS.iter().zip(&p) {
+    for (k, q) in kinds.iter().zip(&p) {
+        let (r50, r99) = (vs_floor(q.p50, |f| f.p50), vs_floor(q.p99, |f| f.p99));
         println!(
-            "{:<16} {:>9} {:>9} {:>9} {:>9} {:>10} {:>7.2}x {:>7.2}x",
+            "{:<21} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10}",
             k.label(),
             q.p50,
             q.p99,
             q.p999,
             q.p9999,
             q.max,
-            ratio(q.p50, raw.p50),
-            ratio(q.p99, raw.p99)
+            shown(r50),
+            shown(r99)
         );
         rows.push(json!({
             "transport": k.tag(),
             "label": k.label(),
             "one_way_ns": q,
-            "p50_vs_raw": ratio(q.p50, raw.p50),
-            "p99_vs_raw": ratio(q.p99, raw.p99),
+            "p50_vs_floor": r50,
+            "p99_vs_floor": r99,
         }));
     }
-    let (tg, uds) = (p[0], p[2]);
-    let (g50, g99) = (ratio(tg.p50, raw.p50), ratio(tg.p99, raw.p99));
-    let floor_met = g50 <= 1.1 && g99 <= 1.1;
     let met = |b: bool| if b { "met" } else { "NOT met" };
-    println!(
-        "tauguard vs raw iceoryx2: p50 {g50:.2}x, p99 {g99:.2}x (goal <= 1.1x: {})",
-        met(floor_met)
-    );
-    let uds_x = ratio(uds.p50, tg.p50);
-    println!(
-        "Unix socket / tauguard at p50: {uds_x:.1}x (goal >= 5x: {})",
-        met(uds_x >= 5.0)
-    );
+    let mut goals = serde_json::Map::new();
+    if let (Some(tg), Some(f)) = (at(PeerKind::Iox), floor) {
+        let g = ratio(tg.p50, f.p50);
+        println!(
+            "tauguard state link one-way p50 / floor: {g:.2}x (goal <= 2.5x: {}); \
+             the same ping-pong is the lockstep handshake, round trip p50 {} ns vs the floor's {} ns",
+            met(g <= 2.5),
+            2 * tg.p50,
+            2 * f.p50
+        );
+        goals.insert("tauguard_vs_floor_p50".into(), json!(g));
+        goals.insert("tauguard_vs_floor_met".into(), json!(g <= 2.5));
+    }
+    if let (Some(tg), Some(bb)) = (at(PeerKind::Iox), at(PeerKind::Board)) {
+        let (g50, g99) = (ratio(tg.p50, bb.p50), ratio(tg.p99, bb.p99));
+        let ok = g50 <= 1.1 && g99 <= 1.1;
+        println!(
+            "tauguard vs the raw blackboard it is built on: p50 {g50:.2}x, p99 {g99:.2}x \
+             (goal <= 1.1x: {})",
+            met(ok)
+        );
+        goals.insert("tauguard_vs_raw_blackboard_p50".into(), json!(g50));
+        goals.insert("tauguard_vs_raw_blackboard_p99".into(), json!(g99));
+        goals.insert("tauguard_vs_raw_blackboard_met".into(), json!(ok));
+    }
+    if let (Some(tg), Some(uds)) = (at(PeerKind::Iox), at(PeerKind::Uds)) {
+        let uds_x = ratio(uds.p50, tg.p50);
+        println!(
+            "Unix socket / tauguard at p50: {uds_x:.1}x (goal >= 5x: {})",
+            met(uds_x >= 5.0)
+        );
+        goals.insert("unix_socket_vs_tauguard_p50".into(), json!(uds_x));
+        goals.insert("unix_socket_vs_tauguard_met".into(), json!(uds_x >= 5.0));
+    }
 
     let table = json!({
         "payload_bytes": RAW_BYTES,
@@ -776,20 +958,14 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
         "seconds": elapsed.as_secs_f64(),
         "transports": rows,
         "segments": segments,
-        "goals": {
-            "tauguard_vs_raw_p50": g50,
-            "tauguard_vs_raw_p99": g99,
-            "tauguard_vs_raw_met": floor_met,
-            "unix_socket_vs_tauguard_p50": uds_x,
-            "unix_socket_vs_tauguard_met": uds_x >= 5.0,
-        },
+        "goals": goals,
     });
     super::write_table(&dir, "transport", &table)?;
     let series: Vec<(&str, &NsHistogram)> =
-        KINDS.iter().map(|k| k.tag()).zip(hists.iter()).collect();
+        kinds.iter().map(|k| k.tag()).zip(hists.iter()).collect();
     write_interval_log(&dir.join("transport.hlog"), start, elapsed, &series)?;
     let labelled: Vec<(&str, &NsHistogram)> =
-        KINDS.iter().map(|k| k.label()).zip(hists.iter()).collect();
+        kinds.iter().map(|k| k.label()).zip(hists.iter()).collect();
     tauguard_plot::percentiles(
         &dir.join("transport-percentiles.svg"),
         "one-way latency of the plant state (round trip / 2)",
@@ -822,6 +998,14 @@ fn echo_stream(r: &mut impl Read, w: &mut impl Write) -> Result<()> {
 fn need<'a, T>(v: &'a Option<T>, flag: &str, kind: PeerKind) -> Result<&'a T> {
     v.as_ref()
         .ok_or_else(|| anyhow!("--kind {} needs {flag}", kind.arg()))
+}
+
+fn board_peer<V: BoardPayload>(a: &TransportPeerArgs) -> Result<()> {
+    let run = RunId::new(need(&a.id, "--id", a.kind)?)?;
+    let mut link = RawBoard::<V>::open(&run, RawRole::Pong, a.kind.pad())?;
+    link.wait_for_peer(CONNECT)?;
+    link.echo_until_final(PEER_IDLE, RAW_FINAL)?;
+    Ok(())
 }
 
 /// Run as the echoing side of one transport until the timing side ends it.
@@ -860,6 +1044,21 @@ pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
             let link = RawLink::open(&run, RawRole::Pong)?;
             link.wait_for_peer(CONNECT)?;
             link.echo_until_final(PEER_IDLE)?;
+        }
+        PeerKind::Floor => {
+            let path = need(&a.path, "--path", a.kind)?;
+            let page = FloorPage::open(path, FloorRole::Pong)
+                .with_context(|| format!("mapping {}", path.display()))?;
+            page.echo_until_final(PEER_IDLE)?;
+        }
+        PeerKind::Board | PeerKind::BoardLine | PeerKind::BoardApart => {
+            board_peer::<RawPayload>(&a)?
+        }
+        PeerKind::Board16 => board_peer::<RawPayload16>(&a)?,
+        PeerKind::Reqres => {
+            let run = RunId::new(need(&a.id, "--id", a.kind)?)?;
+            let server = RrServer::open(&run)?;
+            server.echo_until_final(PEER_IDLE, RAW_FINAL)?;
         }
         PeerKind::Uds => {
             let path = need(&a.path, "--path", a.kind)?;

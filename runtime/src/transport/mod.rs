@@ -1,37 +1,39 @@
-//! The only module that names iceoryx2: the two services of a run (plant
-//! state, control command), built by one function so both sides always open
-//! them with identical settings, their ports, and peer liveness.
+//! The only module that names iceoryx2: the two channels of a run (plant
+//! state, control command), each an iceoryx2 blackboard its writer creates
+//! and its reader opens (see [`board`]), their ports, and peer liveness.
 //!
 //! Service names carry the run id (`tauguard/<run id>/state`), so parallel
 //! runs and tests never collide. Stale resources of dead processes are
 //! removed when a side starts. Nothing here waits without a timeout.
+//!
+//! Why blackboards and not publish-subscribe: `tauguard bench transport`
+//! measures both (and request-response) beside the machine's cache-line
+//! floor; a blackboard cell moves a state in about a third of the time of
+//! a publish-subscribe sample (docs/BENCHMARKS.md).
 
+pub mod board;
 pub mod msg;
 
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState};
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{
     ipc, set_log_level, CallbackProgression, LogLevel, NodeName, PortFactory as _, ServiceName,
     SignalHandlingMode, ZeroCopySend,
 };
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 pub use msg::{ControlCommand, PlantState, LAYOUT_VERSION};
 
-/// Samples a command subscriber can hold unread: lockstep has one in
-/// flight; the realtime plant drains and records every one, and a VM stall
-/// of the plant must not overflow it (safe overflow would drop the oldest
-/// silently): 4096 commands is 0.56 s of samg1's 138 us period.
-const COMMAND_BUFFER: usize = 4096;
-/// The state channel has latest-value semantics: a buffer of one with safe
-/// overflow keeps only the newest state, so the controller reads one sample
-/// per tick however many the plant published since.
-const STATE_BUFFER: usize = 1;
+/// Slots of the command ring: every command arrives, in order; lockstep
+/// has one in flight (three with injected faults); the realtime plant
+/// drains and records every one, and a VM stall of the plant must not make
+/// the controller lap it (which is reported as [`ChannelError::Overrun`]):
+/// 4096 commands is 0.56 s of samg1's 138 us period.
+const COMMAND_SLOTS: usize = 4096;
+/// The state channel has latest-value semantics: one slot, so the
+/// controller reads the newest state however many the plant wrote since.
+const STATE_SLOTS: usize = 1;
 
 /// A run id: 1..=64 of `[A-Za-z0-9._-]`, part of every service name.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -113,7 +115,7 @@ pub enum ChannelError {
     /// Any other service open failure.
     #[error("cannot open the {0} service")]
     Open(&'static str),
-    /// Publisher or subscriber creation failed.
+    /// Writer or reader creation failed.
     #[error("cannot create a port on the {0} service (is another process of this run id already running?)")]
     Port(&'static str),
     /// Sending failed.
@@ -122,6 +124,17 @@ pub enum ChannelError {
     /// Receiving failed.
     #[error("receiving on the {0} service failed")]
     Receive(&'static str),
+    /// The writer lapped the reader's ring: message `lost_from` was
+    /// overwritten before it was read (the reader stalled for `slots` messages).
+    #[error("the {channel} ring overran: message {lost_from} was overwritten unread (reader more than {slots} messages behind)")]
+    Overrun {
+        /// The channel.
+        channel: &'static str,
+        /// The first message lost.
+        lost_from: u64,
+        /// The ring's slots.
+        slots: u64,
+    },
     /// A message carried another layout version.
     #[error("peer sent layout version {got}, this side speaks {expected}: refusing")]
     LayoutVersion {
@@ -152,19 +165,27 @@ pub enum WaitError {
     Channel(#[from] ChannelError),
 }
 
-/// Messages that carry a layout version.
+/// Messages that carry a layout version, and how their channel carries them.
 pub trait Versioned: Copy + std::fmt::Debug + ZeroCopySend + 'static {
+    /// The slot type of the channel.
+    type Cell: board::Cell<Msg = Self> + Default;
+    /// The channel's slots: 1 is latest-value, more a queue.
+    const SLOTS: usize;
     /// The message's layout version field.
     fn layout_version(&self) -> u32;
 }
 
 impl Versioned for PlantState {
+    type Cell = board::StateCell;
+    const SLOTS: usize = STATE_SLOTS;
     fn layout_version(&self) -> u32 {
         self.layout_version
     }
 }
 
 impl Versioned for ControlCommand {
+    type Cell = board::CommandCell;
+    const SLOTS: usize = COMMAND_SLOTS;
     fn layout_version(&self) -> u32 {
         self.layout_version
     }
@@ -197,65 +218,24 @@ pub fn cleanup_dead_nodes() -> usize {
     removed
 }
 
-/// Open (or create) one of the run's services with the settings both sides
-/// share. The only place those settings are written.
-fn service<T: Versioned>(
-    node: &Node<ipc::Service>,
-    run: &RunId,
-    channel: &'static str,
-) -> Result<PortFactory<ipc::Service, T, ()>, ChannelError> {
-    use iceoryx2::service::builder::publish_subscribe::{
-        PublishSubscribeOpenError as O, PublishSubscribeOpenOrCreateError as E,
-    };
-    let name = ServiceName::new(&run.service_name(channel)).map_err(|_| ChannelError::BadRunId)?;
-    node.service_builder(&name)
-        .publish_subscribe::<T>()
-        .history_size(1)
-        .subscriber_max_buffer_size(if channel == "state" {
-            STATE_BUFFER
-        } else {
-            COMMAND_BUFFER
-        })
-        .subscriber_max_borrowed_samples(2)
-        .max_publishers(1)
-        .max_subscribers(4)
-        .max_nodes(8)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| match e {
-            E::PublishSubscribeOpenError(O::IncompatibleTypes) => {
-                ChannelError::IncompatibleLayout(channel)
-            }
-            E::PublishSubscribeOpenError(
-                O::IncompatibleOverflowBehavior
-                | O::DoesNotSupportRequestedMinHistorySize
-                | O::DoesNotSupportRequestedMinBufferSize
-                | O::DoesNotSupportRequestedMinSubscriberBorrowedSamples
-                | O::DoesNotSupportRequestedAmountOfPublishers
-                | O::DoesNotSupportRequestedAmountOfSubscribers
-                | O::DoesNotSupportRequestedAmountOfNodes,
-            ) => ChannelError::IncompatibleSettings(channel),
-            _ => ChannelError::Open(channel),
-        })
-}
-
-/// One side's ends of the two services: it publishes `Out` and receives `In`.
+/// One side's ends of the two channels: it writes `Out` and reads `In`.
 pub struct Link<Out: Versioned, In: Versioned> {
-    out_svc: PortFactory<ipc::Service, Out, ()>,
-    in_svc: PortFactory<ipc::Service, In, ()>,
-    publisher: Publisher<ipc::Service, Out, ()>,
-    subscriber: Subscriber<ipc::Service, In, ()>,
-    out_name: &'static str,
+    // Declared (so dropped) before the services and the node.
+    tx: board::Tx<Out::Cell>,
+    rx: Option<board::Rx<In::Cell>>,
+    out_svc: board::Board,
+    in_svc: Option<board::Board>,
+    in_service: ServiceName,
     in_name: &'static str,
     was_connected: bool,
     stop: crate::stop::StopFlag,
     // Dropped last: ports must go before their node.
-    _node: Node<ipc::Service>,
+    node: Node<ipc::Service>,
 }
 
-/// The plant side: publishes [`PlantState`], receives [`ControlCommand`].
+/// The plant side: writes [`PlantState`], reads [`ControlCommand`].
 pub type PlantLink = Link<PlantState, ControlCommand>;
-/// The controller side: publishes [`ControlCommand`], receives [`PlantState`].
+/// The controller side: writes [`ControlCommand`], reads [`PlantState`].
 pub type ControllerLink = Link<ControlCommand, PlantState>;
 
 fn open_link<Out: Versioned, In: Versioned>(
@@ -272,27 +252,24 @@ fn open_link<Out: Versioned, In: Versioned>(
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|_| ChannelError::Node)?;
-    let out_svc = service::<Out>(&node, run, out_name)?;
-    let in_svc = service::<In>(&node, run, in_name)?;
-    let publisher = out_svc
-        .publisher_builder()
-        .create()
-        .map_err(|_| ChannelError::Port(out_name))?;
-    let subscriber = in_svc
-        .subscriber_builder()
-        .create()
-        .map_err(|_| ChannelError::Port(in_name))?;
-    Ok(Link {
+    let service = |channel: &str| {
+        ServiceName::new(&run.service_name(channel)).map_err(|_| ChannelError::BadRunId)
+    };
+    let out_svc = board::create::<Out::Cell>(&node, &service(out_name)?, Out::SLOTS, out_name)?;
+    let tx = board::Tx::new(&out_svc, Out::SLOTS, out_name)?;
+    let mut link = Link {
+        tx,
+        rx: None,
         out_svc,
-        in_svc,
-        publisher,
-        subscriber,
-        out_name,
+        in_svc: None,
+        in_service: service(in_name)?,
         in_name,
         was_connected: false,
         stop: crate::stop::StopFlag::never(),
-        _node: node,
-    })
+        node,
+    };
+    link.try_open_in()?;
+    Ok(link)
 }
 
 impl PlantLink {
@@ -320,70 +297,91 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
         self.stop = stop;
     }
 
-    /// Publish one message (zero-copy loan, write, send).
+    /// Open the peer's channel once it exists; whether it is open.
+    fn try_open_in(&mut self) -> Result<bool, ChannelError> {
+        if self.rx.is_some() {
+            return Ok(true);
+        }
+        let Some(svc) = board::open(&self.node, &self.in_service, self.in_name)? else {
+            return Ok(false);
+        };
+        self.rx = Some(board::Rx::new(&svc, In::SLOTS, self.in_name)?);
+        self.in_svc = Some(svc);
+        Ok(true)
+    }
+
+    /// Write one message.
     #[inline]
-    pub fn send(&self, m: Out) -> Result<(), ChannelError> {
-        let s = self
-            .publisher
-            .loan_uninit()
-            .map_err(|_| ChannelError::Send(self.out_name))?;
-        s.write_payload(m)
-            .send()
-            .map_err(|_| ChannelError::Send(self.out_name))?;
+    pub fn send(&mut self, m: Out) -> Result<(), ChannelError> {
+        self.tx.send(m);
         Ok(())
     }
 
-    /// The next unread message, if any (checked for the layout version).
+    /// The next unread message, if any (checked for the layout version);
+    /// on the state channel the newest.
     #[inline]
-    pub fn try_recv(&self) -> Result<Option<In>, ChannelError> {
-        match self.subscriber.receive() {
-            Ok(Some(s)) => {
-                let m = *s;
-                drop(s);
+    pub fn try_recv(&mut self) -> Result<Option<In>, ChannelError> {
+        Ok(self.recv_counted()?.map(|(m, _)| m))
+    }
+
+    #[inline]
+    fn recv_counted(&mut self) -> Result<Option<(In, u64)>, ChannelError> {
+        let Some(rx) = self.rx.as_mut() else {
+            return Ok(None);
+        };
+        match rx.try_recv()? {
+            Some((m, passed)) => {
                 if m.layout_version() != LAYOUT_VERSION {
                     return Err(ChannelError::LayoutVersion {
                         got: m.layout_version(),
                         expected: LAYOUT_VERSION,
                     });
                 }
-                Ok(Some(m))
+                Ok(Some((m, passed)))
             }
-            Ok(None) => Ok(None),
-            Err(_) => Err(ChannelError::Receive(self.in_name)),
+            None => Ok(None),
         }
     }
 
     /// Drain to the newest message; also returns how many older unread
     /// messages were passed over.
     #[inline]
-    pub fn recv_latest(&self) -> Result<Option<(In, u64)>, ChannelError> {
-        let mut last = None;
-        let mut n = 0u64;
-        while let Some(m) = self.try_recv()? {
-            last = Some(m);
-            n += 1;
+    pub fn recv_latest(&mut self) -> Result<Option<(In, u64)>, ChannelError> {
+        let mut last: Option<(In, u64)> = None;
+        while let Some((m, passed)) = self.recv_counted()? {
+            let before = last.map_or(0, |(_, p)| p + 1);
+            last = Some((m, before + passed));
         }
-        Ok(last.map(|m| (m, n - 1)))
+        Ok(last)
     }
 
-    /// Whether the peer's ports are connected to both services.
+    /// Whether the peer's ports are connected to both channels.
     pub fn peer_connected(&self) -> bool {
-        self.out_svc.dynamic_config().number_of_subscribers() >= 1
-            && self.in_svc.dynamic_config().number_of_publishers() >= 1
+        self.out_svc.dynamic_config().number_of_readers() >= 1
+            && self
+                .in_svc
+                .as_ref()
+                .is_some_and(|s| s.dynamic_config().number_of_writers() >= 1)
     }
 
     /// Whether a node attached to the run's services is dead (its process
     /// was killed); cleans its resources up when so. Costs ~150 us.
     pub fn peer_dead(&self) -> bool {
         let mut dead = false;
-        let _ = self.in_svc.nodes(|st| {
+        let mut look = |st: NodeState<ipc::Service>| {
             if matches!(st, NodeState::Dead(_)) {
                 dead = true;
             }
             CallbackProgression::Continue
-        });
+        };
+        let _ = self.out_svc.nodes(&mut look);
+        if let Some(s) = &self.in_svc {
+            let _ = s.nodes(&mut look);
+        }
         if dead {
-            self.in_svc.try_cleanup_dead_nodes();
+            if let Some(s) = &self.in_svc {
+                s.try_cleanup_dead_nodes();
+            }
             self.out_svc.try_cleanup_dead_nodes();
         }
         dead
@@ -408,7 +406,7 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
     pub fn wait_for_peer(&mut self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         loop {
-            let _ = self.publisher.update_connections();
+            self.try_open_in()?;
             if self.peer_connected() {
                 self.was_connected = true;
                 return Ok(());
@@ -429,7 +427,7 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
     /// looks at neither the peer nor the stop flag.
     #[inline]
     pub fn poll_until(
-        &self,
+        &mut self,
         deadline_ns: u64,
         mut accept: impl FnMut(&In) -> bool,
     ) -> Result<Option<In>, ChannelError> {

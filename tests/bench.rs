@@ -47,6 +47,14 @@ fn bench_engine_runs_and_writes_its_table() {
         assert!(t[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {}", t[k]);
     }
     assert!(t["lockstep_handshake_rtt_ns"]["count"].as_u64().unwrap() > 0);
+    // The floor was measured in the same run, and the handshake is stated
+    // against it.
+    assert!(t["floor_round_trip_ns"]["count"].as_u64().unwrap() > 0);
+    assert_eq!(
+        t["handshake_vs_floor_p50"].as_f64().unwrap(),
+        t["lockstep_handshake_rtt_ns"]["p50"].as_u64().unwrap() as f64
+            / t["floor_round_trip_ns"]["p50"].as_u64().unwrap() as f64
+    );
     // The ratios are the JSON's own rates divided.
     let f = |k: &str| t[k].as_f64().unwrap();
     assert_eq!(
@@ -66,7 +74,9 @@ fn bench_engine_runs_and_writes_its_table() {
         .contains("<text"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("lockstep / in-process") && text.contains("goal >= 0.80x"),
+        text.contains("lockstep / in-process")
+            && text.contains("goal >= 0.80x")
+            && text.contains("handshake round trip p50 / floor round trip p50"),
         "{text}"
     );
 }
@@ -142,14 +152,27 @@ fn bench_transport_runs_every_transport_and_writes_its_table() {
     );
     assert_code(&out, 0);
     let tags = hlog_tags(&dir.join("transport.hlog"));
-    for t in ["tauguard", "raw_iceoryx2", "unix_socket", "udp", "pipe"] {
+    for t in [
+        "floor",
+        "tauguard",
+        "raw_iceoryx2",
+        "raw_blackboard",
+        "raw_blackboard_16",
+        "raw_request_response",
+        "unix_socket",
+        "udp",
+        "pipe",
+    ] {
         assert!(tags.contains(&t.to_string()), "{tags:?}");
     }
     let t = json(&dir.join("transport.json"));
     assert!(t.to_string().contains("raw_iceoryx2"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("goal <= 1.1x") && text.contains("goal >= 5x"),
+        text.contains("one-way p50 / floor")
+            && text.contains("goal <= 2.5x")
+            && text.contains("goal <= 1.1x")
+            && text.contains("goal >= 5x"),
         "{text}"
     );
     assert!(
@@ -192,13 +215,13 @@ fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
     for r in rows {
         let tag = r["transport"].as_str().unwrap();
         assert_eq!(
-            r["p50_vs_raw"].as_f64().unwrap(),
-            ratio(p(tag, "p50"), p("raw_iceoryx2", "p50")),
+            r["p50_vs_floor"].as_f64().unwrap(),
+            ratio(p(tag, "p50"), p("floor", "p50")),
             "{tag}"
         );
         assert_eq!(
-            r["p99_vs_raw"].as_f64().unwrap(),
-            ratio(p(tag, "p99"), p("raw_iceoryx2", "p99")),
+            r["p99_vs_floor"].as_f64().unwrap(),
+            ratio(p(tag, "p99"), p("floor", "p99")),
             "{tag}"
         );
         // The JSON's percentiles are its histogram's (the .hlog).
@@ -223,26 +246,34 @@ fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
             .find(|l| l.starts_with(label))
             .unwrap_or_else(|| panic!("no row {label} in\n{text}"));
         assert!(
-            line.contains(&format!("{:.2}x", r["p50_vs_raw"].as_f64().unwrap())),
+            line.contains(&format!("{:.2}x", r["p50_vs_floor"].as_f64().unwrap())),
             "{line}"
         );
     }
     let g = &t["goals"];
     assert_eq!(
-        g["tauguard_vs_raw_p50"].as_f64().unwrap(),
-        ratio(p("tauguard", "p50"), p("raw_iceoryx2", "p50"))
+        g["tauguard_vs_floor_p50"].as_f64().unwrap(),
+        ratio(p("tauguard", "p50"), p("floor", "p50"))
     );
     assert_eq!(
-        g["tauguard_vs_raw_p99"].as_f64().unwrap(),
-        ratio(p("tauguard", "p99"), p("raw_iceoryx2", "p99"))
+        g["tauguard_vs_floor_met"].as_bool().unwrap(),
+        g["tauguard_vs_floor_p50"].as_f64().unwrap() <= 2.5
+    );
+    assert_eq!(
+        g["tauguard_vs_raw_blackboard_p50"].as_f64().unwrap(),
+        ratio(p("tauguard", "p50"), p("raw_blackboard", "p50"))
+    );
+    assert_eq!(
+        g["tauguard_vs_raw_blackboard_p99"].as_f64().unwrap(),
+        ratio(p("tauguard", "p99"), p("raw_blackboard", "p99"))
     );
     assert_eq!(
         g["unix_socket_vs_tauguard_p50"].as_f64().unwrap(),
         ratio(p("unix_socket", "p50"), p("tauguard", "p50"))
     );
     assert_eq!(
-        g["tauguard_vs_raw_met"].as_bool().unwrap(),
-        g["tauguard_vs_raw_p50"].as_f64().unwrap() <= 1.1
-            && g["tauguard_vs_raw_p99"].as_f64().unwrap() <= 1.1
+        g["tauguard_vs_raw_blackboard_met"].as_bool().unwrap(),
+        g["tauguard_vs_raw_blackboard_p50"].as_f64().unwrap() <= 1.1
+            && g["tauguard_vs_raw_blackboard_p99"].as_f64().unwrap() <= 1.1
     );
 }

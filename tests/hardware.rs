@@ -5,10 +5,11 @@
 //! layout error, and the lockstep plant waits 0.5 s for `CMD_FINAL`.
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
-use tauguard::transport::{ControlCommand, PlantState, RunId};
+use tauguard::transport::RunId;
 
 use crate::fake;
 use crate::util::*;
@@ -220,6 +221,17 @@ fn node() -> Node<ipc::Service> {
         .expect("a node of the test")
 }
 
+/// The keys of a board, sorted.
+fn keys(board: &iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>) -> Vec<u64> {
+    let mut k = Vec::new();
+    board.list_keys(|key| {
+        k.push(*key);
+        CallbackProgression::Continue
+    });
+    k.sort_unstable();
+    k
+}
+
 #[test]
 fn the_services_carry_the_documented_settings() {
     let _g = process_lock();
@@ -231,46 +243,74 @@ fn the_services_carry_the_documented_settings() {
     let name = |c: &str| ServiceName::new(&run.service_name(c)).unwrap();
     let state = node
         .service_builder(&name("state"))
-        .publish_subscribe::<PlantState>()
+        .blackboard_opener::<u64>()
         .open()
-        .expect("the state service, type tauguard::PlantState");
-    let command = node
+        .expect("the state board, key type u64");
+    let c = state.static_config();
+    assert_eq!(
+        (c.max_readers(), c.max_nodes()),
+        (4, 8),
+        "state board: (readers, nodes)"
+    );
+    assert_eq!(keys(&state), vec![0]);
+    let reader = state.reader_builder().create().unwrap();
+    let cell = reader
+        .entry::<tauguard::transport::board::StateCell>(&0)
+        .expect("entry 0 holds a tauguard::StateCell")
+        .get();
+    assert_eq!(cell.n, 0, "nothing written before the controller came");
+    assert_eq!(std::mem::size_of::<tauguard::transport::board::StateCell>(), 80);
+    assert_eq!(std::mem::size_of::<tauguard::transport::board::CommandCell>(), 72);
+    // The command board is the controller's to create: the plant waits
+    // for it.
+    assert!(node
         .service_builder(&name("command"))
-        .publish_subscribe::<ControlCommand>()
+        .blackboard_opener::<u64>()
         .open()
-        .expect("the command service, type tauguard::ControlCommand");
-    for (what, c, buffer) in [
-        ("state", state.static_config(), 1),
-        ("command", command.static_config(), 4096),
-    ] {
-        assert_eq!(
-            (
-                c.history_size(),
-                c.subscriber_max_buffer_size(),
-                c.subscriber_max_borrowed_samples(),
-                c.max_publishers(),
-                c.max_subscribers(),
-                c.max_nodes(),
-                c.has_safe_overflow()
-            ),
-            (1, buffer, 2, 1, 4, 8, true),
-            "{what}: (history, buffer, borrowed, publishers, subscribers, nodes, safe overflow)"
-        );
-    }
-    signal(plant.id() as u64, nix::sys::signal::Signal::SIGTERM);
-    let st = wait_with_watchdog(&mut plant, Duration::from_secs(10), "plant");
-    assert_eq!(st.code(), Some(130), "{}", stderr_text(&mut plant));
+        .is_err());
+    // A controller of the run creates it: 4096 slots of tauguard::CommandCell.
+    let mut ctl = Command::new(tauguard())
+        .args(["controller", "--scenario"])
+        .arg(scenario_variant(&dir, "samg1", "svc-c", &[]))
+        .args(["--run-id", run.as_str(), "--out"])
+        .arg(dir.join("c"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut command = None;
+    wait_until(Duration::from_secs(10), "the command board", || {
+        command = node
+            .service_builder(&name("command"))
+            .blackboard_opener::<u64>()
+            .open()
+            .ok();
+        command.is_some()
+    });
+    let command = command.unwrap();
+    let c = command.static_config();
+    assert_eq!((c.max_readers(), c.max_nodes()), (4, 8));
+    assert_eq!(keys(&command), (0..4096).collect::<Vec<u64>>());
+    let reader = command.reader_builder().create().unwrap();
+    assert!(reader
+        .entry::<tauguard::transport::board::CommandCell>(&4095)
+        .is_ok());
+    drop((reader, command, state));
+    let _ = wait_with_watchdog(&mut ctl, Duration::from_secs(60), "controller");
+    let st = wait_with_watchdog(&mut plant, Duration::from_secs(60), "plant");
+    assert_eq!(st.code(), Some(0), "{}", stderr_text(&mut plant));
 }
 
-/// A plant state of another layout under the same type name: what a peer
+/// A command cell of another layout under the same type name: what a peer
 /// built from another version of the messages would create.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("tauguard::PlantState")]
-struct OtherPlantState {
+#[type_name("tauguard::CommandCell")]
+struct OtherCommandCell {
+    n: u64,
     layout_version: u32,
     flags: u32,
-    x: f64,
+    u: f64,
 }
 
 #[test]
@@ -280,15 +320,19 @@ fn a_peer_with_another_message_type_is_a_layout_error() {
     let run = RunId::fresh("types");
     let node = node();
     let _other = node
-        .service_builder(&ServiceName::new(&run.service_name("state")).unwrap())
-        .publish_subscribe::<OtherPlantState>()
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(2)
-        .max_publishers(1)
-        .max_subscribers(4)
+        .service_builder(&ServiceName::new(&run.service_name("command")).unwrap())
+        .blackboard_creator::<u64>()
+        .max_readers(4)
         .max_nodes(8)
-        .enable_safe_overflow(true)
+        .add::<OtherCommandCell>(
+            0,
+            OtherCommandCell {
+                n: 0,
+                layout_version: 1,
+                flags: 0,
+                u: 0.0,
+            },
+        )
         .create()
         .unwrap();
     let scn = scenario_variant(&dir, "samg1", "t", &[]);
@@ -307,7 +351,7 @@ fn a_peer_with_another_message_type_is_a_layout_error() {
     assert_code(&out, 6);
     let t = output_text(&out);
     assert!(
-        t.contains("state service exists with a different message type or size")
+        t.contains("command service exists with a different message type or size")
             && t.contains("another message layout than v1"),
         "{t}"
     );

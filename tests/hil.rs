@@ -14,6 +14,7 @@ mod faults;
 mod hardware;
 mod invariance;
 mod knobs;
+mod link;
 mod lockstep;
 mod realtime;
 mod records;

@@ -5,12 +5,15 @@
 //! reads the other side's, polling the entry's generation counter with a
 //! plain load and copying the value out (`get`) only when it changed. The
 //! payload's layout decides how many cache lines an update moves, so it is
-//! measured in four: the 72-byte plant state where iceoryx2 puts it, the
+//! measured in several: the 72-byte plant state where iceoryx2 puts it, the
 //! same moved to the start of a cache line, the same with its counter alone
 //! at the end of a line, and a 16-byte value whose whole cell (generation
 //! counter and both copies, 48 bytes) fits in one line. (A blackboard value
 //! cannot be aligned to a cache line: iceoryx2 0.10's shared-memory bump
-//! allocator refuses alignments above 8.)
+//! allocator refuses alignments above 8.) A 40-byte value (a two-line cell)
+//! sits between. One more layout is the 72-byte value with each side taking
+//! the lines of its next write cell while it waits (written without
+//! publishing), so that a send does not have to fetch them from the reader.
 
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
@@ -64,8 +67,31 @@ impl BoardPayload for RawPayload16 {
     }
 }
 
+/// A payload of `1 + W` words: `RawWords<4>` (40 bytes) has a cell of 96
+/// bytes, two cache lines where iceoryx2 places it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+pub struct RawWords<const W: usize> {
+    /// Round-trip number.
+    pub seq: u64,
+    /// Filler.
+    pub fill: [u64; W],
+}
+
+impl<const W: usize> BoardPayload for RawWords<W> {
+    fn with_seq(seq: u64) -> Self {
+        RawWords { seq, fill: [0; W] }
+    }
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
 /// The key of the one entry.
 const KEY: u64 = 0;
+/// Empty polls after a send before the next write cell is warmed (about
+/// 0.4 us here: the peer has read the last write by then).
+pub const WARM_AFTER_POLLS: u32 = 128;
 /// The key of the padding entry.
 const PAD_KEY: u64 = 1;
 /// `seq` of the entry's initial value (never a ping, nor the final one).
@@ -74,7 +100,7 @@ const INITIAL: u64 = u64::MAX - 1;
 /// One end of a raw blackboard ping-pong.
 pub struct RawBoard<V: BoardPayload> {
     // Declared (so dropped) before the ports and the services they use.
-    out_entry: EntryHandleMut<ipc::Service, u64, V>,
+    out_entry: Option<EntryHandleMut<ipc::Service, u64, V>>,
     in_entry: Option<EntryHandle<ipc::Service, u64, V>>,
     _writer: Writer<ipc::Service, u64>,
     reader: Option<Reader<ipc::Service, u64>>,
@@ -83,6 +109,10 @@ pub struct RawBoard<V: BoardPayload> {
     in_name: ServiceName,
     last: Option<BlackboardValue<V>>,
     last_seq: Option<u64>,
+    /// Whether to warm the next write cell while waiting (see [`RawBoard::warm`]).
+    pub warm: bool,
+    warmed: bool,
+    idle_polls: u32,
     /// Where this side's entry starts in its cache line, bytes.
     pub line_offset: usize,
     // Dropped last: ports must go before their node.
@@ -144,7 +174,10 @@ impl<V: BoardPayload> RawBoard<V> {
         let out_entry = loan.discard();
         let line_offset = (cell1 - std::mem::size_of::<V>() - 16) % 64;
         Ok(RawBoard {
-            out_entry,
+            out_entry: Some(out_entry),
+            warm: false,
+            warmed: true,
+            idle_polls: 0,
             in_entry: None,
             _writer: writer,
             reader: None,
@@ -204,8 +237,24 @@ impl<V: BoardPayload> RawBoard<V> {
 
     /// Write one payload.
     #[inline]
-    pub fn send(&self, m: V) {
-        self.out_entry.update_with_copy(m);
+    pub fn send(&mut self, m: V) {
+        if let Some(e) = &self.out_entry {
+            e.update_with_copy(m);
+        }
+        self.warmed = !self.warm;
+        self.idle_polls = 0;
+    }
+
+    /// Take the cache lines of the next write cell (write into it without
+    /// publishing): the next `send` then finds them owned instead of
+    /// fetching them from the reader's cache.
+    fn warm_cell(&mut self) {
+        if let Some(e) = self.out_entry.take() {
+            let mut loan = e.loan_uninit();
+            loan.value_mut().write(V::with_seq(INITIAL));
+            self.out_entry = Some(loan.discard());
+        }
+        self.warmed = true;
     }
 
     /// The other side's payload when it changed since the last one taken.
@@ -213,6 +262,13 @@ impl<V: BoardPayload> RawBoard<V> {
     pub fn try_recv(&mut self) -> Option<V> {
         let e = self.in_entry.as_ref()?;
         if self.last.as_ref().is_some_and(|l| e.is_up_to_date(l)) {
+            if !self.warmed {
+                // The peer has had time to read the last write by now.
+                self.idle_polls += 1;
+                if self.idle_polls >= WARM_AFTER_POLLS {
+                    self.warm_cell();
+                }
+            }
             return None;
         }
         let v = e.get();

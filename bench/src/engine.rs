@@ -10,12 +10,35 @@ use anyhow::Result;
 use serde_json::json;
 use tauguard::control::{ControlLaw, Law};
 use tauguard::engine;
+use tauguard::histo::NsHistogram;
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::theory::sign;
 use tauguard::{Mode, Scenario};
 
 use crate::BenchEngineArgs;
 use tauguard::launch::this_executable as self_role;
+
+/// 0.8 x the in-process engine on samg1 before issue 16 (90 M steps/s):
+/// the issue's goal for two-process lockstep, as a fixed reference.
+const ENGINE_BEFORE_GOAL: f64 = 72e6;
+
+/// Round trips of the floor (a cache line between `core_a`, this bench's
+/// thread, and `core_b`, a peer process), the same as `bench transport`'s.
+fn floor_round_trips(core_a: usize, core_b: usize) -> Result<NsHistogram> {
+    let seg = crate::transport::Seg {
+        warmup: 2000,
+        round_trips: 20_000,
+        core_pong: core_b,
+        budget: std::time::Duration::from_secs(30),
+        whole_round_trips: true,
+    };
+    std::thread::spawn(move || {
+        let _ = tauguard::timing::pin_to_core(core_a);
+        crate::transport::seg_floor(&seg)
+    })
+    .join()
+    .map_err(|_| anyhow::anyhow!("the floor thread panicked"))?
+}
 
 /// The naive loop: the same sampled loop and per-step |x| check, with
 /// `g(t)` and `delta(t)` evaluated by libm at every step.
@@ -68,6 +91,11 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
     let scn = tauguard::Scenario::from_arg(&a.scenario)?;
     let dir = super::out_dir("engine", a.out)?;
     let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
+    let (core_plant, core_ctl) = (
+        scn.plant_core.unwrap_or(0),
+        scn.controller_core.unwrap_or(1),
+    );
+    let mut floor = NsHistogram::new();
     let mut rtt = None;
     let mut best_run = None;
     for rep in 0..a.reps {
@@ -79,6 +107,7 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
         b_engine.add(r.summary().wall_seconds, r.summary().plant_steps);
 
         if !a.no_lockstep {
+            floor.add(&floor_round_trips(core_plant, core_ctl)?);
             let run_dir = dir.join(format!("lockstep-{rep}"));
             let spec = LaunchSpec {
                 dir: run_dir.clone(),
@@ -143,6 +172,18 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
             "lockstep / in-process: {ratio:.2}x (goal >= 0.80x: {})",
             if ratio >= 0.8 { "met" } else { "NOT met" }
         );
+        println!(
+            "lockstep vs {:.0} M steps/s (0.8x the in-process engine before issue 16): {:.2}x",
+            ENGINE_BEFORE_GOAL / 1e6,
+            b_lock.rate() / ENGINE_BEFORE_GOAL
+        );
+        let f = floor.percentiles();
+        println!(
+            "floor: cache-line round trip between cores {core_plant} and {core_ctl} (same run): \
+             p50 {} ns  p99 {} ns",
+            f.p50, f.p99
+        );
+        let mut hs_vs_floor = None;
         if let Some(r) = &rtt {
             let g = |k: &str| r.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
             println!(
@@ -152,8 +193,20 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
                 g("p999"),
                 g("max")
             );
+            let x = g("p50") as f64 / f.p50.max(1) as f64;
+            println!(
+                "handshake round trip p50 / floor round trip p50: {x:.2}x (goal <= 2.5x: {})",
+                if x <= 2.5 { "met" } else { "NOT met" }
+            );
+            hs_vs_floor = Some(x);
         }
         let o = table.as_object_mut().expect("object");
+        o.insert("floor_round_trip_ns".into(), json!(f));
+        o.insert("handshake_vs_floor_p50".into(), json!(hs_vs_floor));
+        o.insert(
+            "lockstep_vs_engine_before_goal".into(),
+            json!(b_lock.rate() / ENGINE_BEFORE_GOAL),
+        );
         o.insert("lockstep_steps_per_s".into(), json!(b_lock.rate()));
         o.insert("lockstep_vs_engine".into(), json!(ratio));
         o.insert("lockstep_realtime_factor".into(), json!(b_lock.rate() * h));

@@ -5,6 +5,7 @@
 pub mod baseline;
 pub mod board;
 pub mod engine;
+pub mod stress;
 // The one module that needs `unsafe` (mapping a page another process
 // writes); the rest of the crate denies it.
 #[allow(unsafe_code)]
@@ -30,6 +31,9 @@ pub enum BenchCommand {
     /// (internal) The echoing peer process of `bench transport`.
     #[command(hide = true)]
     TransportPeer(crate::transport::TransportPeerArgs),
+    /// (internal) The plant side of the link's stress test (tests/link.rs).
+    #[command(hide = true)]
+    LinkStress(crate::stress::LinkStressArgs),
 }
 
 /// `tauguard bench wakeup`.
@@ -79,6 +83,7 @@ pub fn run(b: BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::Wakeup(a) => wakeup::run(a)?,
         BenchCommand::Transport(a) => transport::run(a)?,
         BenchCommand::TransportPeer(a) => return transport::peer(a),
+        BenchCommand::LinkStress(a) => return stress::run(a),
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use crate::baseline::{RawLink, RawPayload, RawRole, RAW_BYTES, RAW_FINAL};
 use crate::board::reqres::{RrClient, RrServer};
-use crate::board::{BoardPayload, RawBoard, RawPayload16};
+use crate::board::{BoardPayload, RawBoard, RawPayload16, RawWords};
 use crate::floor::{FloorPage, FloorRole};
 use anyhow::{anyhow, bail, ensure, Context, Result};
 use serde_json::json;
@@ -91,6 +91,11 @@ pub enum PeerKind {
     BoardLine,
     /// Raw iceoryx2 blackboard, the 72-byte payload's counter alone at a line's end.
     BoardApart,
+    /// Raw iceoryx2 blackboard, the 72-byte payload, the next write cell
+    /// taken while waiting.
+    BoardWarm,
+    /// Raw iceoryx2 blackboard, a 40-byte payload (its cell takes two lines).
+    Board40,
     /// Raw iceoryx2 blackboard, a 16-byte payload (its cell fits one line).
     Board16,
     /// Raw iceoryx2 request-response, same payload size.
@@ -104,13 +109,15 @@ pub enum PeerKind {
 }
 
 /// Every transport, in table order.
-pub const KINDS: [PeerKind; 11] = [
+pub const KINDS: [PeerKind; 13] = [
     PeerKind::Floor,
     PeerKind::Iox,
     PeerKind::Raw,
     PeerKind::Board,
     PeerKind::BoardLine,
     PeerKind::BoardApart,
+    PeerKind::BoardWarm,
+    PeerKind::Board40,
     PeerKind::Board16,
     PeerKind::Reqres,
     PeerKind::Uds,
@@ -128,6 +135,8 @@ impl PeerKind {
             PeerKind::Board => "raw blackboard",
             PeerKind::BoardLine => "raw bb, line start",
             PeerKind::BoardApart => "raw bb, counter apart",
+            PeerKind::BoardWarm => "raw bb, warmed",
+            PeerKind::Board40 => "raw bb, 40 B value",
             PeerKind::Board16 => "raw bb, 16 B value",
             PeerKind::Reqres => "raw request-resp.",
             PeerKind::Uds => "unix socket",
@@ -145,6 +154,8 @@ impl PeerKind {
             PeerKind::Board => "raw_blackboard",
             PeerKind::BoardLine => "raw_blackboard_line",
             PeerKind::BoardApart => "raw_blackboard_apart",
+            PeerKind::BoardWarm => "raw_blackboard_warm",
+            PeerKind::Board40 => "raw_blackboard_40",
             PeerKind::Board16 => "raw_blackboard_16",
             PeerKind::Reqres => "raw_request_response",
             PeerKind::Uds => "unix_socket",
@@ -163,6 +174,11 @@ impl PeerKind {
         }
     }
 
+    /// Blackboard kinds: whether each side warms its next write cell.
+    fn warm(self) -> bool {
+        self == PeerKind::BoardWarm
+    }
+
     fn arg(self) -> &'static str {
         match self {
             PeerKind::Floor => "floor",
@@ -171,6 +187,8 @@ impl PeerKind {
             PeerKind::Board => "board",
             PeerKind::BoardLine => "board-line",
             PeerKind::BoardApart => "board-apart",
+            PeerKind::BoardWarm => "board-warm",
+            PeerKind::Board40 => "board40",
             PeerKind::Board16 => "board16",
             PeerKind::Reqres => "reqres",
             PeerKind::Uds => "uds",
@@ -202,6 +220,8 @@ pub(crate) struct Seg {
     pub(crate) core_pong: usize,
     /// Past this the watchdog kills the peer, whatever it is doing.
     pub(crate) budget: Duration,
+    /// Record whole round trips instead of one-way times (round trip / 2).
+    pub(crate) whole_round_trips: bool,
 }
 
 /// [`Peer::killed`]: why the watchdog killed the peer.
@@ -433,6 +453,7 @@ struct Recorder {
     round_trips: u64,
     start: Instant,
     warm: bool,
+    divide: u64,
 }
 
 impl Recorder {
@@ -443,6 +464,7 @@ impl Recorder {
             round_trips: seg.round_trips,
             start: Instant::now(),
             warm: false,
+            divide: if seg.whole_round_trips { 1 } else { 2 },
         }
     }
 
@@ -455,7 +477,7 @@ impl Recorder {
     #[inline]
     fn add(&mut self, i: u64, rtt: Duration) {
         if self.warm {
-            self.h.record(rtt.as_nanos() as u64 / 2);
+            self.h.record(rtt.as_nanos() as u64 / self.divide);
         } else if i + 1 >= self.warmup && self.start.elapsed() >= WARMUP_MIN {
             self.warm = true;
         }
@@ -617,6 +639,7 @@ pub(crate) fn seg_floor(seg: &Seg) -> Result<NsHistogram> {
 fn seg_board<V: BoardPayload>(kind: PeerKind, seg: &Seg) -> Result<NsHistogram> {
     let run = RunId::fresh("tgbench-bb");
     let mut link = RawBoard::<V>::open(&run, RawRole::Ping, kind.pad())?;
+    link.warm = kind.warm();
     let (peer, _) = Peer::spawn(kind, &["--id".into(), run.as_str().into()], seg, false)?;
     wait_connected(&peer, || {
         link.wait_for_peer(Duration::from_millis(20)).is_ok()
@@ -802,8 +825,9 @@ fn segment(kind: PeerKind, seg: &Seg) -> Result<NsHistogram> {
         PeerKind::Raw => seg_raw(seg),
         PeerKind::Board => seg_board::<RawPayload>(kind, seg),
         PeerKind::BoardLine => seg_board::<RawPayload>(kind, seg),
-        PeerKind::BoardApart => seg_board::<RawPayload>(kind, seg),
+        PeerKind::BoardApart | PeerKind::BoardWarm => seg_board::<RawPayload>(kind, seg),
         PeerKind::Board16 => seg_board::<RawPayload16>(kind, seg),
+        PeerKind::Board40 => seg_board::<RawWords<4>>(kind, seg),
         PeerKind::Reqres => seg_reqres(seg),
         PeerKind::Uds => seg_uds(seg),
         PeerKind::Udp => seg_udp(seg),
@@ -836,6 +860,7 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
         core_pong: a.core_pong,
         // 1 ms a round trip is a hundred times what the slowest takes.
         budget: CONNECT + WARMUP_MIN + Duration::from_millis(warmup + a.round_trips) + EXIT,
+        whole_round_trips: false,
     };
     let start = SystemTime::now();
     let t_start = Instant::now();
@@ -1003,6 +1028,7 @@ fn need<'a, T>(v: &'a Option<T>, flag: &str, kind: PeerKind) -> Result<&'a T> {
 fn board_peer<V: BoardPayload>(a: &TransportPeerArgs) -> Result<()> {
     let run = RunId::new(need(&a.id, "--id", a.kind)?)?;
     let mut link = RawBoard::<V>::open(&run, RawRole::Pong, a.kind.pad())?;
+    link.warm = a.kind.warm();
     link.wait_for_peer(CONNECT)?;
     link.echo_until_final(PEER_IDLE, RAW_FINAL)?;
     Ok(())
@@ -1051,10 +1077,14 @@ pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
                 .with_context(|| format!("mapping {}", path.display()))?;
             page.echo_until_final(PEER_IDLE)?;
         }
-        PeerKind::Board | PeerKind::BoardLine | PeerKind::BoardApart => {
+        PeerKind::Board
+        | PeerKind::BoardLine
+        | PeerKind::BoardApart
+        | PeerKind::BoardWarm => {
             board_peer::<RawPayload>(&a)?
         }
         PeerKind::Board16 => board_peer::<RawPayload16>(&a)?,
+        PeerKind::Board40 => board_peer::<RawWords<4>>(&a)?,
         PeerKind::Reqres => {
             let run = RunId::new(need(&a.id, "--id", a.kind)?)?;
             let server = RrServer::open(&run)?;

@@ -128,7 +128,8 @@ pub fn create<C: Cell + Default>(
 }
 
 /// Open the board `name` the peer created; `Ok(None)` while it does not
-/// exist yet.
+/// exist yet or is still being created (a board that stays half-made, e.g.
+/// of a creator that died, makes the caller's wait for its peer time out).
 pub fn open(
     node: &Node<ipc::Service>,
     name: &ServiceName,
@@ -143,7 +144,8 @@ pub fn open(
         .open()
     {
         Ok(b) => Ok(Some(b)),
-        Err(E::DoesNotExist) => Ok(None),
+        // The peer is still creating it (its segments appear one by one).
+        Err(E::DoesNotExist | E::ServiceInCorruptedState | E::HangsInCreation) => Ok(None),
         Err(E::IncompatibleKeys) => Err(ChannelError::IncompatibleLayout(channel)),
         Err(
             E::IncompatibleMessagingPattern

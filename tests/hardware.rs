@@ -222,7 +222,9 @@ fn node() -> Node<ipc::Service> {
 }
 
 /// The keys of a board, sorted.
-fn keys(board: &iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>) -> Vec<u64> {
+fn keys(
+    board: &iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>,
+) -> Vec<u64> {
     let mut k = Vec::new();
     board.list_keys(|key| {
         k.push(*key);
@@ -259,8 +261,14 @@ fn the_services_carry_the_documented_settings() {
         .expect("entry 0 holds a tauguard::StateCell")
         .get();
     assert_eq!(cell.n, 0, "nothing written before the controller came");
-    assert_eq!(std::mem::size_of::<tauguard::transport::board::StateCell>(), 80);
-    assert_eq!(std::mem::size_of::<tauguard::transport::board::CommandCell>(), 72);
+    assert_eq!(
+        std::mem::size_of::<tauguard::transport::board::StateCell>(),
+        80
+    );
+    assert_eq!(
+        std::mem::size_of::<tauguard::transport::board::CommandCell>(),
+        72
+    );
     // The command board is the controller's to create: the plant waits
     // for it.
     assert!(node

@@ -97,7 +97,11 @@ pub fn run(a: LinkStressArgs) -> Result<ExitCode> {
         i += 1;
         while let Some(c) = link.try_recv()? {
             if c.flags & CMD_FINAL != 0 {
-                ensure!(c.k == next_k, "final command says {} sent, {next_k} arrived", c.k);
+                ensure!(
+                    c.k == next_k,
+                    "final command says {} sent, {next_k} arrived",
+                    c.k
+                );
                 done = true;
                 continue;
             }

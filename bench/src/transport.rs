@@ -1077,10 +1077,7 @@ pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
                 .with_context(|| format!("mapping {}", path.display()))?;
             page.echo_until_final(PEER_IDLE)?;
         }
-        PeerKind::Board
-        | PeerKind::BoardLine
-        | PeerKind::BoardApart
-        | PeerKind::BoardWarm => {
+        PeerKind::Board | PeerKind::BoardLine | PeerKind::BoardApart | PeerKind::BoardWarm => {
             board_peer::<RawPayload>(&a)?
         }
         PeerKind::Board16 => board_peer::<RawPayload16>(&a)?,

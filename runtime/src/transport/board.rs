@@ -202,8 +202,8 @@ impl<C: Cell> Tx<C> {
 pub struct Rx<C: Cell> {
     slots: Vec<EntryHandle<ipc::Service, u64, C>>,
     /// The last value read from each slot (its generation tells whether the
-    /// slot changed since).
-    last: Vec<BlackboardValue<C>>,
+    /// slot changed since); none before the slot is first looked at.
+    last: Vec<Option<BlackboardValue<C>>>,
     /// Count of the next message wanted.
     next: u64,
     channel: &'static str,
@@ -221,7 +221,10 @@ impl<C: Cell> Rx<C> {
             .map(|k| reader.entry::<C>(&k))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|_| ChannelError::IncompatibleLayout(channel))?;
-        let last = slots.iter().map(|e| e.get()).collect();
+        // Nothing is assumed of a slot before it is first read: the writer
+        // may have written it while this reader was being set up (its port
+        // counts as connected from `create` on).
+        let last = slots.iter().map(|_| None).collect();
         Ok(Rx {
             slots,
             last,
@@ -238,13 +241,13 @@ impl<C: Cell> Rx<C> {
         let len = self.slots.len() as u64;
         let i = ((self.next - 1) % len) as usize;
         let e = &self.slots[i];
-        if e.is_up_to_date(&self.last[i]) {
+        if self.last[i].as_ref().is_some_and(|l| e.is_up_to_date(l)) {
             return Ok(None);
         }
         let v = e.get();
         let n = v.n();
         let m = v.msg();
-        self.last[i] = v;
+        self.last[i] = Some(v);
         if len == 1 {
             // Latest value: any newer message will do.
             if n < self.next {

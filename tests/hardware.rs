@@ -263,11 +263,13 @@ fn the_services_carry_the_documented_settings() {
     assert_eq!(cell.n, 0, "nothing written before the controller came");
     assert_eq!(
         std::mem::size_of::<tauguard::transport::board::StateCell>(),
-        80
+        8 + 192,
+        "the state cell: its count and the layout v2 state"
     );
     assert_eq!(
         std::mem::size_of::<tauguard::transport::board::CommandCell>(),
-        72
+        8 + 72,
+        "the command cell: its count and the layout v2 command"
     );
     // The command board is the controller's to create: the plant waits
     // for it.
@@ -360,7 +362,7 @@ fn a_peer_with_another_message_type_is_a_layout_error() {
     let t = output_text(&out);
     assert!(
         t.contains("command service exists with a different message type or size")
-            && t.contains("another message layout than v1"),
+            && t.contains("another message layout than v2"),
         "{t}"
     );
 }

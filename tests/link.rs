@@ -3,11 +3,14 @@
 //! channel gives the newest state, whole, never an older one, and counts
 //! the states it passed over; the command channel delivers every command,
 //! whole and in order, up to its ring's 4096 slots, and reports (never
-//! hides) a writer that lapped its reader.
+//! hides) a writer that lapped its reader; tauguard's observer reads the
+//! same ring with a place of its own, taking nothing from the plant.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use tauguard::observer::{FeedCounts, Observer};
+use tauguard::transport::feed::ObserverPorts;
 use tauguard::transport::msg::{CMD_FINAL, STATE_FINAL};
 use tauguard::transport::{ControlCommand, ControllerLink, RunId};
 use tauguard_bench::stress::{command, state, state_is_whole};
@@ -106,36 +109,54 @@ fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() 
     assert_eq!(passed, gaps, "passed-over count vs the seq gaps");
 }
 
-/// Send `n` commands (then the final one) while the plant side sleeps.
-fn fill_while_stalled(name: &str, n: u64) -> (std::process::ExitStatus, String, String) {
+/// Send `n` commands (then the final one) while the plant side sleeps;
+/// tauguard's observer reads the ring too, before the plant wakes (its
+/// counts are returned: the stress commands carry tags of their own, so it
+/// counts them as another run's).
+fn fill_while_stalled(
+    name: &str,
+    n: u64,
+) -> (std::process::ExitStatus, String, String, FeedCounts) {
     let _g = process_lock();
     let run = RunId::fresh(name);
     let mut plant = spawn_stress(&run, &["--states", "10", "--stall-ms", "1500"]);
     let mut link = connect(&run);
+    let mut ports = ObserverPorts::open(&run).unwrap();
+    let scn = tauguard::Scenario::builtin("samg1").unwrap();
+    let mut obs = Observer::new(&scn, run.as_str());
     let st = state(0);
     for k in 0..n {
         link.send(command(k, &st)).unwrap();
     }
     link.send(final_command(n)).unwrap();
+    obs.poll(&mut ports);
     let status = wait_with_watchdog(&mut plant, Duration::from_secs(30), "link-stress");
     let err = stderr_text(&mut plant);
     let out = stdout_text(&mut plant);
-    (status, err, out)
+    (status, err, out, obs.feed())
 }
 
 #[test]
 fn a_full_command_ring_delivers_every_command_to_a_stalled_reader() {
     // 4095 commands and the final one: the ring's 4096 slots.
-    let (status, err, out) = fill_while_stalled("link-full", 4095);
+    let (status, err, out, seen) = fill_while_stalled("link-full", 4095);
     assert!(status.success(), "{status}: {err}");
     let counted: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(counted["commands"], 4095, "{out}");
+    // The observer read all of them first, and took none from the plant.
+    assert_eq!(
+        (seen.commands, seen.foreign_commands, seen.skipped_commands),
+        (0, 4095, 0)
+    );
 }
 
 #[test]
 fn a_writer_that_laps_the_command_ring_is_reported_not_hidden() {
-    let (status, err, _) = fill_while_stalled("link-overrun", 4096 + 100);
+    let (status, err, _, seen) = fill_while_stalled("link-overrun", 4096 + 100);
     assert!(!status.success(), "an overrun went unnoticed");
+    // The observer, lapped too, must not stop the run: it skips to the
+    // oldest command left (message 4097) and counts the 4096 it missed.
+    assert_eq!((seen.foreign_commands, seen.skipped_commands), (100, 4096));
     assert!(
         err.contains("command ring overran") && err.contains("message 1 was overwritten"),
         "{err}"

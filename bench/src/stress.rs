@@ -40,7 +40,17 @@ pub fn state(i: u64) -> PlantState {
     s.seq = i;
     s.step = 3 * i + 1;
     s.t = i as f64 * 0.5;
-    s.x = x_of(i);
+    // Every field of the 192-byte layout v2 a function of `i`, so that a
+    // state torn between two writes is seen wherever the tear falls.
+    s.sigma = x_of(i);
+    s.dim = tauguard::transport::msg::MAX_DIM as u32;
+    for (j, x) in s.x.iter_mut().enumerate() {
+        *x = x_of(i) + j as f64;
+    }
+    s.u_effect_step = i + 2;
+    s.sigma_min = x_of(i) - 1.0;
+    s.sigma_max = x_of(i) + 1.0;
+    s.first_exit = [i, i + 1, i + 2];
     s.u_applied = -(i as f64);
     s.u_k = i ^ 0xa5a5_a5a5;
     s.mono_ns = i.wrapping_mul(7);
@@ -62,7 +72,7 @@ pub fn state_is_whole(s: &PlantState) -> bool {
 
 /// Command `k` answering state `st` as the test sends it.
 pub fn command(k: u64, st: &PlantState) -> ControlCommand {
-    ControlCommand::answering(k, k as f64 * 2.0, st, !k, k.wrapping_mul(11))
+    ControlCommand::answering(k, k as f64 * 2.0, st, !k, k.wrapping_mul(11), k ^ 0x5a5a)
 }
 
 /// Whether `c` is a whole command of the stress.

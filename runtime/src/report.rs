@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{ControlLaw, Law, LawConfig};
+use crate::control::{Law, LawConfig};
 use crate::invariance::{InvarianceWatch, Level};
 use crate::rows::{Component, SampleRecord};
 use crate::scenario::{LawKind, Scenario};
@@ -569,6 +569,10 @@ pub struct Counters {
     pub dropped_by_faults: u64,
     /// Samples with an injected fault.
     pub faults_injected: u64,
+    /// Commands carrying another run's tag (not this run's controller):
+    /// refused, never applied.
+    #[serde(default)]
+    pub foreign_commands: u64,
 }
 
 /// The watchdog's record (realtime).
@@ -754,6 +758,25 @@ pub struct RunReport {
     pub controller: Option<ControllerSide>,
     /// When the plant died before its report: what its records hold.
     pub recorded: Option<Recorded>,
+    /// What tauguard's observer of the wire judged (launched runs).
+    #[serde(default)]
+    pub observer: Option<ObserverSide>,
+}
+
+/// What tauguard's observer judged from the plant side's feed and the
+/// commands, whoever wrote the plant side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObserverSide {
+    /// Its verdict.
+    pub verdict: VerdictKind,
+    /// Whether the run's report is the observer's (the plant side wrote
+    /// none, as a driver that records nothing).
+    pub judged: bool,
+    /// Whether it agrees with the plant side's own verdict (kind, first
+    /// exit, premise breaks and timing box); none when there was none.
+    pub agrees: Option<bool>,
+    /// What it counted of the wire.
+    pub feed: crate::observer::FeedCounts,
 }
 
 impl RunReport {
@@ -782,6 +805,7 @@ impl RunReport {
             plant,
             controller: None,
             recorded: None,
+            observer: None,
         };
         report.compose_line();
         report

@@ -271,4 +271,24 @@ impl<C: Cell> Rx<C> {
             Ok(None)
         }
     }
+
+    /// For a watcher that must not stop a run (the observer): the next
+    /// message as [`Rx::try_recv`], and, when the writer lapped this reader,
+    /// the message now in the expected slot instead, with the count of the
+    /// messages skipped to reach it (lost to this reader, never to others:
+    /// every reader keeps its own place).
+    pub fn try_recv_skipping(&mut self) -> Result<Option<(C::Msg, u64)>, ChannelError> {
+        match self.try_recv() {
+            Err(ChannelError::Overrun { .. }) => {
+                let i = ((self.next - 1) % self.slots.len() as u64) as usize;
+                let v = self.slots[i].get();
+                let (n, m) = (v.n(), v.msg());
+                let skipped = n.saturating_sub(self.next);
+                self.next = n + 1;
+                self.last[i] = Some(v);
+                Ok(Some((m, skipped)))
+            }
+            r => r,
+        }
+    }
 }

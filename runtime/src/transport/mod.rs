@@ -1,6 +1,7 @@
 //! The only module that names iceoryx2: the two channels of a run (plant
 //! state, control command), each an iceoryx2 blackboard its writer creates
-//! and its reader opens (see [`board`]), their ports, and peer liveness.
+//! and its readers open (see [`board`]), their ports, and peer liveness;
+//! the monitor's feed ([`feed`]).
 //!
 //! Service names carry the run id (`tauguard/<run id>/state`), so parallel
 //! runs and tests never collide. Stale resources of dead processes are
@@ -12,6 +13,7 @@
 //! a publish-subscribe sample (docs/BENCHMARKS.md).
 
 pub mod board;
+pub mod feed;
 pub mod msg;
 
 use std::time::{Duration, Instant};
@@ -238,20 +240,25 @@ pub type PlantLink = Link<PlantState, ControlCommand>;
 /// The controller side: writes [`ControlCommand`], reads [`PlantState`].
 pub type ControllerLink = Link<ControlCommand, PlantState>;
 
+/// A node of this process in `role`.
+pub(crate) fn node(role: &str) -> Result<Node<ipc::Service>, ChannelError> {
+    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config())
+        // tauguard handles SIGINT/SIGTERM itself.
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|_| ChannelError::Node)
+}
+
 fn open_link<Out: Versioned, In: Versioned>(
     run: &RunId,
     role: &str,
     out_name: &'static str,
     in_name: &'static str,
 ) -> Result<Link<Out, In>, ChannelError> {
-    let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&config())
-        // tauguard handles SIGINT/SIGTERM itself.
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|_| ChannelError::Node)?;
+    let node = node(role)?;
     let service = |channel: &str| {
         ServiceName::new(&run.service_name(channel)).map_err(|_| ChannelError::BadRunId)
     };

@@ -98,7 +98,7 @@ impl FloorPage {
 
     /// The 64-bit word at byte `offset` of the page, as an atomic.
     fn word(&self, offset: usize) -> &AtomicU64 {
-        assert!(offset % 8 == 0 && offset + 8 <= self.map.len());
+        assert!(offset.is_multiple_of(8) && offset + 8 <= self.map.len());
         let p = self.map.as_ptr().wrapping_add(offset) as *mut u64;
         // SAFETY: `p` is inside the mapping (asserted above) and 8-byte
         // aligned (the mapping is page-aligned and `offset` a multiple of 8);

@@ -125,7 +125,7 @@ impl ObserverPorts {
             command_svc: None,
             command_name,
             skipped: 0,
-            node: node,
+            node,
         };
         ports.try_open_commands()?;
         Ok(ports)

@@ -260,20 +260,24 @@ fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
         g["tauguard_vs_floor_p50"].as_f64().unwrap() <= 2.5
     );
     assert_eq!(
-        g["tauguard_vs_raw_blackboard_p50"].as_f64().unwrap(),
-        ratio(p("tauguard", "p50"), p("raw_blackboard", "p50"))
+        g["tauguard_vs_raw_pubsub_p50"].as_f64().unwrap(),
+        ratio(p("tauguard", "p50"), p("raw_iceoryx2", "p50"))
     );
     assert_eq!(
-        g["tauguard_vs_raw_blackboard_p99"].as_f64().unwrap(),
-        ratio(p("tauguard", "p99"), p("raw_blackboard", "p99"))
+        g["tauguard_vs_raw_pubsub_p99"].as_f64().unwrap(),
+        ratio(p("tauguard", "p99"), p("raw_iceoryx2", "p99"))
+    );
+    assert_eq!(
+        g["blackboard_vs_pubsub_p50"].as_f64().unwrap(),
+        ratio(p("raw_blackboard", "p50"), p("raw_iceoryx2", "p50"))
     );
     assert_eq!(
         g["unix_socket_vs_tauguard_p50"].as_f64().unwrap(),
         ratio(p("unix_socket", "p50"), p("tauguard", "p50"))
     );
     assert_eq!(
-        g["tauguard_vs_raw_blackboard_met"].as_bool().unwrap(),
-        g["tauguard_vs_raw_blackboard_p50"].as_f64().unwrap() <= 1.1
-            && g["tauguard_vs_raw_blackboard_p99"].as_f64().unwrap() <= 1.1
+        g["tauguard_vs_raw_pubsub_met"].as_bool().unwrap(),
+        g["tauguard_vs_raw_pubsub_p50"].as_f64().unwrap() <= 1.1
+            && g["tauguard_vs_raw_pubsub_p99"].as_f64().unwrap() <= 1.1
     );
 }

@@ -1,10 +1,13 @@
 //! The link's semantics under stress, through a real plant-side process
 //! (`tauguard bench link-stress`) and the real shared memory: the state
-//! channel gives the newest state, whole, never an older one, and counts
-//! the states it passed over; the command channel delivers every command,
-//! whole and in order, up to its ring's 4096 slots, and reports (never
-//! hides) a writer that lapped its reader; tauguard's observer reads the
-//! same ring with a place of its own, taking nothing from the plant.
+//! channel gives the newest state, whole, never an older one; the command
+//! channel delivers every command, whole and in order, up to its
+//! subscriber buffer's 4096, and tauguard's observer, a second subscriber,
+//! takes none of them from the plant. What publish-subscribe does not do
+//! is pinned too: a state overwritten in the one-deep buffer is not counted
+//! by the link (the seq gap shows it), and a command pushed out of a full
+//! buffer is dropped silently (safe overflow): only the plant side's own
+//! check of `k` sees it.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -54,7 +57,7 @@ fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() 
     let _g = process_lock();
     let run = RunId::fresh("link-stress");
     let mut plant = spawn_stress(&run, &["--states", "300000"]);
-    let mut link = connect(&run);
+    let link = connect(&run);
     const COMMANDS: u64 = 60_000;
     let (mut k, mut reads, mut passed, mut gaps) = (0u64, 0u64, 0u64, 0u64);
     let mut last_seq: Option<u64> = None;
@@ -103,16 +106,22 @@ fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() 
     assert_eq!(fin.seq + 1, counted["states"].as_u64().unwrap());
     assert!(last_seq.unwrap() < fin.seq);
     // Latest-value: the plant wrote faster than this side read, so states
-    // were passed over, and the link counted exactly the ones skipped.
+    // were passed over (the seq gaps); the link counts only those it
+    // drained itself, never more (the subscriber buffer is one deep, so a
+    // state overwritten there is not seen: a blackboard cell's count
+    // would say how many, see docs/BENCHMARKS.md).
     assert!(reads > 100, "{reads} reads");
-    assert!(passed > 0, "no state passed over in {reads} reads");
-    assert_eq!(passed, gaps, "passed-over count vs the seq gaps");
+    assert!(gaps > 0, "no state passed over in {reads} reads");
+    assert!(
+        passed <= gaps,
+        "passed-over count {passed} vs the seq gaps {gaps}"
+    );
 }
 
 /// Send `n` commands (then the final one) while the plant side sleeps;
-/// tauguard's observer reads the ring too, before the plant wakes (its
-/// counts are returned: the stress commands carry tags of their own, so it
-/// counts them as another run's).
+/// tauguard's observer takes them too, before the plant wakes (its counts
+/// are returned: the stress commands carry tags of their own, so it counts
+/// them as another run's).
 fn fill_while_stalled(
     name: &str,
     n: u64,
@@ -120,8 +129,8 @@ fn fill_while_stalled(
     let _g = process_lock();
     let run = RunId::fresh(name);
     let mut plant = spawn_stress(&run, &["--states", "10", "--stall-ms", "1500"]);
-    let mut link = connect(&run);
-    let mut ports = ObserverPorts::open(&run).unwrap();
+    let link = connect(&run);
+    let ports = ObserverPorts::open(&run).unwrap();
     let scn = tauguard::Scenario::builtin("samg1").unwrap();
     let mut obs = Observer::new(&scn, run.as_str());
     let st = state(0);
@@ -129,7 +138,7 @@ fn fill_while_stalled(
         link.send(command(k, &st)).unwrap();
     }
     link.send(final_command(n)).unwrap();
-    obs.poll(&mut ports);
+    obs.poll(&ports);
     let status = wait_with_watchdog(&mut plant, Duration::from_secs(30), "link-stress");
     let err = stderr_text(&mut plant);
     let out = stdout_text(&mut plant);
@@ -138,27 +147,25 @@ fn fill_while_stalled(
 
 #[test]
 fn a_full_command_ring_delivers_every_command_to_a_stalled_reader() {
-    // 4095 commands and the final one: the ring's 4096 slots.
+    // 4095 commands and the final one: the subscriber buffer's 4096.
     let (status, err, out, seen) = fill_while_stalled("link-full", 4095);
     assert!(status.success(), "{status}: {err}");
     let counted: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(counted["commands"], 4095, "{out}");
     // The observer read all of them first, and took none from the plant.
-    assert_eq!(
-        (seen.commands, seen.foreign_commands, seen.skipped_commands),
-        (0, 4095, 0)
-    );
+    assert_eq!((seen.commands, seen.foreign_commands), (0, 4095));
 }
 
 #[test]
-fn a_writer_that_laps_the_command_ring_is_reported_not_hidden() {
-    let (status, err, _, seen) = fill_while_stalled("link-overrun", 4096 + 100);
-    assert!(!status.success(), "an overrun went unnoticed");
-    // The observer, lapped too, must not stop the run: it skips to the
-    // oldest command left (message 4097) and counts the 4096 it missed.
-    assert_eq!((seen.foreign_commands, seen.skipped_commands), (100, 4096));
+fn a_command_pushed_out_of_a_full_buffer_is_lost_silently_and_caught_by_its_k() {
+    let (status, err, _, seen) = fill_while_stalled("link-overflow", 4096 + 100);
+    assert!(!status.success(), "an overflow went unnoticed");
+    // The link says nothing (safe overflow drops the oldest); the plant
+    // side's own check of k is what fails the run.
     assert!(
-        err.contains("command ring overran") && err.contains("message 1 was overwritten"),
+        err.contains("arrived where 0 was due (lost or out of order)"),
         "{err}"
     );
+    // The observer's buffer overflowed the same way: it kept the newest.
+    assert!(seen.foreign_commands < 4096 + 100, "{seen:?}");
 }

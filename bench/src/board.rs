@@ -5,13 +5,13 @@
 //! reads the other side's, polling the entry's generation counter with a
 //! plain load and copying the value out (`get`) only when it changed. The
 //! payload's layout decides how many cache lines an update moves, so it is
-//! measured in several: the 72-byte plant state where iceoryx2 puts it, the
+//! measured in several: the plant state (192 bytes, layout v2) where iceoryx2 puts it, the
 //! same moved to the start of a cache line, the same with its counter alone
 //! at the end of a line, and a 16-byte value whose whole cell (generation
 //! counter and both copies, 48 bytes) fits in one line. (A blackboard value
 //! cannot be aligned to a cache line: iceoryx2 0.10's shared-memory bump
 //! allocator refuses alignments above 8.) A 40-byte value (a two-line cell)
-//! sits between. One more layout is the 72-byte value with each side taking
+//! sits between. One more layout is the plant state with each side taking
 //! the lines of its next write cell while it waits (written without
 //! publishing), so that a send does not have to fetch them from the reader.
 

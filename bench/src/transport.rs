@@ -85,13 +85,13 @@ pub enum PeerKind {
     Iox,
     /// Raw iceoryx2 publish-subscribe, same payload size.
     Raw,
-    /// Raw iceoryx2 blackboard, the 72-byte payload.
+    /// Raw iceoryx2 blackboard, the plant state's payload.
     Board,
-    /// Raw iceoryx2 blackboard, the 72-byte payload's cell at a cache line's start.
+    /// Raw iceoryx2 blackboard, the plant state's payload's cell at a cache line's start.
     BoardLine,
-    /// Raw iceoryx2 blackboard, the 72-byte payload's counter alone at a line's end.
+    /// Raw iceoryx2 blackboard, the plant state's payload's counter alone at a line's end.
     BoardApart,
-    /// Raw iceoryx2 blackboard, the 72-byte payload, the next write cell
+    /// Raw iceoryx2 blackboard, the plant state's payload, the next write cell
     /// taken while waiting.
     BoardWarm,
     /// Raw iceoryx2 blackboard, a 40-byte payload (its cell takes two lines).
@@ -960,17 +960,24 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
         goals.insert("tauguard_vs_floor_p50".into(), json!(g));
         goals.insert("tauguard_vs_floor_met".into(), json!(g <= 2.5));
     }
-    if let (Some(tg), Some(bb)) = (at(PeerKind::Iox), at(PeerKind::Board)) {
-        let (g50, g99) = (ratio(tg.p50, bb.p50), ratio(tg.p99, bb.p99));
+    if let (Some(tg), Some(ps)) = (at(PeerKind::Iox), at(PeerKind::Raw)) {
+        let (g50, g99) = (ratio(tg.p50, ps.p50), ratio(tg.p99, ps.p99));
         let ok = g50 <= 1.1 && g99 <= 1.1;
         println!(
-            "tauguard vs the raw blackboard it is built on: p50 {g50:.2}x, p99 {g99:.2}x \
+            "tauguard vs the raw publish-subscribe it is built on: p50 {g50:.2}x, p99 {g99:.2}x \
              (goal <= 1.1x: {})",
             met(ok)
         );
-        goals.insert("tauguard_vs_raw_blackboard_p50".into(), json!(g50));
-        goals.insert("tauguard_vs_raw_blackboard_p99".into(), json!(g99));
-        goals.insert("tauguard_vs_raw_blackboard_met".into(), json!(ok));
+        goals.insert("tauguard_vs_raw_pubsub_p50".into(), json!(g50));
+        goals.insert("tauguard_vs_raw_pubsub_p99".into(), json!(g99));
+        goals.insert("tauguard_vs_raw_pubsub_met".into(), json!(ok));
+    }
+    // The pattern question of issue 16: would a blackboard move the state
+    // faster than publish-subscribe, on this machine, in this run?
+    if let (Some(bb), Some(ps)) = (at(PeerKind::Board), at(PeerKind::Raw)) {
+        let b = ratio(bb.p50, ps.p50);
+        println!("raw blackboard / raw publish-subscribe at p50: {b:.2}x");
+        goals.insert("blackboard_vs_pubsub_p50".into(), json!(b));
     }
     if let (Some(tg), Some(uds)) = (at(PeerKind::Iox), at(PeerKind::Uds)) {
         let uds_x = ratio(uds.p50, tg.p50);

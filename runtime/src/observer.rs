@@ -41,10 +41,6 @@ pub struct FeedCounts {
     pub commands: u64,
     /// Commands of another run seen there.
     pub foreign_commands: u64,
-    /// Commands written that the observer never saw: the controller lapped
-    /// its place in the command ring (4096 deep) between two polls.
-    #[serde(default)]
-    pub skipped_commands: u64,
     /// Commands that were not finite.
     pub non_finite_commands: u64,
     /// Intervals in which the watchdog's safe command took over.
@@ -109,7 +105,7 @@ impl<'s> Observer<'s> {
     }
 
     /// Take whatever is waiting on the ports; returns whether anything was.
-    pub fn poll(&mut self, ports: &mut ObserverPorts) -> bool {
+    pub fn poll(&mut self, ports: &ObserverPorts) -> bool {
         let mut any = false;
         while let Ok(Some(c)) = ports.try_command() {
             any = true;
@@ -122,7 +118,6 @@ impl<'s> Observer<'s> {
                 self.feed.non_finite_commands += u64::from(!c.u.is_finite());
             }
         }
-        self.feed.skipped_commands = ports.skipped_commands();
         loop {
             match ports.try_report() {
                 Ok(Some(r)) => {
@@ -339,7 +334,7 @@ impl std::fmt::Debug for Observed {
 /// processes ended), then what is left.
 pub fn watch(
     obs: &mut Observer<'_>,
-    ports: &mut ObserverPorts,
+    ports: &ObserverPorts,
     done: &std::sync::atomic::AtomicBool,
     every: std::time::Duration,
 ) {
@@ -372,7 +367,7 @@ pub fn spawn(
             }
             let start = std::time::Instant::now();
             // iceoryx2's ports stay on the thread that opened them.
-            let mut ports = match ObserverPorts::open(&run) {
+            let ports = match ObserverPorts::open(&run) {
                 Ok(p) => {
                     let _ = ready_tx.send(Ok(()));
                     p
@@ -383,7 +378,7 @@ pub fn spawn(
                 }
             };
             let mut obs = Observer::new(&scn, run.as_str());
-            watch(&mut obs, &mut ports, &done, every);
+            watch(&mut obs, &ports, &done, every);
             let ended = obs.ended();
             let premise = Premise::of(&scn);
             let (result, feed) = obs.finish(mode, start.elapsed().as_secs_f64(), &premise);

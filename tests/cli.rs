@@ -29,6 +29,8 @@ fn check_flag_turns_a_failed_verdict_into_exit_1() {
     assert_code(&run_tauguard(&args, Duration::from_secs(60)), 0);
     let mut strict = args.to_vec();
     strict.push("--check");
+    // The same folder again: --force clears the first run's records.
+    strict.push("--force");
     let out = run_tauguard(&strict, Duration::from_secs(60));
     assert_code(&out, 1);
     assert!(text(&out).contains("LEFT THE BARRIER"), "{}", text(&out));
@@ -221,13 +223,13 @@ fn tune_gives_c1_from_eps_and_tau() {
         t.contains(&format!("admissible c1 in (4.4, {c1_max:.6})")),
         "{t}"
     );
-    // dbar above the supremum: no admissible c1
+    // dbar above the supremum: no admissible c1, an infeasible design (exit 1)
     let out = run_tauguard(
         &[
             "tune", "--eps", "0.01", "--tau", "1.38e-4", "--g2", "1.5", "--dbar", "6",
         ],
         Duration::from_secs(30),
     );
-    assert_code(&out, 0);
+    assert_code(&out, 1);
     assert!(text(&out).contains("NO admissible c1"), "{}", text(&out));
 }

@@ -3,6 +3,7 @@
 
 mod util;
 
+mod abuse;
 mod access;
 mod bench;
 mod cli;
@@ -19,11 +20,13 @@ mod invariance;
 mod knobs;
 mod link;
 mod lockstep;
+mod map;
 mod own_law;
 mod python;
 mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod ux;
 mod vector;
 mod verify;

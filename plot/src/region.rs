@@ -8,7 +8,15 @@ use std::path::Path;
 use anyhow::Result;
 use plotters::prelude::*;
 
-use super::{err, into_place, partial};
+use super::partial;
+
+fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("plot: {e:?}")
+}
+
+fn into_place(path: &Path) -> Result<()> {
+    super::into_place(path).map_err(anyhow::Error::msg)
+}
 
 /// One set's boundary `D_max(T)`: `(T, lower, upper)` seconds.
 pub struct Boundary<'a> {

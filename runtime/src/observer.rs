@@ -339,9 +339,26 @@ pub fn watch(
     every: std::time::Duration,
 ) {
     use std::sync::atomic::Ordering;
+    // The feed and the command buffer are 4096 deep and drop their oldest
+    // when full: a lockstep run publishes tens of thousands of reports a
+    // second. Whenever the rate seen would bring a quarter of a buffer
+    // within `every`, and until the first report (the run's start), the
+    // observer polls again after 1 ms; a realtime run (~7 000 a second)
+    // keeps `every`.
+    const BUSY: f64 = 1024.0;
+    let short = std::time::Duration::from_millis(1).min(every);
+    let mut last = std::time::Instant::now();
     while !done.load(Ordering::Acquire) {
+        let before = obs.feed();
         obs.poll(ports);
-        std::thread::sleep(every);
+        let after = obs.feed();
+        let now = std::time::Instant::now();
+        let dt = (now - last).as_secs_f64().max(1e-6);
+        last = now;
+        let took = (after.reports - before.reports).max(after.commands - before.commands);
+        let expect = took as f64 * every.as_secs_f64() / dt;
+        let idle = after.reports == 0;
+        std::thread::sleep(if idle || expect >= BUSY { short } else { every });
     }
     obs.poll(ports);
 }

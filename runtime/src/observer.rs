@@ -104,11 +104,12 @@ impl<'s> Observer<'s> {
         self.feed
     }
 
-    /// Take whatever is waiting on the ports; returns whether anything was.
-    pub fn poll(&mut self, ports: &ObserverPorts) -> bool {
-        let mut any = false;
+    /// Take whatever is waiting on the ports; returns how many messages
+    /// were.
+    pub fn poll(&mut self, ports: &ObserverPorts) -> usize {
+        let mut any = 0;
         while let Ok(Some(c)) = ports.try_command() {
-            any = true;
+            any += 1;
             if c.flags & msg::CMD_FINAL != 0 {
                 // The controller's goodbye, not a command.
             } else if c.run_tag != self.tag {
@@ -121,12 +122,12 @@ impl<'s> Observer<'s> {
         loop {
             match ports.try_report() {
                 Ok(Some(r)) => {
-                    any = true;
+                    any += 1;
                     self.report(&r);
                 }
                 // A report of another layout: counted as foreign, never read.
                 Err(crate::transport::ChannelError::LayoutVersion { .. }) => {
-                    any = true;
+                    any += 1;
                     self.feed.foreign += 1;
                 }
                 _ => break,
@@ -330,6 +331,9 @@ impl std::fmt::Debug for Observed {
     }
 }
 
+/// Messages in one poll above which the observer polls again at once.
+const BUSY_POLL: usize = 256;
+
 /// Take what waits on `ports` every `every` until `done` is set (both
 /// processes ended), then what is left.
 pub fn watch(
@@ -339,26 +343,13 @@ pub fn watch(
     every: std::time::Duration,
 ) {
     use std::sync::atomic::Ordering;
-    // The feed and the command buffer are 4096 deep and drop their oldest
-    // when full: a lockstep run publishes tens of thousands of reports a
-    // second. Whenever the rate seen would bring a quarter of a buffer
-    // within `every`, and until the first report (the run's start), the
-    // observer polls again after 1 ms; a realtime run (~7 000 a second)
-    // keeps `every`.
-    const BUSY: f64 = 1024.0;
-    let short = std::time::Duration::from_millis(1).min(every);
-    let mut last = std::time::Instant::now();
     while !done.load(Ordering::Acquire) {
-        let before = obs.feed();
-        obs.poll(ports);
-        let after = obs.feed();
-        let now = std::time::Instant::now();
-        let dt = (now - last).as_secs_f64().max(1e-6);
-        last = now;
-        let took = (after.reports - before.reports).max(after.commands - before.commands);
-        let expect = took as f64 * every.as_secs_f64() / dt;
-        let idle = after.reports == 0;
-        std::thread::sleep(if idle || expect >= BUSY { short } else { every });
+        // A full poll means the plant side outpaces the sleep (lockstep
+        // runs tens of times faster than real time): take the rest at once,
+        // before the 4096-deep feed overflows.
+        if obs.poll(ports) < BUSY_POLL {
+            std::thread::sleep(every);
+        }
     }
     obs.poll(ports);
 }

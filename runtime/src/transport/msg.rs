@@ -261,6 +261,149 @@ impl ControlCommand {
     }
 }
 
+/// A message as the fixed-size little-endian bytes of its documented
+/// layout (docs/HARDWARE.md): what a transport that is not shared memory
+/// (`tauguard-bridge` over the network) carries. Written here, next to the
+/// layout, so a layout change changes these with it and nothing else.
+pub trait Wire: Sized + Copy {
+    /// The size in bytes (`size_of::<Self>()`).
+    const SIZE: usize;
+    /// Write the message into `out` (exactly [`Wire::SIZE`] bytes).
+    fn write_bytes(&self, out: &mut [u8]);
+    /// Read a message from `b` (exactly [`Wire::SIZE`] bytes); `None` for
+    /// another length. The layout version is read, not checked.
+    fn read_bytes(b: &[u8]) -> Option<Self>;
+}
+
+/// Writes fields one after the other, little endian: the layouts have no
+/// padding (the tests check the offsets), so field order is byte order.
+struct Put<'a>(&'a mut [u8], usize);
+
+impl Put<'_> {
+    fn u32(&mut self, v: u32) {
+        self.0[self.1..self.1 + 4].copy_from_slice(&v.to_le_bytes());
+        self.1 += 4;
+    }
+    fn u64(&mut self, v: u64) {
+        self.0[self.1..self.1 + 8].copy_from_slice(&v.to_le_bytes());
+        self.1 += 8;
+    }
+    fn f64(&mut self, v: f64) {
+        self.u64(v.to_bits());
+    }
+}
+
+/// Reads fields in the order [`Put`] wrote them.
+struct Get<'a>(&'a [u8], usize);
+
+impl Get<'_> {
+    fn u32(&mut self) -> u32 {
+        let mut a = [0u8; 4];
+        a.copy_from_slice(&self.0[self.1..self.1 + 4]);
+        self.1 += 4;
+        u32::from_le_bytes(a)
+    }
+    fn u64(&mut self) -> u64 {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&self.0[self.1..self.1 + 8]);
+        self.1 += 8;
+        u64::from_le_bytes(a)
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_bits(self.u64())
+    }
+}
+
+impl Wire for PlantState {
+    const SIZE: usize = core::mem::size_of::<PlantState>();
+    fn write_bytes(&self, out: &mut [u8]) {
+        let mut p = Put(&mut out[..Self::SIZE], 0);
+        p.u32(self.layout_version);
+        p.u32(self.flags);
+        p.u64(self.seq);
+        p.u64(self.step);
+        p.f64(self.t);
+        p.f64(self.sigma);
+        p.f64(self.u_applied);
+        p.u64(self.u_k);
+        p.u64(self.mono_ns);
+        p.u64(self.t0_ns);
+        p.u64(self.u_effect_step);
+        p.f64(self.sigma_min);
+        p.f64(self.sigma_max);
+        for e in self.first_exit {
+            p.u64(e);
+        }
+        p.u32(self.dim);
+        p.u32(self.reserved);
+        for v in self.x {
+            p.f64(v);
+        }
+        debug_assert_eq!(p.1, Self::SIZE);
+    }
+    fn read_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != Self::SIZE {
+            return None;
+        }
+        let mut g = Get(b, 0);
+        Some(PlantState {
+            layout_version: g.u32(),
+            flags: g.u32(),
+            seq: g.u64(),
+            step: g.u64(),
+            t: g.f64(),
+            sigma: g.f64(),
+            u_applied: g.f64(),
+            u_k: g.u64(),
+            mono_ns: g.u64(),
+            t0_ns: g.u64(),
+            u_effect_step: g.u64(),
+            sigma_min: g.f64(),
+            sigma_max: g.f64(),
+            first_exit: [g.u64(), g.u64(), g.u64()],
+            dim: g.u32(),
+            reserved: g.u32(),
+            x: core::array::from_fn(|_| g.f64()),
+        })
+    }
+}
+
+impl Wire for ControlCommand {
+    const SIZE: usize = core::mem::size_of::<ControlCommand>();
+    fn write_bytes(&self, out: &mut [u8]) {
+        let mut p = Put(&mut out[..Self::SIZE], 0);
+        p.u32(self.layout_version);
+        p.u32(self.flags);
+        p.u64(self.k);
+        p.f64(self.u);
+        p.u64(self.state_seq);
+        p.u64(self.state_step);
+        p.f64(self.sigma_sampled);
+        p.u64(self.wake_ns);
+        p.u64(self.publish_ns);
+        p.u64(self.run_tag);
+        debug_assert_eq!(p.1, Self::SIZE);
+    }
+    fn read_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != Self::SIZE {
+            return None;
+        }
+        let mut g = Get(b, 0);
+        Some(ControlCommand {
+            layout_version: g.u32(),
+            flags: g.u32(),
+            k: g.u64(),
+            u: g.f64(),
+            state_seq: g.u64(),
+            state_step: g.u64(),
+            sigma_sampled: g.f64(),
+            wake_ns: g.u64(),
+            publish_ns: g.u64(),
+            run_tag: g.u64(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -331,5 +474,81 @@ mod tests {
         );
         assert_ne!(run_tag("a"), run_tag("b"));
         assert_eq!(run_tag("tauguard"), run_tag("tauguard"));
+    }
+
+    /// The byte form puts every field at its documented offset, little
+    /// endian, and reads back to the same bits (NaN payloads too).
+    #[test]
+    fn the_byte_form_is_the_documented_layout() {
+        let mut s = PlantState {
+            flags: STATE_SAFE,
+            seq: 0x0102_0304_0506_0708,
+            step: 9,
+            t: -0.0,
+            sigma: f64::from_bits(0x7ff8_0000_dead_beef),
+            u_applied: 1.5,
+            u_k: NO_COMMAND,
+            mono_ns: 11,
+            t0_ns: 12,
+            u_effect_step: 13,
+            sigma_min: -4.0,
+            sigma_max: 4.0,
+            first_exit: [14, NO_COMMAND, 15],
+            dim: 3,
+            reserved: 0,
+            ..PlantState::new()
+        };
+        s.x[..3].copy_from_slice(&[1.0, -2.0, 3.0]);
+        s.x[7] = 8.0;
+        let mut b = [0u8; PlantState::SIZE];
+        s.write_bytes(&mut b);
+        let at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        assert_eq!(b[..4], LAYOUT_VERSION.to_le_bytes());
+        assert_eq!(at(offset_of!(PlantState, seq)), s.seq);
+        assert_eq!(at(offset_of!(PlantState, step)), 9);
+        assert_eq!(at(offset_of!(PlantState, sigma)), s.sigma.to_bits());
+        assert_eq!(at(offset_of!(PlantState, t0_ns)), 12);
+        assert_eq!(at(offset_of!(PlantState, u_effect_step)), 13);
+        assert_eq!(at(offset_of!(PlantState, first_exit) + 16), 15);
+        assert_eq!(b[offset_of!(PlantState, dim)], 3);
+        assert_eq!(at(offset_of!(PlantState, x) + 8), (-2.0f64).to_bits());
+        assert_eq!(at(offset_of!(PlantState, x) + 56), 8.0f64.to_bits());
+        let back = PlantState::read_bytes(&b).unwrap();
+        assert_eq!(back.sigma.to_bits(), s.sigma.to_bits());
+        assert_eq!(back.t.to_bits(), s.t.to_bits());
+        assert_eq!(
+            (
+                back.seq,
+                back.u_k,
+                back.t0_ns,
+                back.first_exit,
+                back.dim,
+                back.x
+            ),
+            (s.seq, s.u_k, s.t0_ns, s.first_exit, s.dim, s.x)
+        );
+        assert!(PlantState::read_bytes(&b[1..]).is_none());
+
+        let c = ControlCommand {
+            k: 7,
+            u: -2.25,
+            state_step: 99,
+            sigma_sampled: 0.5,
+            publish_ns: 5,
+            run_tag: run_tag("r"),
+            ..ControlCommand::new()
+        };
+        let mut b = [0u8; ControlCommand::SIZE];
+        c.write_bytes(&mut b);
+        let at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        assert_eq!(at(offset_of!(ControlCommand, k)), 7);
+        assert_eq!(at(offset_of!(ControlCommand, state_step)), 99);
+        assert_eq!(
+            at(offset_of!(ControlCommand, sigma_sampled)),
+            0.5f64.to_bits()
+        );
+        assert_eq!(at(offset_of!(ControlCommand, publish_ns)), 5);
+        assert_eq!(at(offset_of!(ControlCommand, run_tag)), run_tag("r"));
+        assert_eq!(ControlCommand::read_bytes(&b), Some(c));
     }
 }

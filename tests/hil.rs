@@ -19,6 +19,7 @@ mod hardware;
 mod held_verified;
 mod invariance;
 mod knobs;
+mod link;
 mod lockstep;
 mod map;
 mod own_law;

@@ -345,7 +345,14 @@ impl TimingMonitor {
                 self.counts.holds += 1;
                 self.counts.over_tau_star += 1;
                 self.counts.open_over_tau_star += 1;
-                self.note_theorem(self.current.k, Component::Period, self.open_hold(n), n);
+                // Before any command, the theorem's u_0 (from x(0), due at
+                // tick 0) is what is late: an input delay.
+                let component = if self.current.k.is_none() {
+                    Component::Delay
+                } else {
+                    Component::Period
+                };
+                self.note_theorem(self.current.k, component, self.open_hold(n), n);
                 true
             }
             _ => false,
@@ -418,9 +425,9 @@ impl TimingMonitor {
             if let Some(t) = self.theorem.filter(|t| {
                 self.open_counted
                     && t.k == cur.k
-                    && t.component == Component::Period
                     && t.at_step >= cur.effect_step
-                    && sample_step < t.at_step
+                    && (cur.k.is_none()
+                        || (t.component == Component::Period && sample_step < t.at_step))
             }) {
                 self.theorem = Some(TheoremBreak {
                     k: Some(k),
@@ -484,10 +491,7 @@ mod tests {
         assert_eq!(m.open_deadline(), Some(139));
         assert!(m.check_open(139));
         let t = m.theorem_break().unwrap();
-        assert_eq!(
-            (t.k, t.component, t.at_step),
-            (None, Component::Period, 139)
-        );
+        assert_eq!((t.k, t.component, t.at_step), (None, Component::Delay, 139));
         m.on_effect(0, 0, 208);
         let t = m.theorem_break().unwrap();
         assert_eq!(
@@ -496,6 +500,16 @@ mod tests {
         );
         // Counted once, open.
         assert_eq!(m.counts().over_tau_star, 1);
+        // The first command sampled late (a realtime start, a bridge) is
+        // still the late u_0 of the theorem: its delay is named.
+        let mut m = samg1();
+        assert!(m.check_open(139));
+        m.on_effect(0, 500, 3500);
+        let t = m.theorem_break().unwrap();
+        assert_eq!(
+            (t.k, t.component, t.steps, t.at_step),
+            (Some(0), Component::Delay, 3000, 139)
+        );
         // A long period ended by an on-time command stays a period break.
         let mut m = samg1();
         m.on_effect(0, 0, 0);

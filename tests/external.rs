@@ -10,7 +10,7 @@ use std::time::Duration;
 use crate::util::*;
 
 fn bad_controller(fault: &str, at: u64) -> String {
-    let py = python_venv("py-iceoryx2", "iceoryx2==0.10.0", "iceoryx2");
+    let py = python_iceoryx2();
     let prog = root()
         .join("tests/python/bad_controller.py")
         .canonicalize()

@@ -10,11 +10,6 @@ use std::time::Duration;
 
 use crate::util::*;
 
-/// iceoryx2's Python bindings, the version of the Rust crate.
-fn python() -> PathBuf {
-    python_venv("py-iceoryx2", "iceoryx2==0.10.0", "iceoryx2")
-}
-
 fn example(name: &str) -> String {
     root()
         .join("examples/python")
@@ -31,7 +26,7 @@ fn the_python_structures_have_the_rust_layout() {
     use std::mem::{offset_of, size_of};
     use tauguard::transport::msg::IntervalReport;
     use tauguard::transport::{ControlCommand, PlantState};
-    let py = python();
+    let py = python_iceoryx2();
     let o = Command::new(&py)
         .current_dir(root().join("examples/python"))
         .args([
@@ -67,7 +62,7 @@ fn the_python_structures_have_the_rust_layout() {
 
 #[test]
 fn the_python_controller_in_lockstep_is_byte_identical_to_the_built_in_one() {
-    let py = python();
+    let py = python_iceoryx2();
     let _g = process_lock();
     let dir = fresh_dir("python-controller");
     let cmd = format!("{} {}", py.display(), example("bfa_controller.py"));
@@ -118,7 +113,7 @@ fn the_python_controller_in_lockstep_is_byte_identical_to_the_built_in_one() {
 
 /// dc-motor-python (1 s) with the Python driver as the plant side.
 fn python_plant(mode: &str) -> (serde_json::Value, PathBuf) {
-    let py = python();
+    let py = python_iceoryx2();
     let dir = fresh_dir(&format!("python-plant-{mode}"));
     let scn = scenario_variant(
         &dir,

@@ -547,3 +547,8 @@ pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
 pub fn python_hdrhistogram() -> PathBuf {
     python_venv("py-hdrhistogram", "hdrhistogram==0.10.8", "hdrh.log")
 }
+
+/// A Python with iceoryx2's own bindings, the version of the Rust crate.
+pub fn python_iceoryx2() -> PathBuf {
+    python_venv("py-iceoryx2", "iceoryx2==0.10.0", "iceoryx2")
+}

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use serde_json::json;
-use tauguard::engine::{run_in_process, Summary};
+use tauguard::engine::run_in_process;
 use tauguard::faults::{FaultRule, FaultsSection};
 use tauguard::Scenario;
 
@@ -21,21 +21,6 @@ const MAX_SCAN_STEPS: f64 = 10_000.0;
 
 /// The levels a sweep holds the state in.
 const LEVELS: [&str; 3] = ["div4", "div34", "barrier"];
-
-fn held(s: &Summary, level: &str) -> bool {
-    match level {
-        "div4" => {
-            s.first_entry_final_set.is_some()
-                && !s.left_final_set_after_entry
-                && s.left_barrier.is_none()
-                && !s.left_div34_after_entry
-        }
-        "div34" => {
-            s.first_entry_div34.is_some() && !s.left_div34_after_entry && s.left_barrier.is_none()
-        }
-        _ => s.left_barrier.is_none(),
-    }
-}
 
 /// Which levels hold with every period stretched, or every command
 /// delayed, by `s tau*`.
@@ -65,7 +50,8 @@ fn probe(base: &Scenario, axis: SweepAxis, s: f64) -> Result<[bool; 3]> {
             errors,
         })?;
     let r = run_in_process(&scn, |_| {});
-    Ok(LEVELS.map(|l| held(r.summary(), l)))
+    // In LEVELS' order: Div 4, Div 3 u Div 4, the barrier.
+    Ok(tauguard::map::kept(r.summary()))
 }
 
 /// The sweep's result for one level.

@@ -445,31 +445,53 @@ fn a_short_link_loss_engages_the_watchdog_and_the_run_resumes() {
     assert!(b["link"]["silences"].as_u64().unwrap_or(0) >= 1, "{b}");
 }
 
-/// Run `tauguard-bridge probe` from the controller's host against the
-/// plant's endpoint with configuration `config`; returns its report.
-fn probe(run: &Run, config: &std::path::Path, name: &str) -> serde_json::Value {
+/// A `tauguard-bridge probe` running from the controller's host against
+/// the plant's endpoint; [`Probe::report`] waits for it.
+struct Probe {
+    proc: Proc,
+    name: String,
+    out: std::path::PathBuf,
+    log: std::path::PathBuf,
+}
+
+/// Start a probe with configuration `config`; it tries for `seconds`.
+fn probe(run: &Run, config: &std::path::Path, name: &str, seconds: f64) -> Probe {
     let out = run.dir.join(format!("probe-{name}.json"));
+    let log = run.dir.join(format!("probe-{name}.log"));
     let mut c = run.hosts.controller.command(bridge_bin());
-    // Long enough for a QUIC handshake on a loaded VM.
-    c.args(["probe", "--run-id", &run.id, "--seconds", "3"])
-        .arg("--config")
-        .arg(config)
-        .arg("--connect")
-        .arg(endpoint(&run.hosts))
-        .arg("--report")
-        .arg(&out);
-    let mut p = Proc::spawn(
-        c,
-        &format!("probe {name}"),
-        &run.dir.join(format!("probe-{name}.log")),
-    );
-    let st = p.wait(Duration::from_secs(30));
-    assert!(
-        st.success(),
-        "probe {name}: {st}\n{}",
-        std::fs::read_to_string(run.dir.join(format!("probe-{name}.log"))).unwrap_or_default()
-    );
-    json(&out)
+    c.args([
+        "probe",
+        "--run-id",
+        &run.id,
+        "--seconds",
+        &seconds.to_string(),
+    ])
+    .arg("--config")
+    .arg(config)
+    .arg("--connect")
+    .arg(endpoint(&run.hosts))
+    .arg("--report")
+    .arg(&out);
+    Probe {
+        proc: Proc::spawn(c, &format!("probe {name}"), &log),
+        name: name.to_string(),
+        out,
+        log,
+    }
+}
+
+impl Probe {
+    /// Wait for the probe; its report.
+    fn report(mut self) -> serde_json::Value {
+        let st = self.proc.wait(Duration::from_secs(60));
+        assert!(
+            st.success(),
+            "probe {}: {st}\n{}",
+            self.name,
+            std::fs::read_to_string(&self.log).unwrap_or_default()
+        );
+        json(&self.out)
+    }
 }
 
 /// Nobody else drives the rig. During a run, from the controller's host:
@@ -483,7 +505,7 @@ fn probe(run: &Run, config: &std::path::Path, name: &str) -> serde_json::Value {
 fn a_peer_without_the_right_certificate_can_neither_publish_commands_nor_read_states() {
     let _lock = process_lock();
     let tmp = fresh_dir("certs-scn");
-    let mut spec = realtime_spec(&tmp, "duration = 8.0", &[]);
+    let mut spec = realtime_spec(&tmp, "duration = 15.0", &[]);
     spec.plant_clock_offset_s = 0;
     let mut run = start("certs", &spec);
     wait_bridging(&run, Duration::from_secs(30));
@@ -497,8 +519,12 @@ fn a_peer_without_the_right_certificate_can_neither_publish_commands_nor_read_st
         "rogue",
         "run",
     );
-    let rogue = probe(&run, &c.join("rogue.toml"), "rogue");
-    let insider = probe(&run, &c.join("controller.toml"), "insider");
+    // Both at once, each for 5 s (a QUIC handshake on a loaded VM takes a
+    // while), well inside the 15 s run: one after the other, the insider
+    // once came on only as the run was ending and saw no state.
+    let rogue = probe(&run, &c.join("rogue.toml"), "rogue", 5.0);
+    let insider = probe(&run, &c.join("controller.toml"), "insider", 5.0);
+    let (rogue, insider) = (rogue.report(), insider.report());
     let codes = run.wait(Duration::from_secs(60));
     all_zero(&run, codes);
 
@@ -565,7 +591,7 @@ fn a_named_peer_config_keeps_other_holders_of_the_run_s_ca_from_reading_states()
         "run",
         "run",
     );
-    let stranger = probe(&run, &c.join("stranger.toml"), "stranger");
+    let stranger = probe(&run, &c.join("stranger.toml"), "stranger", 3.0).report();
     let codes = run.wait(Duration::from_secs(60));
     all_zero(&run, codes);
     assert_eq!(

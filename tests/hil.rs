@@ -8,6 +8,7 @@ mod access;
 mod bench;
 mod cli;
 mod conformance;
+mod deadline;
 mod delay;
 mod driver;
 mod exit_codes;

@@ -6,6 +6,7 @@
 //! grid stays absolute. Records period, wake-up latency, staleness and
 //! compute time; rows go to a writer thread.
 
+use std::ops::ControlFlow;
 use std::time::Duration;
 
 use tauguard::exit::{secs, Failure};
@@ -17,10 +18,11 @@ use tauguard::records::writer::{Overflow, Recorder};
 use tauguard::report::ControllerSide;
 use tauguard::rows::TickRow;
 use tauguard::scenario::{Actuation, OverrunPolicy};
-use tauguard::shell::{self, io, ProcessArgs};
-use tauguard::timing::mono_ns;
+use tauguard::shell::{self, io, ProcessArgs, Shell};
+use tauguard::timing::rt::Certificate;
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
-use tauguard::transport::{msg, ControlCommand, WaitError};
+use tauguard::timing::{mono_ns, PinOutcome};
+use tauguard::transport::{msg, ControlCommand, ControllerLink, PlantState, WaitError};
 
 use crate::{Control, TransportFaults};
 use tauguard::control::Controller;
@@ -28,6 +30,13 @@ use tauguard::control::Controller;
 /// Ticks without a new plant state after which the state counts as stale:
 /// the controller then publishes nothing and checks the plant's liveness.
 const STALE_TICKS: u64 = 10;
+/// While the plant's state is not moving, look at its liveness at most
+/// this often (a look costs ~150 us).
+const PEER_CHECK_NS: u64 = 20_000_000;
+/// How long before step 0 the controller stops sleeping and rehearses.
+const REHEARSAL_NS: u64 = 2_000_000;
+/// A warm-up command every this often while rehearsing.
+const REHEARSAL_SEND_NS: u64 = 100_000;
 
 /// Run the realtime controller with the scenario's law.
 pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
@@ -35,10 +44,10 @@ pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
 }
 
 /// Run the realtime controller with `law`.
-pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Result<(), Failure> {
+pub fn run_with<C: Controller>(args: &ProcessArgs, law: Control<C>) -> Result<(), Failure> {
     let scn = &args.scenario;
     std::fs::create_dir_all(&args.out).map_err(io)?;
-    let mut rec = Recorder::<TickRow>::spawn(
+    let rec = Recorder::<TickRow>::spawn(
         &args.out.join("controller.csv"),
         1 << 16,
         scn.housekeeping_core(),
@@ -47,10 +56,20 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Resul
     .map_err(io)?;
     let (pin, certificate, _rt_guard) =
         shell::realtime_setup(scn.controller_core, &scn.controller_rt)?;
+    let (strategy, calibrated) = wait_strategy(scn);
+    let sh = shell::open_controller(args)?;
+    let mut t = Ticker::connect(args, sh, law, rec, strategy)?;
+    if t.rehearse().is_continue() {
+        while t.tick().is_continue() {}
+    }
+    t.finish(pin, certificate, calibrated)
+}
+
+/// The scenario's wait strategy; with a hybrid wait and no margin given,
+/// the margin is calibrated here, pinned and with the knobs in force, and
+/// before connecting (the plant's clock starts once both are connected).
+fn wait_strategy(scn: &tauguard::Scenario) -> (WaitStrategy, bool) {
     let tau_ns = (scn.tau * 1e9).round() as u64;
-    let h_ns = (scn.plant.h * 1e9).round() as u64;
-    // Calibrate the hybrid margin pinned and with the knobs in force, and
-    // before connecting: the plant's clock starts once both are connected.
     let (margin_ns, calibrated) = match (scn.wait, scn.hybrid_margin_ns) {
         (WaitKind::Hybrid, None) => (
             wait::calibrate_margin(tau_ns.min(500_000), 100).min(tau_ns / 2),
@@ -63,163 +82,332 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Resul
         kind: scn.wait,
         margin_ns,
     };
+    (strategy, calibrated)
+}
 
-    let mut sh = shell::open_controller(args)?;
-    let stop = sh.stop.clone();
-    // The plant's first message carries t0, the CLOCK_MONOTONIC of step 0.
-    let first = sh
-        .link
-        .recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
-    let latched = matches!(scn.actuation, Actuation::Deadline { .. });
-    let mut faults = TransportFaults::new(scn);
-    let mut samples_missed = 0u64;
-    let mut last_answered: Option<u64> = None;
-    let t0 = first.t0_ns;
-    let end_ns = t0 + (scn.duration * 1e9).round() as u64;
-    // Sample indices of the run: deadlines t0 + k tau before the end.
-    let k_end = (end_ns - t0).div_ceil(tau_ns);
-    let silence_ns = (args.peer_timeout * 1e9) as u64;
-    let tag = tauguard::transport::msg::run_tag(&args.run_id);
-    let mut mon = TickMonitor::new(tau_ns);
-    let mut latest = first;
-    let mut k = 0u64;
-    let mut completed = false;
-    let mut last_step = u64::MAX;
-    let mut stale_ticks = 0u64;
-    let mut stale_skipped = 0u64;
-    let mut next_peer_check = 0u64;
-    let mut end = End::Completed;
-    loop {
-        let deadline = t0 + k * tau_ns;
-        if deadline >= end_ns {
-            break;
-        }
-        if stop.requested() {
-            end = End::interrupted(&stop, false, k.checked_sub(1), 0);
-            break;
-        }
-        // An injected stretch delays this one wake-up.
-        let stretch = faults.plan().at(k).stretch_steps * h_ns;
-        let wake = strategy.wait_until(deadline + stretch);
-        let mut fresh = false;
-        // The sample index this tick answers: the tick's own, or with
-        // deadline actuation the plant's latched sample.
-        let mut answer = k;
-        if latched {
-            // Deadline actuation: the plant latches sample k m at about this
-            // instant. Wait for a sample newer than the last one answered,
-            // up to the next deadline; the plant's index is the one that
-            // counts (a plant behind wall time latches older indices).
-            match sh.link.poll_until(deadline + tau_ns, |s| {
-                last_answered.is_none_or(|a| s.seq > a) || s.flags & msg::STATE_FINAL != 0
-            }) {
-                Ok(Some(s)) => {
-                    if s.flags & msg::STATE_FINAL != 0 {
-                        completed = s.flags & msg::STATE_STOP == 0;
-                        if !completed {
-                            end = End::interrupted(&stop, true, last_answered, 0);
-                        }
-                        break;
-                    }
-                    if let Some(a) = last_answered {
-                        samples_missed += s.seq - a - 1;
-                    }
-                    latest = s;
-                    fresh = true;
-                    answer = s.seq;
+/// The warm-up command (see [`msg::CMD_WARMUP`]).
+fn warm_up() -> ControlCommand {
+    ControlCommand {
+        flags: msg::CMD_WARMUP,
+        k: msg::NO_COMMAND,
+        u: f64::NAN,
+        run_tag: 0,
+        ..ControlCommand::new()
+    }
+}
+
+/// What a latched tick found: the sample to answer, the plant's end of
+/// run, or nothing this period.
+enum Latched {
+    Sample(PlantState),
+    Final(PlantState),
+    Missed,
+}
+
+/// The realtime controller between ticks: the link, the law, the clock
+/// grid and what the loop carries from one tick to the next.
+struct Ticker<'a, C: Controller> {
+    args: &'a ProcessArgs,
+    sh: Shell<ControllerLink>,
+    law: Control<C>,
+    rec: Recorder<TickRow>,
+    mon: TickMonitor,
+    faults: TransportFaults,
+    strategy: WaitStrategy,
+    /// CLOCK_MONOTONIC of plant step 0, from the plant's first message.
+    t0: u64,
+    tau_ns: u64,
+    h_ns: u64,
+    end_ns: u64,
+    /// Sample indices of the run: deadlines `t0 + k tau` before the end.
+    k_end: u64,
+    silence_ns: u64,
+    /// How long a latched tick waits for its own sample (see `take_latched`).
+    grace_ns: u64,
+    latched: bool,
+    tag: u64,
+    k: u64,
+    latest: PlantState,
+    last_answered: Option<u64>,
+    last_step: u64,
+    stale_ticks: u64,
+    stale_skipped: u64,
+    samples_missed: u64,
+    next_peer_check: u64,
+    completed: bool,
+    end: End,
+}
+
+impl<'a, C: Controller> Ticker<'a, C> {
+    /// Wait for the plant's first message, which carries `t0`.
+    fn connect(
+        args: &'a ProcessArgs,
+        mut sh: Shell<ControllerLink>,
+        law: Control<C>,
+        rec: Recorder<TickRow>,
+        strategy: WaitStrategy,
+    ) -> Result<Self, Failure> {
+        let scn = &args.scenario;
+        let first = sh
+            .link
+            .recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
+        // Before step 0, so that the plant maps this side's segment now.
+        sh.link.send(warm_up())?;
+        let tau_ns = (scn.tau * 1e9).round() as u64;
+        let h_ns = (scn.plant.h * 1e9).round() as u64;
+        let t0 = first.t0_ns;
+        let end_ns = t0 + (scn.duration * 1e9).round() as u64;
+        Ok(Ticker {
+            args,
+            sh,
+            law,
+            rec,
+            mon: TickMonitor::new(tau_ns),
+            faults: TransportFaults::new(scn),
+            strategy,
+            t0,
+            tau_ns,
+            h_ns,
+            end_ns,
+            k_end: (end_ns - t0).div_ceil(tau_ns),
+            silence_ns: (args.peer_timeout * 1e9) as u64,
+            grace_ns: (scn.actuation.offset_steps() * h_ns / 2).min(tau_ns / 2),
+            latched: matches!(scn.actuation, Actuation::Deadline { .. }),
+            tag: msg::run_tag(&args.run_id),
+            k: 0,
+            latest: first,
+            last_answered: None,
+            last_step: u64::MAX,
+            stale_ticks: 0,
+            stale_skipped: 0,
+            samples_missed: 0,
+            next_peer_check: 0,
+            completed: false,
+            end: End::Completed,
+        })
+    }
+
+    /// The last [`REHEARSAL_NS`] before step 0: spin through the tick's
+    /// receive and publish paths (a poll, and a warm-up command every
+    /// [`REHEARSAL_SEND_NS`]) instead of sleeping, so that sample 0 meets
+    /// warm caches. Measured here: after sleeping up to step 0 (the vCPU
+    /// idle), the first tick took 16-19 us to receive sample 0, 3 us to
+    /// compute and 15-18 us to publish (1-2 us each afterwards), which put
+    /// `u_0` past samg1-rt's 20 us offset. `Break`: the plant ended first.
+    fn rehearse(&mut self) -> ControlFlow<()> {
+        self.strategy
+            .wait_until(self.t0.saturating_sub(REHEARSAL_NS));
+        let mut next_send = 0;
+        loop {
+            let now = mono_ns();
+            if now + REHEARSAL_SEND_NS >= self.t0 {
+                return ControlFlow::Continue(());
+            }
+            match self.sh.link.try_recv() {
+                // Before step 0 the plant sends nothing but its end.
+                Ok(Some(s)) if s.flags & msg::STATE_FINAL != 0 => {
+                    let e = End::interrupted(&self.sh.stop, true, None, 0);
+                    return self.stop_with(e);
                 }
-                Ok(None) => {
-                    // No new sample this period: nothing to answer.
-                    rec.push(mon.on_missed(k, deadline));
-                    k += 1;
-                    if sh.stop.requested() {
-                        end = End::interrupted(&stop, false, last_answered, 0);
-                        break;
-                    }
-                    if wake >= next_peer_check {
-                        next_peer_check = wake + 20_000_000;
-                        if let Err(e) = sh.link.check_peer() {
-                            end = End::Failed(e.into());
-                            break;
-                        }
-                    }
-                    if wake.saturating_sub(t0 + latest.step * h_ns) > silence_ns {
-                        end = End::Failed(
-                            WaitError::Timeout(Duration::from_nanos(silence_ns)).into(),
-                        );
-                        break;
-                    }
-                    continue;
-                }
-                Err(e) => {
-                    end = End::Failed(e.into());
-                    break;
+                Ok(_) => {}
+                Err(e) => return self.stop_with(End::Failed(e.into())),
+            }
+            if now >= next_send {
+                next_send = now + REHEARSAL_SEND_NS;
+                if let Err(e) = self.sh.link.send(warm_up()) {
+                    return self.stop_with(End::Failed(e.into()));
                 }
             }
         }
+    }
+
+    /// Stop the loop with `end`.
+    fn stop_with(&mut self, end: End) -> ControlFlow<()> {
+        self.end = end;
+        ControlFlow::Break(())
+    }
+
+    /// One tick: wake at the deadline, take the sample, answer it.
+    fn tick(&mut self) -> ControlFlow<()> {
+        let deadline = self.t0 + self.k * self.tau_ns;
+        if deadline >= self.end_ns {
+            return ControlFlow::Break(());
+        }
+        if self.sh.stop.requested() {
+            let e = End::interrupted(&self.sh.stop, false, self.k.checked_sub(1), 0);
+            return self.stop_with(e);
+        }
+        // An injected stretch delays this one wake-up.
+        let stretch = self.faults.plan().at(self.k).stretch_steps * self.h_ns;
+        let wake = self.strategy.wait_until(deadline + stretch);
+        let mut fresh = false;
+        // The sample index this tick answers: the tick's own, or with
+        // deadline actuation the plant's latched sample.
+        let mut answer = self.k;
+        if self.latched {
+            match self.take_latched(deadline) {
+                Ok(Latched::Sample(s)) => {
+                    if let Some(a) = self.last_answered {
+                        self.samples_missed += s.seq - a - 1;
+                    }
+                    self.latest = s;
+                    fresh = true;
+                    answer = s.seq;
+                }
+                Ok(Latched::Final(s)) => {
+                    self.completed = s.flags & msg::STATE_STOP == 0;
+                    if !self.completed {
+                        let e = End::interrupted(&self.sh.stop, true, self.last_answered, 0);
+                        return self.stop_with(e);
+                    }
+                    return ControlFlow::Break(());
+                }
+                Ok(Latched::Missed) => return self.on_missed(deadline, wake),
+                Err(e) => return self.stop_with(End::Failed(e.into())),
+            }
+        }
+        fresh |= self.drain()?;
+        if self.latched {
+            // A newer sample may have come while this one was read.
+            answer = self.latest.seq;
+        }
+        if !fresh || self.latest.step == self.last_step {
+            self.mon.no_new_state += 1;
+            self.stale_ticks += 1;
+        } else {
+            self.stale_ticks = 0;
+        }
+        self.last_step = self.latest.step;
+        if self.stale_ticks >= STALE_TICKS {
+            // The plant's state is stale: publish nothing on it, and find out
+            // whether the plant is gone (the plant holds its safe command
+            // meanwhile, by its watchdog).
+            self.stale_skipped += 1;
+            self.peer_alive(wake)?;
+            self.rec.push(self.mon.on_missed(self.k, deadline));
+            self.k += 1;
+            return ControlFlow::Continue(());
+        }
+        self.answer(answer, deadline, wake)?;
+        self.advance(deadline);
+        ControlFlow::Continue(())
+    }
+
+    /// Deadline actuation: the plant latches sample `k` at this tick's
+    /// deadline and publishes it one plant step later. Take the tick's own
+    /// sample (index >= k), waiting up to half the actuation offset for it:
+    /// a sample of an earlier tick that came after its own window is
+    /// superseded by this one, and answering it would put the loop one
+    /// period behind for good (every later command a period late; measured:
+    /// 16% of samg1-rt's commands, from a start transient on). Without the
+    /// tick's own sample by then, answer the newest unanswered one (a plant
+    /// behind wall time latches older indices); without any, wait for one
+    /// up to the next deadline. The plant's index is the one that counts.
+    fn take_latched(
+        &mut self,
+        deadline: u64,
+    ) -> Result<Latched, tauguard::transport::ChannelError> {
+        let k = self.k;
+        let last = self.last_answered;
+        let unanswered = move |s: &PlantState| last.is_none_or(|a| s.seq > a);
+        let is_final = |s: &PlantState| s.flags & msg::STATE_FINAL != 0;
+        let mut newest = None;
+        let own = self.sh.link.poll_until(deadline + self.grace_ns, |s| {
+            if s.flags & msg::STATE_WARMUP != 0 {
+                return false;
+            }
+            if is_final(s) || s.seq >= k {
+                return true;
+            }
+            if unanswered(s) {
+                newest = Some(*s);
+            }
+            false
+        })?;
+        let got = match own.or(newest) {
+            Some(s) => Some(s),
+            None => self.sh.link.poll_until(deadline + self.tau_ns, |s| {
+                s.flags & msg::STATE_WARMUP == 0 && (unanswered(s) || is_final(s))
+            })?,
+        };
+        Ok(match got {
+            Some(s) if is_final(&s) => Latched::Final(s),
+            Some(s) => Latched::Sample(s),
+            None => Latched::Missed,
+        })
+    }
+
+    /// No new sample this period: nothing to answer; is the plant alive?
+    fn on_missed(&mut self, deadline: u64, wake: u64) -> ControlFlow<()> {
+        self.rec.push(self.mon.on_missed(self.k, deadline));
+        self.k += 1;
+        if self.sh.stop.requested() {
+            let e = End::interrupted(&self.sh.stop, false, self.last_answered, 0);
+            return self.stop_with(e);
+        }
+        self.peer_alive(wake)
+    }
+
+    /// Look at the plant's liveness (at most every [`PEER_CHECK_NS`]) and
+    /// how long its state has not moved: a dead or silent plant ends the run.
+    fn peer_alive(&mut self, wake: u64) -> ControlFlow<()> {
+        if wake >= self.next_peer_check {
+            self.next_peer_check = wake + PEER_CHECK_NS;
+            if let Err(e) = self.sh.link.check_peer() {
+                return self.stop_with(End::Failed(e.into()));
+            }
+        }
+        let state_time = self.t0 + self.latest.step * self.h_ns;
+        if wake.saturating_sub(state_time) > self.silence_ns {
+            let e = WaitError::Timeout(Duration::from_nanos(self.silence_ns));
+            return self.stop_with(End::Failed(e.into()));
+        }
+        ControlFlow::Continue(())
+    }
+
+    /// Read every state that came; `Break` at the plant's end of run.
+    /// `Continue(true)` when there was at least one.
+    fn drain(&mut self) -> ControlFlow<(), bool> {
+        let mut fresh = false;
         loop {
-            match sh.link.try_recv() {
+            match self.sh.link.try_recv() {
+                Ok(Some(s)) if s.flags & msg::STATE_WARMUP != 0 => {}
                 Ok(Some(s)) => {
                     if s.flags & msg::STATE_FINAL != 0 {
                         if s.flags & msg::STATE_STOP != 0 {
-                            end = End::interrupted(&stop, true, k.checked_sub(1), 0);
+                            self.end =
+                                End::interrupted(&self.sh.stop, true, self.k.checked_sub(1), 0);
                         } else {
-                            completed = true;
+                            self.completed = true;
                         }
                     }
-                    latest = s;
+                    self.latest = s;
                     fresh = true;
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    end = End::Failed(e.into());
-                    break;
+                    self.end = End::Failed(e.into());
+                    return ControlFlow::Break(());
                 }
             }
         }
-        if completed || !matches!(end, End::Completed) {
-            break;
+        if self.completed || !matches!(self.end, End::Completed) {
+            return ControlFlow::Break(());
         }
-        if latched {
-            // A newer sample may have come while this one was read.
-            answer = latest.seq;
+        ControlFlow::Continue(fresh)
+    }
+
+    /// Compute `u` for sample `answer` from the latest state and publish it.
+    fn answer(&mut self, answer: u64, deadline: u64, wake: u64) -> ControlFlow<()> {
+        let latest = self.latest;
+        let u = self.law.compute(answer, &latest);
+        let c = ControlCommand::answering(answer, u, &latest, wake, mono_ns(), self.tag);
+        if let Err(e) = self.faults.send(&mut self.sh.link, c) {
+            return self.stop_with(End::Failed(e.into()));
         }
-        if !fresh || latest.step == last_step {
-            mon.no_new_state += 1;
-            stale_ticks += 1;
-        } else {
-            stale_ticks = 0;
-        }
-        last_step = latest.step;
-        let state_time = t0 + latest.step * h_ns;
-        if stale_ticks >= STALE_TICKS {
-            // The plant's state is stale: publish nothing on it, and find out
-            // whether the plant is gone (the plant holds its safe command
-            // meanwhile, by its watchdog).
-            stale_skipped += 1;
-            if wake >= next_peer_check {
-                next_peer_check = wake + 20_000_000;
-                if let Err(e) = sh.link.check_peer() {
-                    end = End::Failed(e.into());
-                    break;
-                }
-            }
-            if wake.saturating_sub(state_time) > silence_ns {
-                end = End::Failed(WaitError::Timeout(Duration::from_nanos(silence_ns)).into());
-                break;
-            }
-            rec.push(mon.on_missed(k, deadline));
-            k += 1;
-            continue;
-        }
-        let u = law.compute(answer, &latest);
-        let c = ControlCommand::answering(answer, u, &latest, wake, mono_ns(), tag);
-        if let Err(e) = faults.send(&mut sh.link, c) {
-            end = End::Failed(e.into());
-            break;
-        }
-        last_answered = Some(answer);
-        rec.push(mon.on_sent(
+        self.last_answered = Some(answer);
+        let state_time = self.t0 + latest.step * self.h_ns;
+        self.rec.push(self.mon.on_sent(
             answer,
             deadline,
             wake,
@@ -229,74 +417,89 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Resul
             latest.sigma,
             u,
         ));
+        ControlFlow::Continue(())
+    }
 
+    /// The next tick; after an overrun, by the scenario's policy.
+    fn advance(&mut self, deadline: u64) {
         let now = mono_ns();
-        let next = deadline + tau_ns;
-        if now >= next {
-            mon.overruns += 1;
-            match scn.overrun {
-                OverrunPolicy::Catchup => k += 1,
-                OverrunPolicy::Skip => {
-                    // The next deadline still ahead; the ones in between are missed.
-                    let ahead = (now - t0) / tau_ns + 1;
-                    for m in k + 1..ahead.min(k_end) {
-                        rec.push(mon.on_missed(m, t0 + m * tau_ns));
-                    }
-                    k = ahead;
+        let next = deadline + self.tau_ns;
+        if now < next {
+            self.k += 1;
+            return;
+        }
+        self.mon.overruns += 1;
+        match self.args.scenario.overrun {
+            OverrunPolicy::Catchup => self.k += 1,
+            OverrunPolicy::Skip => {
+                // The next deadline still ahead; the ones in between are missed.
+                let ahead = (now - self.t0) / self.tau_ns + 1;
+                for m in self.k + 1..ahead.min(self.k_end) {
+                    self.rec
+                        .push(self.mon.on_missed(m, self.t0 + m * self.tau_ns));
                 }
+                self.k = ahead;
             }
-        } else {
-            k += 1;
         }
     }
-    if end.is_completed() && !completed {
-        // Wait for the plant's end of run (it integrates up to the duration).
-        let r = sh.link.recv_until(
-            Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
-            |s| s.flags & msg::STATE_FINAL != 0,
-        );
-        completed = r.is_ok();
-    }
-    sh.say_final(&end, k);
 
-    let recorder = rec.finish().map_err(io)?;
-    let wall = Duration::from_nanos(mono_ns().saturating_sub(t0));
-    histo::write_interval_log(
-        &args.out.join("controller.hlog"),
-        std::time::SystemTime::now() - wall,
-        wall,
-        &[
-            ("period_ns", &mon.period_ns),
-            ("period_error_ns", &mon.period_error_ns),
-            ("wake_latency_ns", &mon.wake_latency_ns),
-            ("staleness_ns", &mon.staleness_ns),
-            ("compute_ns", &mon.compute_ns),
-        ],
-    )
-    .map_err(io)?;
-    let report = ControllerSide {
-        samples: mon.sent,
-        completed,
-        ending: Some(end.ending()),
-        non_finite_states: law.non_finite_states,
-        monitor: Some(mon.tables()),
-        wait: Some(strategy),
-        margin_calibrated: calibrated,
-        overrun: Some(scn.overrun),
-        stale_skipped,
-        samples_missed,
-        recorder: Some(recorder),
-        certificate: Some(certificate),
-        pin,
-        pid: std::process::id(),
-        ..ControllerSide::default()
-    };
-    write_json(&args.out.join("controller.json"), &report).map_err(io)?;
-    match end {
-        End::Completed if !completed => Err(Failure::new(
-            tauguard::exit::PEER_LOST,
-            "the plant never sent its end-of-run message",
-        )),
-        other => other.into_result(),
+    /// Wait for the plant's end of run, say ours, write the records.
+    fn finish(
+        mut self,
+        pin: Option<PinOutcome>,
+        certificate: Certificate,
+        calibrated: bool,
+    ) -> Result<(), Failure> {
+        let args = self.args;
+        if self.end.is_completed() && !self.completed {
+            // Wait for the plant's end of run (it integrates up to the duration).
+            let r = self.sh.link.recv_until(
+                Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
+                |s| s.flags & msg::STATE_FINAL != 0,
+            );
+            self.completed = r.is_ok();
+        }
+        self.sh.say_final(&self.end, self.k);
+        let recorder = self.rec.finish().map_err(io)?;
+        let mon = &self.mon;
+        let wall = Duration::from_nanos(mono_ns().saturating_sub(self.t0));
+        histo::write_interval_log(
+            &args.out.join("controller.hlog"),
+            std::time::SystemTime::now() - wall,
+            wall,
+            &[
+                ("period_ns", &mon.period_ns),
+                ("period_error_ns", &mon.period_error_ns),
+                ("wake_latency_ns", &mon.wake_latency_ns),
+                ("staleness_ns", &mon.staleness_ns),
+                ("compute_ns", &mon.compute_ns),
+            ],
+        )
+        .map_err(io)?;
+        let report = ControllerSide {
+            samples: mon.sent,
+            completed: self.completed,
+            ending: Some(self.end.ending()),
+            non_finite_states: self.law.non_finite_states,
+            monitor: Some(mon.tables()),
+            wait: Some(self.strategy),
+            margin_calibrated: calibrated,
+            overrun: Some(args.scenario.overrun),
+            stale_skipped: self.stale_skipped,
+            samples_missed: self.samples_missed,
+            recorder: Some(recorder),
+            certificate: Some(certificate),
+            pin,
+            pid: std::process::id(),
+            ..ControllerSide::default()
+        };
+        write_json(&args.out.join("controller.json"), &report).map_err(io)?;
+        match self.end {
+            End::Completed if !self.completed => Err(Failure::new(
+                tauguard::exit::PEER_LOST,
+                "the plant never sent its end-of-run message",
+            )),
+            other => other.into_result(),
+        }
     }
 }

@@ -10,6 +10,14 @@ pub struct NsHistogram {
     h: Histogram<u64>,
 }
 
+/// The values a histogram holds without growing: 1000 s. A histogram that
+/// grows allocates, and under `mlockall` the kernel then faults in and
+/// locks the new pages inside the loop: measured here, the auto-resized
+/// histograms' first records in a realtime run (`brk` at steps 80-800)
+/// stalled the plant and the controller by up to 0.5 ms right after step
+/// 0. About 250 KiB each, allocated once.
+pub const PREALLOCATED_NS: u64 = 1_000_000_000_000;
+
 impl Default for NsHistogram {
     fn default() -> Self {
         Self::new()
@@ -17,9 +25,12 @@ impl Default for NsHistogram {
 }
 
 impl NsHistogram {
-    /// An empty histogram (1 ns .. auto-resized, 3 significant digits).
+    /// An empty histogram, 3 significant digits, its counts allocated up to
+    /// [`PREALLOCATED_NS`] (auto-resized above).
     pub fn new() -> Self {
-        let h = Histogram::new(3).expect("3 significant digits is a valid precision");
+        let mut h = Histogram::new_with_bounds(1, PREALLOCATED_NS, 3)
+            .expect("1 ns .. PREALLOCATED_NS at 3 digits are valid bounds");
+        h.auto(true);
         NsHistogram { h }
     }
 
@@ -28,6 +39,29 @@ impl NsHistogram {
     pub fn record(&mut self, ns: u64) {
         // Auto-resizing histograms accept every u64 below 2^63; clamp above.
         let _ = self.h.record(ns.min(i64::MAX as u64));
+    }
+
+    /// Forget every value, keeping the allocation.
+    pub fn reset(&mut self) {
+        self.h.reset();
+    }
+
+    /// HdrHistogram's V2 encoding (uncompressed: cheap to make).
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        use hdrhistogram::serialization::Serializer;
+        let _ = hdrhistogram::serialization::V2Serializer::new().serialize(&self.h, &mut out);
+        out
+    }
+
+    /// A histogram from its [`NsHistogram::encode`]d bytes.
+    pub fn decode(bytes: &[u8]) -> Option<NsHistogram> {
+        let h: Histogram<u64> = hdrhistogram::serialization::Deserializer::new()
+            .deserialize(&mut &bytes[..])
+            .ok()?;
+        let mut n = NsHistogram::new();
+        n.h.add(&h).ok()?;
+        Some(n)
     }
 
     /// The underlying histogram.

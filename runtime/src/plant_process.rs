@@ -104,6 +104,7 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
                 costs: RealtimeCosts::default(),
                 seq: 0,
                 run_tag: crate::transport::msg::run_tag(&args.run_id),
+                rehearsing: false,
             };
             let end = rt.run(&mut lp);
             let h_ns = (scn.plant.h * 1e9).round() as u64;

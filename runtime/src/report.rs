@@ -625,6 +625,9 @@ pub struct CostTables {
     pub command_step_cost_ns: crate::histo::Percentiles,
     /// One publication, ns.
     pub publish_cost_ns: crate::histo::Percentiles,
+    /// The controller's warm-up command came (see `msg::CMD_WARMUP`).
+    #[serde(default)]
+    pub warmed_up: bool,
 }
 
 /// What the plant process adds to its report: its costs, its real-time

@@ -32,6 +32,15 @@ use crate::transport::{self, msg, PlantLink, PlantState};
 /// Delay between the handshake and plant step 0, so the controller can
 /// read the start time and sleep until it.
 pub const START_DELAY_NS: u64 = 50_000_000;
+/// How often the plant looks for the controller's warm-up before it
+/// rehearses.
+const WARM_UP_POLL_NS: u64 = 100_000;
+/// How long before step 0 the plant rehearses its publication.
+const REHEARSAL_NS: u64 = 2_000_000;
+/// A rehearsal publication every this often; the last one comes at least
+/// two of these before step 0, so none is left for the controller's
+/// first tick (it stops draining one of these before step 0).
+const REHEARSAL_PUBLISH_NS: u64 = 100_000;
 /// While catching up, publish the state every this many steps.
 const CATCH_UP_PUBLISH: u64 = 32;
 /// Measure the cost of one publication every this many steps.
@@ -56,6 +65,8 @@ pub struct RealtimeCosts {
     pub t0_ns: u64,
     /// Publications.
     pub published: u64,
+    /// The controller's warm-up command came before step 0.
+    pub warmed_up: bool,
 }
 
 impl RealtimeCosts {
@@ -71,6 +82,7 @@ impl RealtimeCosts {
             ),
             command_step_cost_ns: self.command_step_cost_ns.percentiles(),
             publish_cost_ns: self.publish_cost_ns.percentiles(),
+            warmed_up: self.warmed_up,
         }
     }
 }
@@ -91,6 +103,8 @@ pub struct Realtime<'a, K: Clock> {
     pub seq: u64,
     /// The run's tag: commands carrying another are refused.
     pub run_tag: u64,
+    /// Before step 0: publications are rehearsals.
+    pub rehearsing: bool,
 }
 
 impl<K: Clock> Realtime<'_, K> {
@@ -106,6 +120,9 @@ impl<K: Clock> Realtime<'_, K> {
         let mut m = PlantState::new();
         if lp.safe() {
             m.flags |= msg::STATE_SAFE;
+        }
+        if self.rehearsing {
+            m.flags |= msg::STATE_WARMUP;
         }
         if sample {
             m.flags |= msg::STATE_SAMPLE;
@@ -128,6 +145,52 @@ impl<K: Clock> Realtime<'_, K> {
         self.link.send(m).map_err(|e| End::Failed(e.into()))
     }
 
+    /// Until shortly before step 0 at `t0`: take the controller's warm-up
+    /// commands (see [`msg::CMD_WARMUP`]), and in the last
+    /// [`REHEARSAL_NS`] publish the t0 message again every
+    /// [`REHEARSAL_PUBLISH_NS`] as a rehearsal ([`msg::STATE_WARMUP`]).
+    /// Measured here: with the publish path cold, sample 0 reached the
+    /// controller 20 us after step 0 (1-2 us afterwards). A controller that
+    /// stops before the start is heard too; one that sends no warm-up
+    /// costs nothing.
+    fn warm_up<D: Device, R: Records>(
+        &mut self,
+        lp: &mut PlantLoop<'_, D, R>,
+        t0: u64,
+    ) -> Result<(), End> {
+        let until = t0.saturating_sub(REHEARSAL_PUBLISH_NS * 2);
+        let rehearse_from = t0.saturating_sub(REHEARSAL_NS);
+        let mut next_publish = rehearse_from;
+        loop {
+            let now = self.clock.now_ns();
+            if now >= until {
+                return Ok(());
+            }
+            match self.link.try_recv() {
+                Ok(Some(c)) if c.flags & msg::CMD_WARMUP != 0 => self.costs.warmed_up = true,
+                Ok(Some(c)) if c.flags & msg::CMD_FINAL != 0 => {
+                    self.costs.controller_done = true;
+                    if c.flags & msg::CMD_STOP != 0 {
+                        return Err(End::interrupted(&self.stop, true, None, lp.n()));
+                    }
+                }
+                Ok(Some(_)) => lp.counters.foreign_commands += 1,
+                Ok(None) if now < rehearse_from => {
+                    self.clock.wait_until(now + WARM_UP_POLL_NS);
+                }
+                Ok(None) => {}
+                Err(e) => return Err(End::Failed(e.into())),
+            }
+            if now >= next_publish {
+                next_publish = now + REHEARSAL_PUBLISH_NS;
+                self.rehearsing = true;
+                let r = self.publish(lp, 0, 0, false, now);
+                self.rehearsing = false;
+                r?;
+            }
+        }
+    }
+
     /// Take the commands that arrived; returns whether one did.
     fn receive<D: Device, R: Records>(
         &mut self,
@@ -148,6 +211,10 @@ impl<K: Clock> Realtime<'_, K> {
                 if c.flags & msg::CMD_STOP != 0 {
                     return Err(End::interrupted(&self.stop, true, lp.command().1, n));
                 }
+                continue;
+            }
+            if c.flags & msg::CMD_WARMUP != 0 {
+                self.costs.warmed_up = true;
                 continue;
             }
             if c.run_tag != self.run_tag {
@@ -207,6 +274,9 @@ impl<K: Clock> Realtime<'_, K> {
             return e;
         }
         self.seq = 1;
+        if let Err(e) = self.warm_up(lp, t0) {
+            return e;
+        }
         self.clock.wait_until(t0);
         let mut last_k = None;
         let mut last_cmd_ns = t0;

@@ -4,6 +4,7 @@
 //! threads (the plant processes).
 
 pub mod files;
+pub mod intervals;
 pub mod writer;
 
 use std::io;
@@ -17,6 +18,7 @@ use crate::rows::{
 use writer::{Overflow, Recorder, RecorderStats};
 
 pub use files::{default_run_dir, write_atomic, write_json, CsvStream};
+pub use intervals::{Intervals, INTERVAL_SECONDS};
 
 /// A sink for the rows of one run.
 pub trait Records {
@@ -129,6 +131,8 @@ pub struct FileRecords {
     trajectory: Recorder<TrajectoryRow>,
     faults: Option<Recorder<FaultRow>>,
     intervals: Option<Intervals>,
+    /// The writers' core.
+    core: Option<usize>,
 }
 
 /// The tags of the timing histograms, as `TimingHistograms::named` names
@@ -141,87 +145,6 @@ pub const TIMING_TAGS: [&str; 6] = [
     "age_ns",
     "transport_ns",
 ];
-
-/// Interval histograms of the commands' timing: one set per second of the
-/// run, recorded from every row handed to `timing.csv` (before its queue,
-/// so a row the queue dropped is still counted), with the values and the
-/// conditions of the run's whole-run histograms, so the intervals of a tag
-/// add up to them.
-pub struct Intervals {
-    h: f64,
-    steps_per_interval: u64,
-    realtime: bool,
-    index: u64,
-    current: [NsHistogram; 6],
-    done: Vec<(u64, [NsHistogram; 6])>,
-}
-
-/// One second per interval.
-pub const INTERVAL_SECONDS: f64 = 1.0;
-
-impl Intervals {
-    /// Intervals of a run of plant step `h`, expected to last `seconds`.
-    pub fn new(h: f64, seconds: f64, realtime: bool) -> Self {
-        Intervals {
-            h,
-            steps_per_interval: ((INTERVAL_SECONDS / h).round() as u64).max(1),
-            realtime,
-            index: 0,
-            current: Default::default(),
-            // Room for every interval of the run: no reallocation in the loop.
-            done: Vec::with_capacity((seconds / INTERVAL_SECONDS).ceil().min(1e6) as usize + 2),
-        }
-    }
-
-    fn record(&mut self, r: &TimingRow) {
-        use crate::rows::Status;
-        if !matches!(r.status, Status::Applied | Status::Final) {
-            return;
-        }
-        let end = r.effect_step + r.hold_steps;
-        let index = end / self.steps_per_interval;
-        if index > self.index {
-            let full = std::mem::take(&mut self.current);
-            if full.iter().any(|h| !h.is_empty()) {
-                self.done.push((self.index, full));
-            }
-            self.index = index;
-        }
-        let ns = |steps: u64| (steps as f64 * self.h * 1e9).round() as u64;
-        let c = &mut self.current;
-        c[0].record(r.hold_ns);
-        if r.hold_wall_ns > 0 {
-            c[1].record(r.hold_wall_ns);
-        }
-        c[2].record(ns(r.actuation_steps));
-        if r.status == Status::Applied {
-            c[3].record(ns(r.period_steps));
-        }
-        c[4].record(ns(r.age_steps));
-        if self.realtime {
-            c[5].record(r.transport_ns);
-        }
-    }
-
-    /// Every non-empty interval: `(tag, start s, length s, histogram)`, in
-    /// time order, the tags of one interval in [`TIMING_TAGS`] order.
-    pub fn take(&mut self) -> Vec<(&'static str, f64, f64, NsHistogram)> {
-        let last = std::mem::take(&mut self.current);
-        if last.iter().any(|h| !h.is_empty()) {
-            self.done.push((self.index, last));
-        }
-        let len = self.steps_per_interval as f64 * self.h;
-        let mut out = Vec::new();
-        for (i, set) in std::mem::take(&mut self.done) {
-            for (tag, h) in TIMING_TAGS.iter().zip(set) {
-                if !h.is_empty() {
-                    out.push((*tag, i as f64 * len, len, h));
-                }
-            }
-        }
-        out
-    }
-}
 
 /// What each file's writer did, by file name.
 pub type WriterStats = Vec<(String, RecorderStats)>;
@@ -254,11 +177,14 @@ impl FileRecords {
                 None
             },
             intervals: None,
+            core,
         })
     }
 
-    /// Keep interval histograms of the timing rows ([`Intervals`]).
-    pub fn with_intervals(mut self, intervals: Intervals) -> Self {
+    /// Keep interval histograms of the timing rows ([`Intervals`]); in
+    /// realtime their archiver runs on the writers' core.
+    pub fn with_intervals(mut self, mut intervals: Intervals) -> Self {
+        intervals.start_archiver(self.core);
         self.intervals = Some(intervals);
         self
     }

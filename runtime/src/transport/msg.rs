@@ -23,12 +23,26 @@ pub const STATE_STOP: u32 = 4;
 /// `PlantState::flags`: a latched sample of deadline actuation (`seq` is
 /// the sample index `k`, `step` is `k tau/h`).
 pub const STATE_SAMPLE: u32 = 8;
+/// `PlantState::flags`: a rehearsal, published by the realtime plant in
+/// the last milliseconds before step 0 (the t0 message again) to keep its
+/// publish path warm; a controller takes nothing from it.
+pub const STATE_WARMUP: u32 = 16;
 
 /// `ControlCommand::flags`: the controller stops; no further commands follow.
 pub const CMD_FINAL: u32 = 1;
 /// `ControlCommand::flags` with [`CMD_FINAL`]: the controller was
 /// interrupted: the plant stops the run too.
 pub const CMD_STOP: u32 = 2;
+/// `ControlCommand::flags`: a warm-up, sent by the realtime controller
+/// before step 0 with no sample, no value (`u` NaN) and run tag 0: once
+/// after connecting, then every 100 us in the last 2 ms before step 0.
+/// iceoryx2 maps a publisher's data segment into a subscriber at the first
+/// sample it receives from it, which took ~0.5 ms here and stalled the
+/// plant right after step 0; the first warm-up makes that happen before
+/// the clock starts, the later ones keep the publish path warm. A plant
+/// takes nothing from it (one that does not know the flag drops it as
+/// foreign: the tag is not the run's).
+pub const CMD_WARMUP: u32 = 4;
 
 /// "No command yet" in [`PlantState::u_k`] and [`PlantState::u_effect_step`];
 /// "no exit" in [`PlantState::first_exit`].

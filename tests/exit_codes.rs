@@ -1,5 +1,5 @@
 //! README's exit codes, each provoked through the real processes: 2 for a
-//! bad run id, 4 for a hung peer (and a connection that never comes), 5 for
+//! bad run id and for a core this machine lacks, 4 for a hung peer (and a connection that never comes), 5 for
 //! a transport error, 7 for records that cannot be written, 8 for a required
 //! real-time knob that was refused. (3, 6, 9 and 130 are in reliability.rs
 //! and hardware.rs; 1 in cli.rs and replay.rs.)
@@ -254,4 +254,80 @@ fn a_required_realtime_knob_that_is_refused_is_exit_8() {
         t.contains("required real-time setup refused") && t.contains("sched_fifo"),
         "{t}"
     );
+}
+
+#[test]
+fn a_core_this_machine_lacks_is_valid_but_refused_at_process_start_with_exit_2() {
+    let dir = fresh_dir("no-such-core");
+    let missing = tauguard::timing::available_cores()
+        .into_iter()
+        .max()
+        .map_or(64, |m| m + 1);
+    let rule = format!("= {missing}: must be a core this machine has (available: ");
+    let asks = |field: &str| {
+        let (section_core, name) = match field {
+            "controller.core" => ("core = 1\n", "ctl-core"),
+            _ => ("core = 0\n", "plant-core"),
+        };
+        scenario_variant(
+            &dir,
+            "samg1",
+            name,
+            &[(section_core, &format!("core = {missing}\n"))],
+        )
+    };
+    for (field, role) in [("controller.core", "controller"), ("plant.core", "plant")] {
+        let scn = asks(field);
+        // Valid: validation does not read the machine...
+        tauguard::Scenario::load(&scn).expect("valid on every machine");
+        // ...so check's file part passes, and its machine check, labelled
+        // apart, names the field.
+        let out = run(&["check".to_string(), scn.display().to_string()]);
+        assert_code(&out, 0);
+        let t = output_text(&out);
+        assert!(t.contains("is a valid scenario"), "{t}");
+        assert!(
+            t.contains("machine check (this machine, not the file)")
+                && t.contains(&format!("REFUSED {field} {rule}")),
+            "{t}"
+        );
+        // The process refuses it at its start, naming field, value and rule,
+        // before it opens anything (not a connection timeout).
+        for mode in ["lockstep", "realtime"] {
+            let id = RunId::fresh("no-core");
+            let out = run(&side(
+                role,
+                &scn,
+                id.as_str(),
+                &dir.join(format!("{role}-{mode}")),
+                mode,
+                &["--connect-timeout", "5"],
+            ));
+            assert_code(&out, 2);
+            let t = output_text(&out);
+            assert!(
+                t.contains(&format!("{field} {rule}")) && t.contains("(exit 2: bad input)"),
+                "{role} {mode}: {t}"
+            );
+            assert!(!t.contains("never connected"), "{role} {mode}: {t}");
+        }
+        // The launcher refuses it before it starts a process.
+        let run_dir = dir.join(format!("run-{role}"));
+        let out = run(&[
+            "run".to_string(),
+            scn.display().to_string(),
+            "--out".to_string(),
+            run_dir.display().to_string(),
+        ]);
+        assert_code(&out, 2);
+        let t = output_text(&out);
+        assert!(
+            t.contains("cannot run on this machine") && t.contains(&format!("{field} {rule}")),
+            "{t}"
+        );
+        assert!(
+            !run_dir.exists(),
+            "no run folder for a run that never started"
+        );
+    }
 }

@@ -12,9 +12,11 @@ pub fn warnings(scn: &Scenario) {
     }
 }
 
-/// Print the scenario's realtime concerns, loudly, to stderr.
+/// Print the scenario's realtime concerns, its file's and this machine's,
+/// loudly, to stderr.
 pub fn realtime_warnings(scn: &Scenario) {
-    for w in scn.realtime_warnings() {
+    let machine = tauguard::scenario::machine::check(scn).warnings;
+    for w in scn.realtime_warnings().into_iter().chain(machine) {
         eprintln!("WARNING (realtime): {w}");
     }
 }

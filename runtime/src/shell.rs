@@ -1,7 +1,8 @@
-//! The process shell, written once for both processes: the preamble (stop
-//! flag, stale-resource cleanup, the run's link, waiting for the peer), the
-//! real-time setup with its certificate, and how a run ends on the wire
-//! (the final-state handshake).
+//! The process shell, written once for both processes: the preamble (the
+//! scenario's core checked on this machine, stop flag, stale-resource
+//! cleanup, the run's link, waiting for the peer), the real-time setup with
+//! its certificate, and how a run ends on the wire (the final-state
+//! handshake).
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -82,8 +83,20 @@ fn connect<O: Versioned, I: Versioned>(
     })
 }
 
+/// Refuse, before anything opens, a scenario whose `field` asks for a core
+/// this machine lacks (`validate` does not read the machine).
+fn require_core(field: &str, core: Option<usize>) -> Result<(), Failure> {
+    crate::scenario::machine::require_core(field, core).map_err(|e| {
+        Failure::new(
+            exit::BAD_INPUT,
+            format!("the scenario cannot run on this machine: {e}"),
+        )
+    })
+}
+
 /// Open the plant side of the run and wait for the controller.
 pub fn open_plant(args: &ProcessArgs) -> Result<Shell<PlantLink>, Failure> {
+    require_core("plant.core", args.scenario.plant_core)?;
     let (run, stop, stale) = preamble(args)?;
     let link = PlantLink::open_plant(&run)?;
     connect(link, stop, stale, args)
@@ -91,6 +104,7 @@ pub fn open_plant(args: &ProcessArgs) -> Result<Shell<PlantLink>, Failure> {
 
 /// Open the controller side of the run and wait for the plant.
 pub fn open_controller(args: &ProcessArgs) -> Result<Shell<ControllerLink>, Failure> {
+    require_core("controller.core", args.scenario.controller_core)?;
     let (run, stop, stale) = preamble(args)?;
     let link = ControllerLink::open_controller(&run)?;
     connect(link, stop, stale, args)

@@ -1,5 +1,7 @@
 //! The bad-input table: every row is a distinct bad scenario, rejected with
-//! an error that names the field, the value and the rule.
+//! an error that names the field, the value and the rule. (A core the
+//! machine lacks is not bad input for the file: it is valid everywhere and
+//! refused at process start, see `a_core_this_machine_lacks_is_valid_...`.)
 
 use tauguard::scenario::{Scenario, ScenarioError, BUILTIN};
 
@@ -125,11 +127,6 @@ fn table() -> Vec<(&'static str, String, Vec<&'static str>)> {
             vec!["gust", "paper", "worst"],
         ),
         (
-            "a core that does not exist",
-            with("core = 1\n", "core = 64\n"),
-            vec!["controller.core", "64", "core this machine has"],
-        ),
-        (
             "priority out of range",
             with("fifo_priority = 80", "fifo_priority = 0"),
             vec!["controller.rt.fifo_priority", "0", "1..=99"],
@@ -224,4 +221,22 @@ fn every_broken_rule_is_reported_at_once() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn a_core_this_machine_lacks_is_valid_on_every_machine() {
+    // Far beyond any machine: validation never reads the machine, so the
+    // file is valid here as on a machine that has the core.
+    let text = samg1().replacen("core = 1\n", "core = 100000\n", 1);
+    let s = Scenario::parse(&text, "t").expect("valid whatever the machine");
+    assert_eq!(s.controller_core, Some(100000));
+    let m = tauguard::scenario::machine::check(&s);
+    assert!(!m.ok(), "no machine here has core 100000: {m:?}");
+    assert!(
+        m.refused[0]
+            .to_string()
+            .starts_with("controller.core = 100000: must be a core this machine has (available: "),
+        "{}",
+        m.refused[0]
+    );
 }

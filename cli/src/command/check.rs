@@ -1,6 +1,7 @@
 //! `tauguard check SCENARIO [--from RUN_DIR]`: validate a scenario and print
-//! its theory; with `--from`, hold a finished run's measured timing against
-//! the scenario's guarantee.
+//! its theory (the same on every machine), then, apart and labelled, what
+//! this machine makes of it; with `--from`, hold a finished run's measured
+//! timing against the scenario's guarantee.
 
 use std::process::ExitCode;
 
@@ -19,6 +20,7 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
     for w in &rt {
         eprintln!("WARNING (realtime runs): {w}");
     }
+    let machine = tauguard::scenario::machine::check(&scn);
     // The program `run` would start for the plant side, when not our own.
     let driver = crate::command::run::driver_side(None, &[], &scn);
     let driver_error = driver
@@ -50,6 +52,14 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
             "x0_division": d.map(|d| d.classify(scn.plant.x0).number()),
             "warnings": scn.warnings,
             "realtime_warnings": rt,
+            // Not the file's: this machine's (the file part above is the
+            // same on every machine).
+            "machine": {
+                "cores": machine.cores,
+                "ok": machine.ok(),
+                "refused": machine.refused.iter().map(ToString::to_string).collect::<Vec<_>>(),
+                "warnings": machine.warnings,
+            },
             "driver": driver.as_ref().map(|d| serde_json::json!({
                 "command_line": tauguard::launch::command_line(d),
                 "program": d.program,
@@ -92,10 +102,34 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
     }
     if !a.json {
         println!("ok: {} is a valid scenario", a.scn.scenario.display());
+        print_machine(&machine);
     }
     match &a.from {
         None => Ok(ExitCode::SUCCESS),
         Some(dir) => from_run(&scn, dir),
+    }
+}
+
+/// The machine check, apart from the file's: it does not make the file
+/// invalid (the exit code is the file's), but `run` here refuses what it
+/// refuses, and so do the processes at their start.
+fn print_machine(m: &tauguard::scenario::machine::MachineCheck) {
+    let cores = if m.cores.is_empty() {
+        "cores unknown".to_string()
+    } else {
+        format!("cores {:?}", m.cores)
+    };
+    if m.ok() {
+        println!("machine check (this machine, not the file): {cores}: ok");
+    }
+    for e in &m.refused {
+        println!(
+            "machine check (this machine, not the file): {cores}: REFUSED {e}; `tauguard run` here exits {} before it starts a process",
+            tauguard::exit::BAD_INPUT
+        );
+    }
+    for w in &m.warnings {
+        eprintln!("WARNING (this machine): {w}");
     }
 }
 

@@ -65,6 +65,25 @@ pub fn load_scenario(arg: &Path) -> Result<Scenario> {
     Ok(Scenario::from_arg(arg)?)
 }
 
+/// The launcher's machine check before it starts any process: a core the
+/// scenario pins to that this machine lacks is bad input (exit 2), named
+/// by its field (each process checks its own again at its start).
+pub fn refuse_on_this_machine(scn: &Scenario) -> Result<()> {
+    let m = tauguard::scenario::machine::check(scn);
+    if m.ok() {
+        return Ok(());
+    }
+    let refused: Vec<String> = m.refused.iter().map(|e| format!("  - {e}")).collect();
+    Err(coded(
+        tauguard::exit::BAD_INPUT,
+        format!(
+            "scenario {} cannot run on this machine:\n{}",
+            scn.name,
+            refused.join("\n")
+        ),
+    ))
+}
+
 /// A scenario argument with its `--set` and `--duration` overrides.
 pub fn load_with(a: &ScenarioArgs) -> Result<Scenario> {
     Ok(Scenario::from_arg_with(&a.scenario, &a.overrides())?)

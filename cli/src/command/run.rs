@@ -128,6 +128,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     if a.mode == tauguard::Mode::Realtime {
         print::realtime_warnings(&scn);
     }
+    super::refuse_on_this_machine(&scn)?;
     let plant = plant_side(&a, &scn)?;
     if let Err(e) = launch::check_program(&plant) {
         return Err(coded(

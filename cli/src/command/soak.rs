@@ -58,6 +58,7 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
     let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
     crate::print::warnings(&scn);
     crate::print::realtime_warnings(&scn);
+    crate::command::refuse_on_this_machine(&scn)?;
     let dir = crate::command::out_dir(&a.out, &format!("soak-{}", scn.name))?;
     let spec = LaunchSpec {
         dir: dir.clone(),

@@ -1,0 +1,350 @@
+//! Scenarios: the file as written ([`file`]), where it comes from
+//! ([`load`]), its rules checked section by section ([`validate`]) into a
+//! [`Scenario`] whose every value obeys its rule, and what a machine makes of
+//! it ([`machine`]: checked when a process starts, never by `validate`, so a
+//! file is valid or not whatever machine reads it).
+
+mod error;
+mod file;
+mod load;
+pub mod machine;
+mod sections;
+mod validate;
+
+pub use error::{FieldError, ScenarioError};
+pub use file::{
+    ActuationSpec, BoundsSection, ControllerSection, LawKind, OutputSection, OverrunPolicy,
+    PlantSection, ScenarioFile,
+};
+
+use serde::Serialize;
+
+use crate::control::LawConfig;
+use crate::plant::PaperModel;
+use crate::theory::{self, Divisions};
+use crate::timing::rt::RtKnobs;
+use crate::timing::wait::WaitKind;
+
+/// The shipped scenarios (`scenarios/*.toml`), built in.
+pub const BUILTIN: [(&str, &str); 8] = [
+    ("samg1", include_str!("../../../scenarios/samg1.toml")),
+    ("samg1-rt", include_str!("../../../scenarios/samg1-rt.toml")),
+    (
+        "tau-star-insufficient",
+        include_str!("../../../scenarios/tau-star-insufficient.toml"),
+    ),
+    ("pert", include_str!("../../../scenarios/pert.toml")),
+    ("lvb-bfa", include_str!("../../../scenarios/lvb-bfa.toml")),
+    (
+        "lvb-linear",
+        include_str!("../../../scenarios/lvb-linear.toml"),
+    ),
+    ("ic-0.201", include_str!("../../../scenarios/ic-0.201.toml")),
+    ("ic-201", include_str!("../../../scenarios/ic-201.toml")),
+];
+
+/// The longest scenario name: run folders are `<name>-<time>-<pid>` and
+/// run ids keep 24 characters of it; 64 keeps every file name far below
+/// the file system's 255.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// The most plant steps a duration (and `tau*`) may span.
+pub const MAX_STEPS: f64 = 1e13;
+
+/// Default plant step: the paper's 1 us.
+pub const DEFAULT_H: f64 = 1e-6;
+/// Default number of points kept in `trajectory.csv`.
+pub const DEFAULT_TRAJECTORY_POINTS: u64 = 20_000;
+
+/// When a command takes effect, validated.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(tag = "at", rename_all = "lowercase")]
+pub enum Actuation {
+    /// On arrival (lockstep: at its sample, plus any injected delay).
+    #[default]
+    Arrival,
+    /// At `offset_steps` plant steps after its sample.
+    Deadline {
+        /// The offset `D`, plant steps.
+        offset_steps: u64,
+    },
+}
+
+impl Actuation {
+    /// The fixed delay it adds to every command, plant steps.
+    pub fn offset_steps(&self) -> u64 {
+        match *self {
+            Actuation::Arrival => 0,
+            Actuation::Deadline { offset_steps } => offset_steps,
+        }
+    }
+}
+
+/// The theory's constants of a scenario (declared or derived from the model).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bounds {
+    /// Lower input-gain bound.
+    pub g1: f64,
+    /// Upper input-gain bound.
+    pub g2: f64,
+    /// Disturbance bound.
+    pub dbar: f64,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Simulated duration, seconds.
+    pub duration: f64,
+    /// Law and its parameters.
+    pub law: LawConfig,
+    /// Barrier half-width.
+    pub eps: f64,
+    /// Actuator capacity, if given.
+    pub c1: Option<f64>,
+    /// Sampling period, seconds.
+    pub tau: f64,
+    /// The plant model.
+    pub plant: PaperModel,
+    /// The theory's bounds.
+    pub bounds: Bounds,
+    /// `tau / h`, exact.
+    pub steps_per_sample: u64,
+    /// `round(duration / h)`.
+    pub total_steps: u64,
+    /// Number of samples: `ceil(total_steps / steps_per_sample)`.
+    pub samples: u64,
+    /// Points kept in `trajectory.csv`.
+    pub trajectory_points: u64,
+    /// Core for the controller process.
+    pub controller_core: Option<usize>,
+    /// Core for the plant process.
+    pub plant_core: Option<usize>,
+    /// Realtime knobs of the controller.
+    pub controller_rt: RtKnobs,
+    /// Realtime knobs of the plant.
+    pub plant_rt: RtKnobs,
+    /// Realtime wait strategy of the controller.
+    pub wait: WaitKind,
+    /// Hybrid spin margin, ns (None: calibrate).
+    pub hybrid_margin_ns: Option<u64>,
+    /// Realtime overrun policy.
+    pub overrun: OverrunPolicy,
+    /// Realtime: plant publishes every this many steps.
+    pub publish_every: u64,
+    /// The safe command.
+    pub safe_command: f64,
+    /// Realtime watchdog: periods without a command before the safe command.
+    pub watchdog_periods: u64,
+    /// When commands take effect.
+    pub actuation: Actuation,
+    /// Injected timing faults.
+    pub faults: crate::faults::FaultsSection,
+    /// The external driver's command line, when the scenario names one.
+    pub driver_command: Option<Vec<String>>,
+    /// The external controller's command line, when the scenario names one.
+    pub controller_command: Option<Vec<String>>,
+    /// Warnings: the run is allowed but a guarantee is void.
+    pub warnings: Vec<String>,
+    /// A user's controller's own sampling bound ([`Scenario::declared_by`]),
+    /// in place of the paper's `tau*`.
+    pub declared_tau_star: Option<f64>,
+    /// The file as given, for the run folder's copy.
+    #[serde(skip)]
+    pub file: ScenarioFile,
+}
+
+impl Scenario {
+    /// The realtime concerns of this scenario's file: what a realtime run
+    /// of it will lose or share on any machine (printed by `run --mode
+    /// realtime`, `soak` and `check`; none of them make the run invalid).
+    /// This machine's own are [`machine::check`]'s.
+    pub fn realtime_warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if let (Some(p), Some(c)) = (self.plant_core, self.controller_core) {
+            if p == c {
+                w.push(format!(
+                    "plant.core = controller.core = {p}: both processes on one core; the plant spins, so the controller runs only when the scheduler preempts it and most periods will be missed"
+                ));
+            }
+        }
+        let rate = 1.0 / self.tau;
+        if rate > REALTIME_ROWS_PER_SECOND {
+            w.push(format!(
+                "controller.tau = {} s is {:.0} samples/s, each a row of samples.csv and timing.csv written by a thread on the controller's core; above about {REALTIME_ROWS_PER_SECOND:.0} rows/s (tau < {:.0} us) the writers fall behind and realtime drops most rows (counted in recorders), and the controller's wake-ups alone take much of each period",
+                self.tau,
+                rate,
+                1e6 / REALTIME_ROWS_PER_SECOND
+            ));
+        }
+        w
+    }
+
+    /// The divisions, when `c1` is known.
+    pub fn divisions(&self) -> Option<Divisions> {
+        self.c1
+            .map(|c1| Divisions::new(self.eps, c1, self.bounds.dbar))
+    }
+
+    /// `tau* = eps/(g2 c1 + 1)^2`, when `c1` is known; a user's
+    /// controller's declared bound instead, when it declared one.
+    pub fn tau_star(&self) -> Option<f64> {
+        self.declared_tau_star.or_else(|| {
+            self.c1
+                .map(|c1| theory::tau_star(self.eps, c1, self.bounds.g2))
+        })
+    }
+
+    /// This scenario as a user's controller declares it: its sets (the
+    /// barrier's `eps`, and the paper's divisions for its `c1`) are the
+    /// ones watched, its sampling bound the `tau*` the timing is held
+    /// against (none declared: the scenario's own, if any).
+    pub fn declared_by(&self, d: tauguard_core::control::Declaration) -> Scenario {
+        use tauguard_core::control::Claim;
+        let mut s = self.clone();
+        match d.claim {
+            Claim::None => {}
+            Claim::Barrier { eps } => {
+                s.eps = eps;
+                s.c1 = None;
+            }
+            Claim::Divisions { eps, c1 } => {
+                s.eps = eps;
+                s.c1 = Some(c1);
+            }
+        }
+        s.declared_tau_star = d.tau_star.or(s.declared_tau_star);
+        s
+    }
+
+    /// The scenario as TOML, for the run folder.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(&self.file).unwrap_or_default()
+    }
+
+    /// The seeded fault plan (sizes relative to `tau*`).
+    pub fn fault_plan(&self) -> crate::faults::FaultPlan {
+        match self.tau_star() {
+            Some(ts) if self.faults.any() => {
+                crate::faults::FaultPlan::new(self.faults, ts / self.plant.h)
+            }
+            _ => crate::faults::FaultPlan::none(),
+        }
+    }
+
+    /// The core for housekeeping threads (recorders) of both processes:
+    /// the controller's core (the controller sleeps most of each period),
+    /// else any core but the plant's.
+    pub fn housekeeping_core(&self) -> Option<usize> {
+        self.controller_core.or_else(|| {
+            let plant = self.plant_core?;
+            crate::timing::available_cores()
+                .into_iter()
+                .find(|&c| c != plant)
+        })
+    }
+
+    /// Plant steps held by sample `k` (the last one may be short).
+    pub fn steps_in_sample(&self, k: u64) -> u64 {
+        let start = k * self.steps_per_sample;
+        self.steps_per_sample
+            .min(self.total_steps.saturating_sub(start))
+    }
+}
+
+/// The sample rate above which a realtime run's writers fall behind on a
+/// small machine (a 2-core VM; `tau = h` drops most rows there).
+pub const REALTIME_ROWS_PER_SECOND: f64 = 50_000.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SAMG1: &str = r#"
+name = "samg1"
+duration = 5.0
+[controller]
+law = "bfa"
+eps = 0.01
+c1 = 5.0
+tau = 1.38e-4
+[plant]
+x0 = 0.005
+gain = { kind = "switching", g1 = 1.0, g2 = 1.5 }
+disturbance = { kind = "paper", dbar = 4.4 }
+"#;
+
+    fn invalid(text: &str) -> Vec<FieldError> {
+        match Scenario::parse(text, "t") {
+            Err(ScenarioError::Invalid { errors, .. }) => errors,
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn samg1_parses() {
+        let s = Scenario::parse(SAMG1, "t").unwrap();
+        assert_eq!(s.steps_per_sample, 138);
+        assert_eq!(s.total_steps, 5_000_000);
+        assert_eq!(s.samples, 5_000_000u64.div_ceil(138));
+        assert_eq!(
+            s.bounds,
+            Bounds {
+                g1: 1.0,
+                g2: 1.5,
+                dbar: 4.4
+            }
+        );
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        assert!((s.tau_star().unwrap() - 1.3841e-4).abs() < 1e-8);
+        assert_eq!(s.steps_in_sample(s.samples - 1), 5_000_000 % 138);
+    }
+
+    #[test]
+    fn every_builtin_scenario_is_valid() {
+        for (name, _) in BUILTIN {
+            let s = Scenario::builtin(name).unwrap_or_else(|| panic!("{name}"));
+            assert_eq!(s.name, name);
+        }
+        assert!(Scenario::builtin("nope").is_none());
+    }
+
+    #[test]
+    fn tau_not_multiple_of_h() {
+        let e = invalid(&SAMG1.replace("1.38e-4", "1.385e-4"));
+        assert_eq!(e[0].field, "controller.tau");
+        assert!(
+            e[0].rule.contains("whole number of plant steps"),
+            "{}",
+            e[0].rule
+        );
+    }
+
+    #[test]
+    fn dbar_above_c1_names_assumption() {
+        let e = invalid(&SAMG1.replace("dbar = 4.4", "dbar = 5.5"));
+        assert!(e[0].to_string().contains("Assumption 3"), "{}", e[0]);
+        assert!(e[0].to_string().contains("5.5"));
+    }
+
+    #[test]
+    fn tau_above_tau_star_is_a_loud_warning() {
+        let s = Scenario::parse(&SAMG1.replace("1.38e-4", "1e-3"), "t").unwrap();
+        assert!(s.warnings.iter().any(|w| w.contains("GUARANTEE IS VOID")));
+    }
+
+    #[test]
+    fn unknown_field_is_a_parse_error() {
+        let r = Scenario::parse(&SAMG1.replace("x0 = 0.005", "x0 = 0.005\nxo = 1"), "t");
+        match r {
+            Err(ScenarioError::Parse { message, .. }) => {
+                assert!(message.contains("xo"), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

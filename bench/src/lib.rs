@@ -14,7 +14,6 @@ pub mod transport;
 pub mod wakeup;
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use clap::Subcommand;
 
@@ -77,7 +76,7 @@ pub struct BenchEngineArgs {
 }
 
 /// Dispatch one bench.
-pub fn run(b: BenchCommand) -> anyhow::Result<ExitCode> {
+pub fn run(b: BenchCommand) -> anyhow::Result<u8> {
     match b {
         BenchCommand::Engine(a) => engine::run(a)?,
         BenchCommand::Wakeup(a) => wakeup::run(a)?,
@@ -85,7 +84,7 @@ pub fn run(b: BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::TransportPeer(a) => return transport::peer(a),
         BenchCommand::LinkStress(a) => return stress::run(a),
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }
 
 /// A fresh bench folder: `bench-out/<name>-<unix seconds>` unless given.

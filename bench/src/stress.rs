@@ -8,7 +8,6 @@
 //! from the state it answers). It ends on the test's final command and
 //! prints what it counted as one JSON line.
 
-use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Result};
@@ -84,12 +83,12 @@ pub fn command_is_whole(c: &ControlCommand) -> bool {
 }
 
 /// Run the plant side of the stress.
-pub fn run(a: LinkStressArgs) -> Result<ExitCode> {
+pub fn run(a: LinkStressArgs) -> Result<u8> {
     let max = Duration::from_secs(a.max_seconds);
     std::thread::spawn(move || {
         std::thread::sleep(max);
         eprintln!("tauguard bench link-stress: still running after {max:?}: exiting");
-        std::process::exit(4);
+        tauguard::exit::exit_now(tauguard::exit::PEER_TIMEOUT);
     });
     quiet_logs();
     let run = RunId::new(&a.id)?;
@@ -133,5 +132,5 @@ pub fn run(a: LinkStressArgs) -> Result<ExitCode> {
     // The test reads the final state, then exits; give it the time to.
     std::thread::sleep(Duration::from_millis(50));
     println!("{{\"states\": {}, \"commands\": {next_k}}}", i + 1);
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }

@@ -8,7 +8,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsFd;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::PathBuf;
-use std::process::{Child, ChildStdin, ChildStdout, Command, ExitCode, Stdio};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
@@ -1053,12 +1053,12 @@ fn board_peer<V: BoardPayload>(a: &TransportPeerArgs) -> Result<()> {
 }
 
 /// Run as the echoing side of one transport until the timing side ends it.
-pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
+pub fn peer(a: TransportPeerArgs) -> Result<u8> {
     let max = Duration::from_secs(a.max_seconds);
     std::thread::spawn(move || {
         std::thread::sleep(max);
         eprintln!("tauguard bench transport-peer: still running after {max:?}: exiting");
-        std::process::exit(4);
+        tauguard::exit::exit_now(tauguard::exit::PEER_TIMEOUT);
     });
     quiet_logs();
     let pin = pin_to_core(a.core);
@@ -1134,7 +1134,7 @@ pub fn peer(a: TransportPeerArgs) -> Result<ExitCode> {
             echo_stream(&mut r, &mut w)?;
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }
 
 #[cfg(test)]

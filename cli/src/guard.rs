@@ -29,7 +29,7 @@ pub fn after_stop_exit_within(stop: &StopFlag, dir: &Path, grace: Duration) {
                 "tauguard: stopped by a signal; the run folder {} keeps what was written",
                 dir.display()
             );
-            std::process::exit(i32::from(tauguard::exit::INTERRUPTED));
+            tauguard::exit::exit_now(tauguard::exit::INTERRUPTED);
         });
 }
 

@@ -1,5 +1,6 @@
 //! `tauguard`, the user's CLI: parses arguments and dispatches to one file
-//! per subcommand in `command/`. Exit codes (README.md): 0 ok, 1 the run's
+//! per subcommand in `command/`. The exit code is decided at this edge
+//! ([`code_of`], from `tauguard::exit`'s table, README's "Exit codes"): 0 ok, 1 the run's
 //! verdict failed `--check` (or a comparison / a tuning check said no), 2
 //! bad input, and the run's own codes (3..9, 130) for `run`.
 
@@ -12,6 +13,7 @@ mod print;
 use std::process::ExitCode;
 
 use clap::Parser;
+use tauguard::exit;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
@@ -31,15 +33,20 @@ fn main() -> ExitCode {
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),
     };
+    exit::exit_code(code_of(result))
+}
+
+/// The one place the command's exit code is decided: its own (a constant
+/// of `tauguard::exit`'s table, README's "Exit codes"), or for an error the
+/// code it carries ([`command::Coded`]), else bad input.
+fn code_of(result: anyhow::Result<u8>) -> u8 {
     match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("tauguard: error: {e:#}");
-            let code = e
-                .chain()
+            e.chain()
                 .find_map(|c| c.downcast_ref::<command::Coded>())
-                .map_or(2, |c| c.code);
-            ExitCode::from(code)
+                .map_or(exit::BAD_INPUT, |c| c.code)
         }
     }
 }

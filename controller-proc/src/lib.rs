@@ -152,11 +152,5 @@ pub fn main_with(args: Args) -> ExitCode {
         Mode::Lockstep => lockstep::run(&p),
         Mode::Realtime => realtime::run(&p),
     });
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            eprintln!("tauguard-controller: error: {f}");
-            ExitCode::from(f.code)
-        }
-    }
+    tauguard::exit::process_exit("tauguard-controller", r)
 }

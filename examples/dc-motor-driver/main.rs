@@ -68,11 +68,5 @@ fn run(a: Args) -> Result<(), exit::Failure> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            eprintln!("dc-motor-driver: error: {f}");
-            ExitCode::from(f.code)
-        }
-    }
+    tauguard::exit::process_exit("dc-motor-driver", run(Args::parse()))
 }

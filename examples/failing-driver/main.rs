@@ -154,12 +154,9 @@ fn run(a: Args) -> Result<(), exit::Failure> {
 fn main() -> ExitCode {
     let args = Args::parse();
     let linger = std::time::Duration::from_millis(args.linger_ms);
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            std::thread::sleep(linger);
-            eprintln!("failing-driver: error: {f}");
-            ExitCode::from(f.code)
-        }
+    let r = run(args);
+    if r.is_err() {
+        std::thread::sleep(linger);
     }
+    tauguard::exit::process_exit("failing-driver", r)
 }

@@ -109,11 +109,5 @@ fn run(a: Args) -> Result<(), exit::Failure> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            eprintln!("motor-position: error: {f}");
-            ExitCode::from(f.code)
-        }
-    }
+    tauguard::exit::process_exit("motor-position", run(Args::parse()))
 }

@@ -87,7 +87,7 @@ fn main() -> ExitCode {
         Ok(s) => s,
         Err(e) => {
             eprintln!("own-law: {e}");
-            return ExitCode::from(2);
+            return tauguard::exit::exit_code(tauguard::exit::BAD_INPUT);
         }
     };
     let law = BoundaryLayer {
@@ -108,7 +108,7 @@ fn main() -> ExitCode {
         Ok(r) => r,
         Err(e) => {
             eprintln!("own-law: {e}");
-            return ExitCode::from(e.code);
+            return tauguard::exit::exit_code(e.code);
         }
     };
     match write_run(&a.out, &scn.declared_by(law.declaration()), &r) {
@@ -119,7 +119,7 @@ fn main() -> ExitCode {
         ),
         Err(e) => {
             eprintln!("own-law: writing {}: {e}", a.out.display());
-            return ExitCode::from(7);
+            return tauguard::exit::exit_code(tauguard::exit::IO);
         }
     }
     // The sweep: the period in quarters of the declared bound, each probe
@@ -143,7 +143,7 @@ fn main() -> ExitCode {
     }
     if let Err(e) = tauguard::records::write_json(&a.out.join("sweep.json"), &rows) {
         eprintln!("own-law: {e}");
-        return ExitCode::from(7);
+        return tauguard::exit::exit_code(tauguard::exit::IO);
     }
-    ExitCode::SUCCESS
+    tauguard::exit::exit_code(tauguard::exit::OK)
 }

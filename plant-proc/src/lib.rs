@@ -53,11 +53,5 @@ pub fn main_with(args: Args) -> ExitCode {
         let dev = tauguard::engine::sim_device(&p.scenario);
         plant_process::run(dev, &p, args.mode)
     });
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            eprintln!("tauguard-plant: error: {f}");
-            ExitCode::from(f.code)
-        }
-    }
+    exit::process_exit("tauguard-plant", r)
 }

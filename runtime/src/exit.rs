@@ -1,11 +1,17 @@
-//! The exit codes of tauguard's processes (documented in README.md), shared
-//! by the plant and controller processes and by the launcher that reads them.
+//! The exit codes of tauguard's binaries, in one table ([`TABLE`], which
+//! README.md's "Exit codes" lists: a test holds the two to each other), and
+//! the one place each binary turns its result into one ([`exit_code`],
+//! [`process_exit`], [`exit_now`]).
 
-/// The run completed.
+use std::process::ExitCode;
+
+/// The run completed (or the command succeeded).
 pub const OK: u8 = 0;
-/// The run completed but its verdict failed (the launcher only).
+/// A check said no: the run's verdict failed `--check` (the launcher), a
+/// design is infeasible (`tune`), a replay differs, a diff regresses, a
+/// soak lost samples. Never a process's of a run.
 pub const VERDICT_FAILED: u8 = 1;
-/// Bad input: scenario, arguments, run id.
+/// Bad input: scenario, arguments, run id, a core this machine lacks.
 pub const BAD_INPUT: u8 = 2;
 /// The peer process died or disconnected mid-run.
 pub const PEER_LOST: u8 = 3;
@@ -24,29 +30,40 @@ pub const DEVICE: u8 = 9;
 /// Interrupted by SIGINT or SIGTERM; records flushed.
 pub const INTERRUPTED: u8 = 130;
 
+/// Every exit code and its short name: the table README.md's "Exit codes"
+/// lists, row for row (its second column is this name).
+pub const TABLE: [(u8, &str); 11] = [
+    (OK, "ok"),
+    (VERDICT_FAILED, "verdict failed"),
+    (BAD_INPUT, "bad input"),
+    (PEER_LOST, "peer lost (died or disconnected)"),
+    (PEER_TIMEOUT, "peer timeout (silent, or never connected)"),
+    (TRANSPORT, "transport error"),
+    (PROTOCOL, "protocol error"),
+    (IO, "i/o error"),
+    (RT_REFUSED, "required real-time setup refused"),
+    (DEVICE, "plant device error"),
+    (INTERRUPTED, "interrupted"),
+];
+
 /// A short name for an exit code.
 pub fn describe(code: i32) -> &'static str {
-    match code {
-        0 => "ok",
-        1 => "verdict failed",
-        2 => "bad input",
-        3 => "peer lost (died or disconnected)",
-        4 => "peer timeout (silent, or never connected)",
-        5 => "transport error",
-        6 => "protocol error",
-        7 => "i/o error",
-        8 => "required real-time setup refused",
-        9 => "plant device error",
-        130 => "interrupted",
-        _ => "not a tauguard exit code: counted as the process died",
-    }
+    TABLE.iter().find(|(c, _)| i32::from(*c) == code).map_or(
+        "not a tauguard exit code: counted as the process died",
+        |(_, name)| name,
+    )
 }
 
 /// Whether `code` is one of tauguard's own exit codes for a process of a
-/// run (2..=9 and 130). `1` is not: only the launcher's `--check` gives it,
-/// so a process (a hardware driver) exiting 1, or a panic's 101, died.
+/// run (the table's but 0 and 1). `1` is not: only the launcher's `--check`
+/// gives it, so a process (a hardware driver) exiting 1, or a panic's 101,
+/// died.
 pub fn is_process_code(code: i32) -> bool {
-    (2..=9).contains(&code) || code == INTERRUPTED as i32
+    code != i32::from(OK) && code != i32::from(VERDICT_FAILED) && in_table(code)
+}
+
+fn in_table(code: i32) -> bool {
+    TABLE.iter().any(|(c, _)| i32::from(*c) == code)
 }
 
 /// The launcher's exit code for a process that failed with `code`: its own
@@ -58,6 +75,43 @@ pub fn launcher_code(code: i32) -> u8 {
     } else {
         PEER_LOST
     }
+}
+
+/// A binary's exit code, at its edge: one of [`TABLE`]'s (a code outside
+/// it is a bug, and exits as the process died, [`PEER_LOST`]).
+pub fn exit_code(code: u8) -> ExitCode {
+    debug_assert!(
+        in_table(i32::from(code)),
+        "exit code {code} is not in the table"
+    );
+    if in_table(i32::from(code)) {
+        ExitCode::from(code)
+    } else {
+        ExitCode::from(PEER_LOST)
+    }
+}
+
+/// A process of a run (plant, controller, a driver) at its edge: its
+/// failure printed as `program: error: ...` and its code returned.
+pub fn process_exit(program: &str, result: Result<(), Failure>) -> ExitCode {
+    match result {
+        Ok(()) => exit_code(OK),
+        Err(f) => {
+            eprintln!("{program}: error: {f}");
+            exit_code(f.code)
+        }
+    }
+}
+
+/// End the process now with `code`, from a thread that is not the one
+/// returning from `main` (a stop guard, a watchdog on a helper process):
+/// the one `std::process::exit` of tauguard's binaries.
+pub fn exit_now(code: u8) -> ! {
+    debug_assert!(
+        in_table(i32::from(code)),
+        "exit code {code} is not in the table"
+    );
+    std::process::exit(i32::from(code))
 }
 
 /// The longest duration a flag may give, seconds (a day: beyond that a

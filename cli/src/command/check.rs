@@ -3,8 +3,6 @@
 //! this machine makes of it; with `--from`, hold a finished run's measured
 //! timing against the scenario's guarantee.
 
-use std::process::ExitCode;
-
 use anyhow::{Context, Result};
 use tauguard::premise::{self, Measured};
 use tauguard::{rows, Scenario};
@@ -13,7 +11,7 @@ use crate::cli::CheckArgs;
 use crate::print;
 
 /// Validate the scenario and print its theory (and judge a run's timing).
-pub fn run(a: CheckArgs) -> Result<ExitCode> {
+pub fn run(a: CheckArgs) -> Result<u8> {
     let scn = crate::command::load_with(&a.scn)?;
     print::warnings(&scn);
     let rt = scn.realtime_warnings();
@@ -105,7 +103,7 @@ pub fn run(a: CheckArgs) -> Result<ExitCode> {
         print_machine(&machine);
     }
     match &a.from {
-        None => Ok(ExitCode::SUCCESS),
+        None => Ok(tauguard::exit::OK),
         Some(dir) => from_run(&scn, dir),
     }
 }
@@ -160,7 +158,7 @@ fn print_verified(scn: &Scenario) {
     }
 }
 
-fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<ExitCode> {
+fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
     let path = dir.join("timing.csv");
     let timing = rows::read_timing(&path).with_context(|| format!("reading {}", path.display()))?;
     let m = premise::measure(&timing);
@@ -174,7 +172,7 @@ fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<ExitCode> {
     );
     let Some(b) = m.timing_box else {
         println!("timing        no command took effect: nothing to judge");
-        return Ok(ExitCode::from(1));
+        return Ok(tauguard::exit::VERDICT_FAILED);
     };
     let show = |what: &str, lo: u64, hi: u64, p: (u64, u64)| {
         println!(
@@ -225,10 +223,10 @@ fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<ExitCode> {
     print_can_hold(&m);
     if j.held() {
         println!("this machine  HELD the scenario's timing");
-        Ok(ExitCode::SUCCESS)
+        Ok(tauguard::exit::OK)
     } else {
         println!("this machine  did NOT hold the scenario's timing");
-        Ok(ExitCode::from(1))
+        Ok(tauguard::exit::VERDICT_FAILED)
     }
 }
 

@@ -4,8 +4,6 @@
 //! quantity (lower is better) grows past A by more than `--threshold`
 //! (relative; from 0, any growth).
 
-use std::process::ExitCode;
-
 use anyhow::Result;
 use serde::Serialize;
 use tauguard::report::RunReport;
@@ -70,7 +68,7 @@ fn quantities(r: &RunReport) -> Vec<(&'static str, f64, bool)> {
 }
 
 /// Compare, print, gate.
-pub fn run(a: DiffArgs) -> Result<ExitCode> {
+pub fn run(a: DiffArgs) -> Result<u8> {
     let (ra, na) = super::load_report(&a.run_a)?;
     let (rb, nb) = super::load_report(&a.run_b)?;
     for n in [na, nb].into_iter().flatten() {
@@ -139,8 +137,8 @@ pub fn run(a: DiffArgs) -> Result<ExitCode> {
         );
     }
     Ok(if regressed {
-        ExitCode::from(1)
+        tauguard::exit::VERDICT_FAILED
     } else {
-        ExitCode::SUCCESS
+        tauguard::exit::OK
     })
 }

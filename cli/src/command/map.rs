@@ -3,7 +3,6 @@
 //! map.json and a heatmap, with the scaling from one core to all.
 
 use std::io::Write;
-use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{anyhow, Result};
@@ -25,7 +24,7 @@ fn one_core_rate(scn: &tauguard::Scenario, x: &Axis, y: &Axis, cells: usize) -> 
 }
 
 /// Run the map.
-pub fn run(a: MapArgs) -> Result<ExitCode> {
+pub fn run(a: MapArgs) -> Result<u8> {
     let mut overrides = a.set.clone();
     if let Some(d) = a.duration {
         overrides.push(("duration".into(), format!("{d:e}")));
@@ -113,5 +112,5 @@ pub fn run(a: MapArgs) -> Result<ExitCode> {
     println!("map           {}", a.out.join("map.csv").display());
     println!("              {}", a.out.join("map.json").display());
     println!("              {}", svg.display());
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }

@@ -2,8 +2,6 @@
 //! lockstep with exactly its measured hold intervals, and check that the
 //! recorded sample sequence comes out bit for bit.
 
-use std::process::ExitCode;
-
 use anyhow::{Context, Result};
 use tauguard::report::{RunMode, RunReport};
 use tauguard::rows::{self, SampleRecord};
@@ -29,7 +27,7 @@ fn first_difference(a: &[SampleRecord], b: &[SampleRecord]) -> Option<usize> {
 }
 
 /// Replay and compare.
-pub fn run(a: ReplayArgs) -> Result<ExitCode> {
+pub fn run(a: ReplayArgs) -> Result<u8> {
     let src = &a.run_dir;
     let (recorded_report, note): (RunReport, _) = crate::command::load_report(src)?;
     if let Some(n) = note {
@@ -90,7 +88,7 @@ pub fn run(a: ReplayArgs) -> Result<ExitCode> {
                 "REPRODUCED    all {} recorded samples, bit for bit",
                 recorded.len()
             );
-            Ok(ExitCode::SUCCESS)
+            Ok(tauguard::exit::OK)
         }
         Some(i) => {
             let show = |r: Option<&SampleRecord>| {
@@ -106,7 +104,7 @@ pub fn run(a: ReplayArgs) -> Result<ExitCode> {
                 show(recorded.get(i)),
                 show(samples.get(i))
             );
-            Ok(ExitCode::from(1))
+            Ok(tauguard::exit::VERDICT_FAILED)
         }
     }
 }

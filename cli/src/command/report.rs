@@ -2,8 +2,6 @@
 //! back from its files (summary.json and the .hlog histograms), and its
 //! plots. A failed run's folder is read from whatever it holds.
 
-use std::process::ExitCode;
-
 use anyhow::Result;
 use tauguard::histo::{read_interval_log, NsHistogram};
 use tauguard::{rows, Scenario};
@@ -18,7 +16,7 @@ fn tag(log: &[(String, NsHistogram)], name: &str) -> Option<NsHistogram> {
 }
 
 /// Print (and plot) a run.
-pub fn run(a: ReportArgs) -> Result<ExitCode> {
+pub fn run(a: ReportArgs) -> Result<u8> {
     let dir = &a.run_dir;
     let (r, note) = super::load_report(dir)?;
     if let Some(n) = &note {
@@ -177,5 +175,5 @@ pub fn run(a: ReportArgs) -> Result<ExitCode> {
             println!("plots         {}", dir.display());
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }

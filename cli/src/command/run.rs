@@ -1,8 +1,6 @@
 //! `tauguard run SCENARIO`: launch the plant and controller processes over
 //! iceoryx2 shared memory, wait for both, gather and print the run folder.
 
-use std::process::ExitCode;
-
 use anyhow::{Context, Result};
 use tauguard::launch::{self, LaunchOutcome, LaunchSpec, ProcessCommand};
 use tauguard::{exit, rows};
@@ -122,7 +120,7 @@ fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessComma
 }
 
 /// Launch, gather, plot, print.
-pub fn run(a: RunArgs) -> Result<ExitCode> {
+pub fn run(a: RunArgs) -> Result<u8> {
     let scn = super::load_with(&a.scn)?;
     print::warnings(&scn);
     if a.mode == tauguard::Mode::Realtime {
@@ -203,7 +201,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             "run folder    {} (records up to the interruption)",
             dir.display()
         );
-        return Ok(ExitCode::from(code));
+        return Ok(code);
     }
     if !outcome.ok() {
         print_failure(&outcome, &dir);
@@ -213,10 +211,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         );
         // The first to fail's own code (README: "the launcher exits with the
         // failing process's code").
-        return Ok(ExitCode::from(code));
+        return Ok(code);
     }
     if written.is_err() {
-        return Ok(ExitCode::from(exit::IO));
+        return Ok(exit::IO);
     }
     if !a.no_plot && !stop.requested() {
         match (
@@ -247,8 +245,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         println!("run folder    {}", dir.display());
     }
     Ok(if report.passes() || !a.check {
-        ExitCode::SUCCESS
+        tauguard::exit::OK
     } else {
-        ExitCode::from(exit::VERDICT_FAILED)
+        exit::VERDICT_FAILED
     })
 }

@@ -1,6 +1,5 @@
 //! `tauguard sim SCENARIO [--out DIR]`: the in-process lockstep engine.
 
-use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -52,7 +51,7 @@ impl LateBar {
 }
 
 /// Simulate, write the run folder, print the summary and the verdict.
-pub fn run(a: SimArgs) -> Result<ExitCode> {
+pub fn run(a: SimArgs) -> Result<u8> {
     let scn = crate::command::load_with(&a.scn)?;
     print::warnings(&scn);
     let dir = crate::command::out_dir(&a.out, &scn.name)?;
@@ -88,11 +87,11 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
         println!("run folder    {}", dir.display());
     }
     if report.interrupted {
-        return Ok(ExitCode::from(tauguard::exit::INTERRUPTED));
+        return Ok(tauguard::exit::INTERRUPTED);
     }
     Ok(if report.passes() || !a.check {
-        ExitCode::SUCCESS
+        tauguard::exit::OK
     } else {
-        ExitCode::from(1)
+        tauguard::exit::VERDICT_FAILED
     })
 }

@@ -4,7 +4,6 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -50,7 +49,7 @@ fn column_set(path: &Path, status_col: &str, keep: &[&str]) -> Result<BTreeSet<u
 }
 
 /// Run the soak.
-pub fn run(a: SoakArgs) -> Result<ExitCode> {
+pub fn run(a: SoakArgs) -> Result<u8> {
     let seconds = a.duration.unwrap_or(a.minutes * 60.0);
     let minutes = seconds / 60.0;
     let mut overrides = a.set.clone();
@@ -205,10 +204,10 @@ pub fn run(a: SoakArgs) -> Result<ExitCode> {
         .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(if !outcome.ok() {
-        ExitCode::from(outcome.exit_code())
+        outcome.exit_code()
     } else if !lost.is_empty() || (a.check && !s.passes()) {
-        ExitCode::from(tauguard::exit::VERDICT_FAILED)
+        tauguard::exit::VERDICT_FAILED
     } else {
-        ExitCode::SUCCESS
+        tauguard::exit::OK
     })
 }

@@ -6,8 +6,6 @@
 //! keeps the state inside at every plant step. Empirical, for this
 //! disturbance; `tauguard verify` gives the limits for every admissible one.
 
-use std::process::ExitCode;
-
 use anyhow::Result;
 use serde_json::json;
 use tauguard::engine::run_in_process;
@@ -68,7 +66,7 @@ pub struct Tolerance {
 }
 
 /// Run the sweep.
-pub fn run(a: SweepArgs) -> Result<ExitCode> {
+pub fn run(a: SweepArgs) -> Result<u8> {
     let mut overrides = a.set.clone();
     if let Some(d) = a.duration {
         overrides.push(("duration".into(), format!("{d:e}")));
@@ -213,5 +211,5 @@ pub fn run(a: SweepArgs) -> Result<ExitCode> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }

@@ -1,8 +1,6 @@
 //! `tauguard tune`: the paper's three tasks (Remark "tasks") from one
 //! relation `tau < eps/(g2 c1 + 1)^2`, plus the proof's other bound forms.
 
-use std::process::ExitCode;
-
 use anyhow::{bail, Result};
 use tauguard::theory;
 
@@ -18,7 +16,7 @@ fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
 }
 
 /// Solve for the missing one of eps/tau/c1 and print all three tasks.
-pub fn run(a: TuneArgs) -> Result<ExitCode> {
+pub fn run(a: TuneArgs) -> Result<u8> {
     let eps = positive("eps", a.eps)?;
     let tau = positive("tau", a.tau)?;
     let c1 = positive("c1", a.c1)?;
@@ -83,9 +81,9 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(if infeasible || (solved.is_none() && !holds) {
-            ExitCode::from(1)
+            tauguard::exit::VERDICT_FAILED
         } else {
-            ExitCode::SUCCESS
+            tauguard::exit::OK
         });
     }
     println!("relation   tau < eps / (g2 c1 + 1)^2   (Theorem/Proposition \"sppp\"), g2 = {g2}");
@@ -146,9 +144,9 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
             }
         );
         return Ok(if ok {
-            ExitCode::SUCCESS
+            tauguard::exit::OK
         } else {
-            ExitCode::from(1)
+            tauguard::exit::VERDICT_FAILED
         });
     }
     if let Some(d) = a.dbar {
@@ -169,7 +167,7 @@ pub fn run(a: TuneArgs) -> Result<ExitCode> {
     if infeasible {
         println!();
         println!("NO admissible c1: the design is infeasible (exit 1)");
-        return Ok(ExitCode::from(1));
+        return Ok(tauguard::exit::VERDICT_FAILED);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(tauguard::exit::OK)
 }

@@ -3,8 +3,6 @@
 //! exact zero-delay limits, the largest constant delay at a period, the
 //! scenario's own timing or a contract box, and the verified region.
 
-use std::process::ExitCode;
-
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use tauguard::Scenario;
@@ -75,7 +73,7 @@ fn verdict_text(v: &Verdict) -> String {
 }
 
 /// Verify and print.
-pub fn run(a: VerifyArgs) -> Result<ExitCode> {
+pub fn run(a: VerifyArgs) -> Result<u8> {
     let scn = crate::command::load_scenario(&a.scenario)?;
     let p = problem(&scn, a.every_x0)?;
     let res = Resolution::default();
@@ -212,8 +210,8 @@ pub fn run(a: VerifyArgs) -> Result<ExitCode> {
         );
     }
     Ok(if all {
-        ExitCode::SUCCESS
+        tauguard::exit::OK
     } else {
-        ExitCode::from(1)
+        tauguard::exit::VERDICT_FAILED
     })
 }

@@ -393,44 +393,115 @@ pub fn launch_with_stop(
     spec: &LaunchSpec,
     stop: &crate::stop::StopFlag,
 ) -> io::Result<LaunchOutcome> {
+    let scenario = prepare_folder(scn, spec)?;
+    let run = RunId::fresh(&scn.name);
+    // The observer's ports open before the processes start, so that
+    // nothing they publish is missed.
+    let observer_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let observer = start_observer(scn, &run, spec.mode, observer_done.clone());
+    let _observer_stops = SetOnDrop(observer_done.clone());
+    let start = Instant::now();
+    let (p, c) = spawn_both(spec, &scenario, &run)?;
+    let (mut plant, mut controller) = (p.child, c.child);
+    let kept = [(p.output, p.reader), (c.output, c.reader)];
+    write_processes(spec, &run, &plant, &controller);
+    let (done, first_failure) =
+        supervise_off_the_plant(scn, spec, &mut plant, &mut controller, start, stop)?;
+    observer_done.store(true, std::sync::atomic::Ordering::Release);
+    let (observed, observer_error) = join_observer(observer);
+    let first_failure = blame(first_failure, &done);
+    let p = process_outcome(Role::Plant, &plant, done[0]);
+    let c = process_outcome(Role::Controller, &controller, done[1]);
+    let interrupted = stop.requested()
+        || [&p, &c]
+            .iter()
+            .any(|o| o.code == Some(exit::INTERRUPTED as i32));
+    Ok(LaunchOutcome {
+        run_id: run.as_str().to_string(),
+        plant: p,
+        controller: c,
+        first_failure,
+        interrupted,
+        output: kept_output(kept),
+        observed,
+        observer_error,
+    })
+}
+
+/// Create the run folder with the scenario the processes read; returns
+/// that file's path.
+fn prepare_folder(scn: &Scenario, spec: &LaunchSpec) -> io::Result<PathBuf> {
     fs::create_dir_all(&spec.dir).map_err(|e| named(&spec.dir, "creating the run folder", e))?;
     let scenario = spec.dir.join("scenario.toml");
     crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
-    let run = RunId::fresh(&scn.name);
-    // The observer's ports open before the processes start, so that
-    // nothing they publish is missed; off the plant's core: a wake-up is a
-    // late step of the plant.
-    let observer_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let observer = crate::observer::spawn(
+    Ok(scenario)
+}
+
+type ObserverHandle = Result<
+    std::thread::JoinHandle<Option<crate::observer::Observed>>,
+    crate::transport::ChannelError,
+>;
+
+/// tauguard's observer of the run's wire, off the plant's core (a wake-up
+/// there is a late step of the plant), until `done`.
+fn start_observer(
+    scn: &Scenario,
+    run: &RunId,
+    mode: Mode,
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> ObserverHandle {
+    crate::observer::spawn(
         scn.clone(),
         run.clone(),
-        match spec.mode {
+        match mode {
             Mode::Lockstep => crate::report::RunMode::Lockstep,
             Mode::Realtime => crate::report::RunMode::Realtime,
         },
         scn.housekeeping_core(),
-        observer_done.clone(),
+        done,
         // Lockstep outpaces real time: poll often; realtime sleeps longer
         // on a core it shares with the controller.
-        match spec.mode {
+        match mode {
             Mode::Lockstep => Duration::from_millis(2),
             Mode::Realtime => Duration::from_millis(50),
         },
-    );
-    let _observer_stops = SetOnDrop(observer_done.clone());
-    let start = Instant::now();
-    let p = spawn(Role::Plant, &spec.plant, &scenario, &run, spec)?;
-    let c = match spawn(Role::Controller, &spec.controller, &scenario, &run, spec) {
-        Ok(c) => c,
+    )
+}
+
+/// What the observer saw, or why there is nothing.
+fn join_observer(
+    observer: ObserverHandle,
+) -> (
+    Option<std::sync::Arc<crate::observer::Observed>>,
+    Option<String>,
+) {
+    match observer {
+        Ok(h) => match h.join() {
+            Ok(Some(o)) => (Some(std::sync::Arc::new(o)), None),
+            Ok(None) => (None, Some("the observer's ports closed".to_string())),
+            Err(_) => (None, Some("the observer panicked".to_string())),
+        },
+        Err(e) => (None, Some(e.to_string())),
+    }
+}
+
+/// Start the plant side, then the controller side; when the controller
+/// cannot start, the plant is stopped again.
+fn spawn_both(spec: &LaunchSpec, scenario: &Path, run: &RunId) -> io::Result<(Started, Started)> {
+    let p = spawn(Role::Plant, &spec.plant, scenario, run, spec)?;
+    match spawn(Role::Controller, &spec.controller, scenario, run, spec) {
+        Ok(c) => Ok((p, c)),
         Err(e) => {
             let mut p = p;
             let _ = p.child.kill();
             let _ = p.child.wait();
-            return Err(e);
+            Err(e)
         }
-    };
-    let (mut plant, mut controller) = (p.child, c.child);
-    let kept = [(p.output, p.reader), (c.output, c.reader)];
+    }
+}
+
+/// `processes.json`: the run id and both pids, for whoever watches the run.
+fn write_processes(spec: &LaunchSpec, run: &RunId, plant: &Child, controller: &Child) {
     if let Err(e) = crate::records::write_json(
         &spec.dir.join("processes.json"),
         &json!({"run_id": run.as_str(), "plant_pid": plant.id(), "controller_pid": controller.id()}),
@@ -439,69 +510,62 @@ pub fn launch_with_stop(
         // the plant reports (exit 7) when its own files fail too.
         eprintln!("tauguard: warning: {e}");
     }
+}
 
-    // Supervise from a thread of its own pinned off the plant's core (the
-    // launcher's wake-ups must not preempt the plant; the caller's thread
-    // keeps its affinity).
+/// [`supervise`] from a thread of its own pinned off the plant's core (the
+/// launcher's wake-ups must not preempt the plant; the caller's thread
+/// keeps its affinity).
+fn supervise_off_the_plant(
+    scn: &Scenario,
+    spec: &LaunchSpec,
+    plant: &mut Child,
+    controller: &mut Child,
+    start: Instant,
+    stop: &crate::stop::StopFlag,
+) -> io::Result<([Ended; 2], Option<Role>)> {
     let bound = survivor_bound(spec.peer_timeout);
     let core = scn.housekeeping_core();
-    let (done, first_failure) = std::thread::scope(|s| {
+    std::thread::scope(|s| {
         s.spawn(|| {
             if let Some(c) = core {
                 crate::timing::pin_to_core(c);
             }
-            supervise(&mut plant, &mut controller, bound, start, stop)
+            supervise(plant, controller, bound, start, stop)
         })
         .join()
         .unwrap_or_else(|_| Err(io::Error::other("launcher supervisor panicked")))
-    })?;
-    let outcome = |role: Role, child: &Child, d: (ExitStatus, f64, bool)| {
-        use std::os::unix::process::ExitStatusExt;
-        ProcessOutcome {
-            role,
-            pid: child.id(),
-            code: d.0.code(),
-            signal: d.0.signal(),
-            killed_by_launcher: d.2,
-            wall_seconds: d.1,
-            how: describe(role, &d.0, d.2),
-        }
-    };
-    observer_done.store(true, std::sync::atomic::Ordering::Release);
-    let (observed, observer_error) = match observer {
-        Ok(h) => match h.join() {
-            Ok(Some(o)) => (Some(std::sync::Arc::new(o)), None),
-            Ok(None) => (None, Some("the observer's ports closed".to_string())),
-            Err(_) => (None, Some("the observer panicked".to_string())),
-        },
-        Err(e) => (None, Some(e.to_string())),
-    };
-    let first_failure = blame(first_failure, &done);
-    let p = outcome(Role::Plant, &plant, done[0]);
-    let c = outcome(Role::Controller, &controller, done[1]);
-    let interrupted = stop.requested()
-        || [&p, &c]
-            .iter()
-            .any(|o| o.code == Some(exit::INTERRUPTED as i32));
-    // The readers end when the processes' ends of the pipe close; a
-    // grandchild holding it open must not hold up the launcher.
+    })
+}
+
+/// How one side ended, from what the supervisor saw.
+fn process_outcome(role: Role, child: &Child, d: Ended) -> ProcessOutcome {
+    use std::os::unix::process::ExitStatusExt;
+    ProcessOutcome {
+        role,
+        pid: child.id(),
+        code: d.0.code(),
+        signal: d.0.signal(),
+        killed_by_launcher: d.2,
+        wall_seconds: d.1,
+        how: describe(role, &d.0, d.2),
+    }
+}
+
+/// What each side printed. The readers end when the processes' ends of the
+/// pipe close; a grandchild holding it open must not hold up the launcher.
+fn kept_output(
+    kept: [(
+        std::sync::Arc<std::sync::Mutex<Captured>>,
+        std::thread::JoinHandle<()>,
+    ); 2],
+) -> [Captured; 2] {
     let until = Instant::now() + Duration::from_millis(500);
-    let output = kept.map(|(out, reader)| {
+    kept.map(|(out, reader)| {
         while !reader.is_finished() && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(5));
         }
         let c = out.lock().unwrap_or_else(|p| p.into_inner()).clone();
         c
-    });
-    Ok(LaunchOutcome {
-        run_id: run.as_str().to_string(),
-        plant: p,
-        controller: c,
-        first_failure,
-        interrupted,
-        output,
-        observed,
-        observer_error,
     })
 }
 

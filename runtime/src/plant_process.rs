@@ -17,6 +17,7 @@ use crate::records::{write_json, FileRecords};
 use crate::report::{PlantSide, RunMode, RunReport};
 use crate::shell::{self, io, ProcessArgs};
 use crate::timing::Monotonic;
+use crate::transport::PlantLink;
 use crate::Mode;
 
 /// Run the plant side of a run over `dev`; returns the process's result
@@ -24,39 +25,11 @@ use crate::Mode;
 pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Failure> {
     let scn = &args.scenario;
     if mode == Mode::Realtime {
-        let h_ns_f = scn.plant.h * 1e9;
-        let h_ns = h_ns_f.round();
-        if h_ns < 100.0 || (h_ns_f - h_ns).abs() > 1e-6 {
-            return Err(Failure::new(
-                exit::BAD_INPUT,
-                format!(
-                    "plant.h = {}: realtime needs a whole number of nanoseconds >= 100",
-                    scn.plant.h
-                ),
-            ));
-        }
+        realtime_step_in_ns(scn.plant.h)?;
     }
     let mut sh = shell::open_plant(args)?;
     // Writer threads first: they must not inherit SCHED_FIFO or the pin.
-    let overflow = match mode {
-        Mode::Lockstep => Overflow::Block,
-        Mode::Realtime => Overflow::Drop,
-    };
-    let rec = FileRecords::create(
-        &args.out,
-        scn.housekeeping_core(),
-        overflow,
-        scn.faults.any(),
-    )
-    .map_err(io)?
-    .with_intervals(crate::records::Intervals::new(
-        scn.plant.h,
-        scn.duration,
-        mode == Mode::Realtime,
-    ))
-    .with_feed(crate::transport::feed::FeedPublisher::open(
-        &crate::transport::RunId::new(&args.run_id)?,
-    )?);
+    let rec = open_records(args, mode)?;
     let (pin, certificate, _rt_guard) = match mode {
         Mode::Realtime => {
             let (p, c, g) = shell::realtime_setup(scn.plant_core, &scn.plant_rt)?;
@@ -75,51 +48,13 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         ..PlantSide::default()
     };
     let (end, seq, t0) = match mode {
-        Mode::Lockstep => {
-            let mut src = LinkSource::new(
-                &mut sh.link,
-                sh.stop.clone(),
-                secs(args.peer_timeout),
-                scn.plant.h,
-                scn.safe_command,
-                crate::transport::msg::run_tag(&args.run_id),
-            );
-            let end = run_periodic(&mut lp, &mut src, &sh.stop, |_| {});
-            side.handshake_rtt_ns = Some(src.rtt.percentiles());
-            lp.counters.duplicate_commands += src.dropped.duplicate;
-            lp.counters.out_of_order_commands += src.dropped.out_of_order;
-            lp.counters.unexpected_commands += src.dropped.unexpected;
-            lp.counters.foreign_commands += src.foreign;
-            let hist = src.rtt.clone();
-            side.hlog.push(("handshake_rtt_ns".into(), hist));
-            let seq = lp.command().1.map_or(0, |k| k + 1);
-            (end, seq, 0)
-        }
-        Mode::Realtime => {
-            let mut rt = Realtime {
-                link: &mut sh.link,
-                clock: Monotonic,
-                stop: sh.stop.clone(),
-                peer_timeout: args.peer_timeout,
-                costs: RealtimeCosts::default(),
-                seq: 0,
-                run_tag: crate::transport::msg::run_tag(&args.run_id),
-            };
-            let end = rt.run(&mut lp);
-            let h_ns = (scn.plant.h * 1e9).round() as u64;
-            side.costs = Some(rt.costs.tables(h_ns));
-            side.hlog
-                .push(("step_cost_ns".into(), rt.costs.step_cost_ns.clone()));
-            side.t0_ns = rt.costs.t0_ns;
-            side.controller_done = rt.costs.controller_done;
-            (end, rt.seq, rt.costs.t0_ns)
-        }
+        Mode::Lockstep => drive_lockstep(&mut lp, &mut sh, args, &mut side),
+        Mode::Realtime => drive_realtime(&mut lp, &mut sh, args, &mut side),
     };
     let wall = start.elapsed().as_secs_f64();
     let (n, x) = (lp.n(), lp.x());
     let t = n as f64 * scn.plant.h;
-    let grace_done = side.controller_done;
-    if !grace_done {
+    if !side.controller_done {
         sh.say_final(&end, seq, n, t, x, t0);
     }
     let run_mode = match mode {
@@ -129,6 +64,101 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
     let result = lp.finish(run_mode, wall, &crate::premise::Premise::of(scn));
     write_report(args, result, side, &end, wall)?;
     end.into_result()
+}
+
+/// Realtime counts the plant step in whole nanoseconds on the monotonic
+/// clock: `h` must be one, and at least 100.
+fn realtime_step_in_ns(h: f64) -> Result<(), Failure> {
+    let h_ns_f = h * 1e9;
+    let h_ns = h_ns_f.round();
+    if h_ns < 100.0 || (h_ns_f - h_ns).abs() > 1e-6 {
+        return Err(Failure::new(
+            exit::BAD_INPUT,
+            format!("plant.h = {h}: realtime needs a whole number of nanoseconds >= 100"),
+        ));
+    }
+    Ok(())
+}
+
+/// The plant's records: lockstep blocks on a full writer (nothing is
+/// lost), realtime drops (and counts) rather than stall the plant.
+fn open_records(args: &ProcessArgs, mode: Mode) -> Result<FileRecords, Failure> {
+    let scn = &args.scenario;
+    let overflow = match mode {
+        Mode::Lockstep => Overflow::Block,
+        Mode::Realtime => Overflow::Drop,
+    };
+    Ok(FileRecords::create(
+        &args.out,
+        scn.housekeeping_core(),
+        overflow,
+        scn.faults.any(),
+    )
+    .map_err(io)?
+    .with_intervals(crate::records::Intervals::new(
+        scn.plant.h,
+        scn.duration,
+        mode == Mode::Realtime,
+    ))
+    .with_feed(crate::transport::feed::FeedPublisher::open(
+        &crate::transport::RunId::new(&args.run_id)?,
+    )?))
+}
+
+/// The loop in lockstep, each sample's command awaited over the link;
+/// returns how it ended, the next sequence number and `t0` (none).
+fn drive_lockstep<D: Device>(
+    lp: &mut PlantLoop<'_, D, FileRecords>,
+    sh: &mut shell::Shell<PlantLink>,
+    args: &ProcessArgs,
+    side: &mut PlantSide,
+) -> (End, u64, u64) {
+    let scn = &args.scenario;
+    let mut src = LinkSource::new(
+        &mut sh.link,
+        sh.stop.clone(),
+        secs(args.peer_timeout),
+        scn.plant.h,
+        scn.safe_command,
+        crate::transport::msg::run_tag(&args.run_id),
+    );
+    let end = run_periodic(lp, &mut src, &sh.stop, |_| {});
+    side.handshake_rtt_ns = Some(src.rtt.percentiles());
+    lp.counters.duplicate_commands += src.dropped.duplicate;
+    lp.counters.out_of_order_commands += src.dropped.out_of_order;
+    lp.counters.unexpected_commands += src.dropped.unexpected;
+    lp.counters.foreign_commands += src.foreign;
+    let hist = src.rtt.clone();
+    side.hlog.push(("handshake_rtt_ns".into(), hist));
+    let seq = lp.command().1.map_or(0, |k| k + 1);
+    (end, seq, 0)
+}
+
+/// The loop in realtime, against the monotonic clock; returns how it
+/// ended, the next sequence number and the run's `t0`.
+fn drive_realtime<D: Device>(
+    lp: &mut PlantLoop<'_, D, FileRecords>,
+    sh: &mut shell::Shell<PlantLink>,
+    args: &ProcessArgs,
+    side: &mut PlantSide,
+) -> (End, u64, u64) {
+    let mut rt = Realtime {
+        link: &mut sh.link,
+        clock: Monotonic,
+        stop: sh.stop.clone(),
+        peer_timeout: args.peer_timeout,
+        costs: RealtimeCosts::default(),
+        seq: 0,
+        run_tag: crate::transport::msg::run_tag(&args.run_id),
+    };
+    let end = rt.run(lp);
+    let h_ns = (args.scenario.plant.h * 1e9).round() as u64;
+    side.costs = Some(rt.costs.tables(h_ns));
+    side.hlog
+        .push(("step_cost_ns".into(), rt.costs.step_cost_ns.clone()));
+    side.t0_ns = rt.costs.t0_ns;
+    side.controller_done = rt.costs.controller_done;
+    (end, rt.seq, rt.costs.t0_ns)
 }
 
 /// Write `plant.json` and `plant.hlog` from a finished loop.

@@ -60,6 +60,44 @@ fn the_python_structures_have_the_rust_layout() {
     );
 }
 
+/// The flags and constants of tauguard_wire.py are Rust's.
+#[test]
+fn the_python_wire_constants_are_rust_s() {
+    use tauguard::transport::msg;
+    let py = python_iceoryx2();
+    let names = [
+        ("LAYOUT_VERSION", u64::from(msg::LAYOUT_VERSION)),
+        ("STATE_FINAL", msg::STATE_FINAL.into()),
+        ("STATE_SAFE", msg::STATE_SAFE.into()),
+        ("STATE_STOP", msg::STATE_STOP.into()),
+        ("STATE_SAMPLE", msg::STATE_SAMPLE.into()),
+        ("STATE_WARMUP", msg::STATE_WARMUP.into()),
+        ("CMD_FINAL", msg::CMD_FINAL.into()),
+        ("CMD_STOP", msg::CMD_STOP.into()),
+        ("CMD_WARMUP", msg::CMD_WARMUP.into()),
+        ("FEED_CUT", msg::FEED_CUT.into()),
+        ("FEED_SAFE", msg::FEED_SAFE.into()),
+        ("NO_COMMAND", msg::NO_COMMAND),
+    ];
+    let list = names.map(|(n, _)| format!("'{n}'")).join(",");
+    let o = Command::new(&py)
+        .current_dir(root().join("examples/python"))
+        .args([
+            "-c",
+            &format!(
+                "import json, tauguard_wire as w\n\
+                 print(json.dumps({{n: getattr(w, n) for n in [{list}]}}))"
+            ),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (n, v) in names {
+        assert_eq!(got[n], v, "{n}");
+    }
+}
+
 #[test]
 fn the_python_controller_in_lockstep_is_byte_identical_to_the_built_in_one() {
     let py = python_iceoryx2();

@@ -18,8 +18,12 @@ STATE_FINAL = 1
 STATE_SAFE = 2
 STATE_STOP = 4
 STATE_SAMPLE = 8
+# A rehearsal before step 0 (realtime): take nothing from it.
+STATE_WARMUP = 16
 CMD_FINAL = 1
 CMD_STOP = 2
+# A warm-up before step 0 (realtime, run tag 0): take nothing from it.
+CMD_WARMUP = 4
 FEED_CUT = 1
 FEED_SAFE = 2
 NO_COMMAND = 2**64 - 1

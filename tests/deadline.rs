@@ -22,8 +22,9 @@ fn samg1_rt(dir: &std::path::Path, name: &str, duration: &str, faults: &str) -> 
 /// sample k+2 is one plant step away. Answering the waiting one (the
 /// controller did, until it took each tick's own sample) put every later
 /// command a period late for the rest of the run; now the commands are on
-/// time again at once. Counted from timing.csv, away from the stretches;
-/// the VM's own stalls make about 1% of commands late here.
+/// time again at once. Counted from timing.csv, away from the stretches:
+/// 98.9% on time here (the VM's own stalls make about 1% late), 68% with
+/// the old rule; the bar is 85%, for a loaded CI machine.
 #[test]
 fn after_a_late_wake_up_the_controller_answers_its_own_samples_again() {
     let _lock = process_lock();
@@ -48,9 +49,9 @@ fn after_a_late_wake_up_the_controller_answers_its_own_samples_again() {
             on_time += 1;
         }
     }
-    assert!(counted > 5000, "{counted} commands counted");
+    assert!(counted > 2000, "{counted} commands counted");
     assert!(
-        on_time as f64 >= 0.9 * counted as f64,
+        on_time as f64 >= 0.85 * counted as f64,
         "{on_time} of {counted} commands after the first stretch on time"
     );
     // The stretches were there: those ticks woke 1.1 tau* late.

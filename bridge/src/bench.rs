@@ -18,6 +18,7 @@ use tauguard::transport::{ControlCommand, ControllerLink, PlantLink, PlantState,
 use zenoh::Wait;
 
 use crate::netns::{Host, Hosts};
+use crate::trace::{self, Hop, Trace};
 
 /// `tauguard-bridge bench`.
 #[derive(Debug, Clone, clap::Args)]
@@ -40,6 +41,10 @@ pub struct BenchArgs {
     /// Plain TCP for both the raw Zenoh and the bridge path (default: QUIC, mutual TLS).
     #[arg(long)]
     pub insecure: bool,
+    /// Also time every hop of the bridge path (the processes record each
+    /// message's passage; hops.txt in the bench folder).
+    #[arg(long)]
+    pub hops: bool,
 }
 
 /// The roles of `tauguard-bridge bench-peer`.
@@ -85,6 +90,9 @@ pub struct PeerArgs {
     /// Give up after this many seconds whatever happens.
     #[arg(long, default_value_t = 60)]
     pub max_seconds: u64,
+    /// iceoryx2 roles: write every message's hop timestamps here.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
 }
 
 /// One path's one-way latency, ns.
@@ -290,6 +298,7 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
         }
         PeerKind::IoxPing => {
             let run = RunId::new(&a.id)?;
+            let mut trace = Trace::new(a.trace.as_deref());
             let mut link = PlantLink::open_plant(&run)?;
             link.wait_for_peer(Duration::from_secs(30))?;
             let mut rec = Rec::new(a.round_trips);
@@ -298,11 +307,13 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
             while rec.wants() {
                 st.seq = i;
                 st.step = i;
+                trace::note(&mut trace, Hop::PingSent, i);
                 let t0 = Instant::now();
                 link.send(st)?;
                 loop {
                     if let Some(c) = link.try_recv()? {
                         if c.k == i {
+                            trace::note(&mut trace, Hop::PingRecv, i);
                             break;
                         }
                     }
@@ -321,6 +332,7 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
         }
         PeerKind::IoxEcho => {
             let run = RunId::new(&a.id)?;
+            let mut trace = Trace::new(a.trace.as_deref());
             let mut link = ControllerLink::open_controller(&run)?;
             link.wait_for_peer(Duration::from_secs(30))?;
             let tag = tauguard::transport::msg::run_tag(&a.id);
@@ -329,7 +341,10 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
                 match link.try_recv()? {
                     Some(s) if s.flags & tauguard::transport::msg::STATE_FINAL != 0 => break,
                     Some(s) => {
-                        link.send(ControlCommand::answering(s.seq, 0.0, &s, 0, 0, tag))?;
+                        trace::note(&mut trace, Hop::EchoRecv, s.seq);
+                        let c = ControlCommand::answering(s.seq, 0.0, &s, 0, 0, tag);
+                        trace::note(&mut trace, Hop::EchoSent, s.seq);
+                        link.send(c)?;
                         last = Instant::now();
                     }
                     None => {
@@ -493,6 +508,7 @@ struct Setup<'a> {
     poll_us: u64,
     spin_us: u64,
     dir: &'a Path,
+    hops: bool,
 }
 
 impl Setup<'_> {
@@ -541,8 +557,16 @@ impl Setup<'_> {
         self.read(&f)
     }
 
+    fn trace_arg(&self, c: &mut Command, id: &str, who: &str) {
+        if self.hops {
+            c.arg("--trace")
+                .arg(self.dir.join(format!("{id}-{who}.trace")));
+        }
+    }
+
     fn bridge(&self, host: &Host, side: &str, id: &str) -> Result<Proc> {
         let mut c = host.command(me()?);
+        self.trace_arg(&mut c, id, side);
         c.args(["run", "--side", side, "--run-id", id])
             .args([
                 "--poll-us",
@@ -556,22 +580,30 @@ impl Setup<'_> {
         Proc::spawn(c, "a bridge")
     }
 
-    fn bridged(&self, round: u32) -> Result<OneWay> {
+    fn bridged(&self, round: u32) -> Result<(OneWay, Vec<PathBuf>)> {
         let id = format!("br{round}-{}", std::process::id());
         let f = self.dir.join(format!("{id}.json"));
         let b1 = self.bridge(&self.hosts.plant, "plant", &id)?;
         let b2 = self.bridge(&self.hosts.controller, "controller", &id)?;
-        let echo = Proc::spawn(
-            self.peer(&self.hosts.controller, "iox-echo", &id)?,
-            "the iceoryx2 echo",
-        )?;
+        let mut e = self.peer(&self.hosts.controller, "iox-echo", &id)?;
+        self.trace_arg(&mut e, &id, "echo");
+        let echo = Proc::spawn(e, "the iceoryx2 echo")?;
         let mut p = self.peer(&self.hosts.plant, "iox-ping", &id)?;
+        self.trace_arg(&mut p, &id, "ping");
         p.arg("--out").arg(&f);
         Proc::spawn(p, "the iceoryx2 ping")?.wait(Duration::from_secs(60))?;
         echo.wait(Duration::from_secs(10))?;
         b1.wait(Duration::from_secs(10))?;
         b2.wait(Duration::from_secs(10))?;
-        self.read(&f)
+        let traces = if self.hops {
+            ["ping", "plant", "controller", "echo"]
+                .iter()
+                .map(|w| self.dir.join(format!("{id}-{w}.trace")))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok((self.read(&f)?, traces))
     }
 
     fn one_host(&self, round: u32) -> Result<OneWay> {
@@ -627,12 +659,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         poll_us: a.poll_us,
         spin_us: a.spin_us,
         dir: &dir,
+        hops: a.hops,
     };
+    let mut traces = Vec::new();
     let mut rounds = Vec::new();
     let mut ratios = Vec::new();
     for r in 0..a.rounds {
         let raw = setup.raw_zenoh(r).context("raw Zenoh")?;
-        let br = setup.bridged(r).context("the bridge path")?;
+        let (br, t) = setup.bridged(r).context("the bridge path")?;
+        traces.push(t);
         let iox = setup.one_host(r).context("iceoryx2 on one host")?;
         let ratio = br.p50 as f64 / raw.p50.max(1) as f64;
         eprintln!(
@@ -657,6 +692,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     };
     tauguard::records::write_json(&dir.join("bench.json"), &res)?;
     print_table(a, &res);
+    if a.hops {
+        let text = hop_table(&traces)?;
+        print!("{text}");
+        std::fs::write(dir.join("hops.txt"), text)?;
+    }
     println!("bench folder: {}", dir.display());
     Ok(())
 }
@@ -711,4 +751,46 @@ fn print_table(a: &BenchArgs, r: &BenchResult) {
     }
     let per: Vec<String> = r.ratio_p50.iter().map(|x| format!("{x:.2}")).collect();
     println!("bridge / raw zenoh at p50, per round: {}", per.join(", "));
+}
+
+/// Per hop of the bridge path, the time since the previous hop over the
+/// recorded round trips of every round (warm-up left out).
+fn hop_table(rounds: &[Vec<PathBuf>]) -> Result<String> {
+    let mut all: Vec<(Hop, Vec<u64>)> = Vec::new();
+    for files in rounds {
+        for (i, (hop, d)) in trace::segments(files, WARMUP)?.into_iter().enumerate() {
+            match all.get_mut(i) {
+                Some((_, v)) => v.extend(d),
+                None => all.push((hop, d)),
+            }
+        }
+    }
+    let mut s = format!(
+        "bridge path, per hop (time since the previous hop, us, all rounds):\n{:<44} {:>8} {:>8} {:>8} {:>8}\n",
+        "hop", "n", "p50", "p90", "p99"
+    );
+    let mut sum50 = 0.0;
+    for (hop, mut d) in all {
+        d.sort_unstable();
+        let q = |p: f64| {
+            d.get(((d.len() as f64 * p) as usize).min(d.len().saturating_sub(1)))
+                .copied()
+                .unwrap_or(0) as f64
+                / 1e3
+        };
+        sum50 += q(0.5);
+        s.push_str(&format!(
+            "{:<44} {:>8} {:>8.1} {:>8.1} {:>8.1}\n",
+            hop.name(),
+            d.len(),
+            q(0.5),
+            q(0.9),
+            q(0.99)
+        ));
+    }
+    s.push_str(&format!(
+        "sum of the hops' p50: {sum50:.1} us round trip, {:.1} us one-way\n",
+        sum50 / 2.0
+    ));
+    Ok(s)
 }

@@ -26,6 +26,7 @@ use crate::exit;
 use crate::local::{Local, Received};
 use crate::net::{Incoming, Net};
 use crate::report::{ChannelCounts, LinkCounts, Refusals, Report};
+use crate::trace::{self, Hop, Trace};
 use crate::Side;
 
 /// How often a bridge sends its status (heartbeat and clock probe) and
@@ -78,6 +79,8 @@ pub struct Options {
     /// The core to pin the bridge to (before Zenoh starts its threads, so
     /// they inherit it).
     pub core: Option<usize>,
+    /// Write the hop timestamps of every message here (the bench's `--hops`).
+    pub trace: Option<PathBuf>,
 }
 
 /// A message the bridge carries: its kind, how its channel behaves, which
@@ -92,6 +95,8 @@ pub trait Carried: Versioned + Wire {
     /// Rebase its clock fields from the remote's CLOCK_MONOTONIC to this
     /// host's (at this host's `now`).
     fn rebase(&mut self, clock: &ClockOffset, now: u64);
+    /// The number that names it in a hop trace (the bench's round trip).
+    fn trace_id(&self) -> u64;
 }
 
 impl Carried for PlantState {
@@ -106,6 +111,9 @@ impl Carried for PlantState {
         self.t0_ns = clock.to_local_latest(self.t0_ns, now);
         self.mono_ns = clock.to_local(self.mono_ns);
     }
+    fn trace_id(&self) -> u64 {
+        self.seq
+    }
 }
 
 impl Carried for ControlCommand {
@@ -117,6 +125,9 @@ impl Carried for ControlCommand {
     fn rebase(&mut self, clock: &ClockOffset, _now: u64) {
         self.wake_ns = clock.to_local(self.wake_ns);
         self.publish_ns = clock.to_local(self.publish_ns);
+    }
+    fn trace_id(&self) -> u64 {
+        self.k
     }
 }
 
@@ -248,6 +259,9 @@ struct Bridge<Up: Carried, Down: Carried> {
     clock_error_max_ns: u64,
     /// Poll the local process without sleeping until then.
     spin_until: u64,
+    trace: Option<Trace>,
+    /// This side's hops: local receive, put, arrival, taken, local send.
+    hops: [Hop; 5],
 }
 
 impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
@@ -285,6 +299,23 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             session_refusal_said: false,
             clock_error_max_ns: 0,
             spin_until: 0,
+            trace: Trace::new(opts.trace.as_deref()),
+            hops: match opts.side {
+                Side::Plant => [
+                    Hop::PlantBridgeLocalRecv,
+                    Hop::PlantBridgePut,
+                    Hop::PlantBridgeArrival,
+                    Hop::PlantBridgeTaken,
+                    Hop::PlantBridgeLocalSend,
+                ],
+                Side::Controller => [
+                    Hop::CtrlBridgeLocalRecv,
+                    Hop::CtrlBridgePut,
+                    Hop::CtrlBridgeArrival,
+                    Hop::CtrlBridgeTaken,
+                    Hop::CtrlBridgeLocalSend,
+                ],
+            },
         })
     }
 
@@ -427,6 +458,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             self.net.put_data(&self.buf)
         };
         r.map_err(|e| (Ending::Failed, exit::TRANSPORT, e.to_string()))?;
+        trace::note(&mut self.trace, self.hops[1], m.trace_id());
         self.up.sent += 1;
         self.last_forward_ns = now;
         Ok(())
@@ -494,6 +526,10 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
         if msg.layout_version() != LAYOUT_VERSION {
             self.refused.layout_version += 1;
             return Ok(());
+        }
+        if let Some(t) = &mut self.trace {
+            t.at(self.hops[2], msg.trace_id(), inc.arrival_ns);
+            t.at(self.hops[3], msg.trace_id(), mono_ns());
         }
         if let Some(last) = self.last_in_seq {
             if h.seq <= last {
@@ -641,6 +677,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
                 let (c, s) = channel_failure(e);
                 (Ending::Failed, c, s)
             })?;
+            trace::note(&mut self.trace, self.hops[4], m.trace_id());
             self.down.delivered += 1;
             self.spin_until = now + self.opts.spin_ns;
             if m.is_final() {
@@ -665,6 +702,7 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
                     return Err((Ending::Failed, c, s));
                 }
             };
+            trace::note(&mut self.trace, self.hops[0], m.trace_id());
             self.up.from_local += 1;
             if m.is_final() {
                 self.end_passed = true;

@@ -89,6 +89,9 @@ pub struct RunArgs {
     /// Write the bridge's counts here (JSON) when it ends.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// (bench) Write every message's hop timestamps here.
+    #[arg(long, hide = true)]
+    pub trace: Option<PathBuf>,
 }
 
 fn secs(field: &str, s: f64, min: f64, max: f64) -> Result<u64, ConfigError> {
@@ -145,6 +148,7 @@ impl RunArgs {
             spin_ns: self.spin_us.min(100_000) * 1000,
             report: self.report.clone(),
             core: self.core,
+            trace: self.trace.clone(),
         })
     }
 }

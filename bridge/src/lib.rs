@@ -24,6 +24,7 @@ pub mod net;
 pub mod netns;
 pub mod probe;
 pub mod report;
+pub mod trace;
 
 /// Which host a bridge serves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]

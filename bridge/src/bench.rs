@@ -342,9 +342,8 @@ fn peer_inner(a: &PeerArgs) -> Result<()> {
                     Some(s) if s.flags & tauguard::transport::msg::STATE_FINAL != 0 => break,
                     Some(s) => {
                         trace::note(&mut trace, Hop::EchoRecv, s.seq);
-                        let c = ControlCommand::answering(s.seq, 0.0, &s, 0, 0, tag);
+                        link.send(ControlCommand::answering(s.seq, 0.0, &s, 0, 0, tag))?;
                         trace::note(&mut trace, Hop::EchoSent, s.seq);
-                        link.send(c)?;
                         last = Instant::now();
                     }
                     None => {
@@ -566,7 +565,6 @@ impl Setup<'_> {
 
     fn bridge(&self, host: &Host, side: &str, id: &str) -> Result<Proc> {
         let mut c = host.command(me()?);
-        self.trace_arg(&mut c, id, side);
         c.args(["run", "--side", side, "--run-id", id])
             .args([
                 "--poll-us",
@@ -577,6 +575,7 @@ impl Setup<'_> {
             .args(["--spin-us", &self.spin_us.to_string()])
             .args(["--link-timeout", "5"]);
         self.link_args(&mut c, side, side == "plant");
+        self.trace_arg(&mut c, id, side);
         Proc::spawn(c, "a bridge")
     }
 

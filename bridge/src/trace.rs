@@ -31,7 +31,7 @@ pub enum Hop {
     CtrlBridgeLocalSend,
     /// The controller-like peer received state i.
     EchoRecv,
-    /// The controller-like peer published command i.
+    /// The controller-like peer's publish of command i returned.
     EchoSent,
     /// The controller's bridge took command i from iceoryx2.
     CtrlBridgeLocalRecv,
@@ -80,7 +80,7 @@ impl Hop {
             Hop::CtrlBridgeTaken => "controller bridge's loop takes it",
             Hop::CtrlBridgeLocalSend => "controller bridge publishes on iceoryx2",
             Hop::EchoRecv => "controller peer receives the state",
-            Hop::EchoSent => "controller peer publishes the command",
+            Hop::EchoSent => "controller peer's publish returns",
             Hop::CtrlBridgeLocalRecv => "controller bridge takes it from iceoryx2",
             Hop::CtrlBridgePut => "controller bridge's zenoh put returns",
             Hop::PlantBridgeArrival => "plant bridge's zenoh callback",

@@ -160,14 +160,14 @@ pub fn segments(files: &[PathBuf], from: u64) -> std::io::Result<Vec<(Hop, Vec<u
         v
     };
     let mut out = Vec::new();
-    for w in 1..HOPS.len() {
+    for (w, hop) in HOPS.iter().enumerate().skip(1) {
         let mut d = Vec::with_capacity(ids.len());
         for id in &ids {
             if let (Some(a), Some(b)) = (at.get(&(w as u8 - 1, *id)), at.get(&(w as u8, *id))) {
                 d.push(b.saturating_sub(*a));
             }
         }
-        out.push((HOPS[w], d));
+        out.push((*hop, d));
     }
     Ok(out)
 }

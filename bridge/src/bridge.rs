@@ -800,7 +800,12 @@ impl<Up: Carried, Down: Carried> Bridge<Up, Down> {
             if dead || !present {
                 // Deliver what is due before judging.
                 let _ = self.deliver_due(now);
-                return Some(if self.end_passed && !dead {
+                // Once the run's end has passed here, a local process that
+                // is gone ended with it, even if its node still looks dead
+                // to the listing: a process exiting right after its final
+                // message is caught mid-cleanup now and then (seen in CI:
+                // controller exit 0, its bridge said "died").
+                return Some(if self.end_passed {
                     (Ending::Done, exit::OK, "the run ended".to_string())
                 } else {
                     (

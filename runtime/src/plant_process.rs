@@ -150,7 +150,6 @@ fn drive_realtime<D: Device>(
         costs: RealtimeCosts::default(),
         seq: 0,
         run_tag: crate::transport::msg::run_tag(&args.run_id),
-        rehearsing: false,
     };
     let end = rt.run(lp);
     let h_ns = (args.scenario.plant.h * 1e9).round() as u64;

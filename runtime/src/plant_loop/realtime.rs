@@ -103,29 +103,24 @@ pub struct Realtime<'a, K: Clock> {
     pub seq: u64,
     /// The run's tag: commands carrying another are refused.
     pub run_tag: u64,
-    /// Before step 0: publications are rehearsals.
-    pub rehearsing: bool,
 }
 
 impl<K: Clock> Realtime<'_, K> {
+    /// Publish the state as `seq` of `step`, with `flags` (a latched
+    /// sample, a rehearsal) besides the safe state's.
     fn publish<D: Device, R: Records>(
         &mut self,
         lp: &mut PlantLoop<'_, D, R>,
         seq: u64,
         step: Tick,
-        sample: bool,
+        flags: u32,
         now: u64,
     ) -> Result<(), End> {
         let (u, k) = lp.command();
         let mut m = PlantState::new();
+        m.flags = flags;
         if lp.safe() {
             m.flags |= msg::STATE_SAFE;
-        }
-        if self.rehearsing {
-            m.flags |= msg::STATE_WARMUP;
-        }
-        if sample {
-            m.flags |= msg::STATE_SAMPLE;
         }
         m.seq = seq;
         m.step = step;
@@ -183,10 +178,7 @@ impl<K: Clock> Realtime<'_, K> {
             }
             if now >= next_publish {
                 next_publish = now + REHEARSAL_PUBLISH_NS;
-                self.rehearsing = true;
-                let r = self.publish(lp, 0, 0, false, now);
-                self.rehearsing = false;
-                r?;
+                self.publish(lp, 0, 0, msg::STATE_WARMUP, now)?;
             }
         }
     }
@@ -270,7 +262,7 @@ impl<K: Clock> Realtime<'_, K> {
         let t0 = self.clock.now_ns() + START_DELAY_NS;
         self.costs.t0_ns = t0;
         // The first state tells the controller when step 0 is.
-        if let Err(e) = self.publish(lp, 0, 0, false, t0) {
+        if let Err(e) = self.publish(lp, 0, 0, 0, t0) {
             return e;
         }
         self.seq = 1;
@@ -310,7 +302,7 @@ impl<K: Clock> Realtime<'_, K> {
             if latch && n.is_multiple_of(m) {
                 // Deadline actuation: sample k is the state of step k m.
                 let k = n / m;
-                if let Err(e) = self.publish(lp, k, n, true, now) {
+                if let Err(e) = self.publish(lp, k, n, msg::STATE_SAMPLE, now) {
                     return e;
                 }
             }
@@ -347,7 +339,7 @@ impl<K: Clock> Realtime<'_, K> {
                 let b = if measure { self.clock.now_ns() } else { 0 };
                 let seq = self.seq;
                 let step = lp.x_tick();
-                if let Err(e) = self.publish(lp, seq, step, false, now) {
+                if let Err(e) = self.publish(lp, seq, step, 0, now) {
                     return e;
                 }
                 self.seq += 1;

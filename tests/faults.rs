@@ -292,8 +292,14 @@ fn the_sweep_of_samg1_finds_the_limits_a_naive_integration_finds() {
     ] {
         assert_eq!(t[level]["failed_unstretched"], false);
         let s = t[level]["stretch"].as_f64().unwrap();
-        let kept = naive_samg1_max_abs_x(steps(s), total, bound);
-        let lost = naive_samg1_max_abs_x(steps(s + resolution), total, bound);
+        // The engine's block kernel and this step-by-step integration
+        // agree to rounding (runtime/tests/kernel_agreement.rs), and at a
+        // limit the state passes within rounding of the bound, where BFA's
+        // u = -x/(eps - |x|) amplifies it without bound: the two may fall
+        // on either side there, so the naive one is held to the sweep's
+        // limit within one resolution step.
+        let kept = naive_samg1_max_abs_x(steps(s - resolution), total, bound);
+        let lost = naive_samg1_max_abs_x(steps(s + 2.0 * resolution), total, bound);
         assert!(
             kept < bound && lost >= bound,
             "{level}: the sweep says {s} tau* of stretch; naively max |x| = {kept} there and {lost} at +{resolution} (bound {bound})"

@@ -161,14 +161,21 @@ fn the_constant_disturbance_is_the_plants_forcing() {
         (ts - 0.01 / 56.25).abs() < 1e-18,
         "tau* with g2 = g = 1.3: {ts}"
     );
-    // x' = g (delta + u): Euler with the held BFA command, no trigonometry,
-    // so the same bits.
+    // x' = g (delta + u): Euler step by step with the held BFA command
+    // agrees with the plant's block kernel (x_s + (B + u A), the running
+    // sums of h g and h g delta) to rounding, and the command is the law's
+    // of the sample.
     let recs = read_samples(&out.join("samples.csv")).unwrap();
     let (h, g, d) = (1e-6f64, 1.3f64, -2.0f64);
     let mut x = 0.005f64;
     for r in &recs {
-        assert_eq!(r.x.to_bits(), x.to_bits(), "k = {}: {} vs {x}", r.k, r.x);
-        let u = tauguard::control::bfa(x, 0.01);
+        assert!(
+            (r.x - x).abs() <= 1e-12 * x.abs(),
+            "k = {}: {} vs {x}",
+            r.k,
+            r.x
+        );
+        let u = tauguard::control::bfa(r.x, 0.01);
         assert_eq!(r.u, u);
         for _ in 0..r.steps {
             x += h * (g * (d + u));
@@ -183,7 +190,7 @@ fn the_constant_disturbance_is_the_plants_forcing() {
         .trim_end_matches(',')
         .parse()
         .unwrap();
-    assert_eq!(final_x.to_bits(), x.to_bits(), "{final_x} vs {x}");
+    assert!((final_x - x).abs() <= 1e-12 * x.abs(), "{final_x} vs {x}");
 }
 
 #[test]

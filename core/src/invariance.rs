@@ -146,6 +146,33 @@ impl InvarianceWatch {
         started
     }
 
+    /// The bound under which a step changes nothing but the largest
+    /// `|x|`: the tightest armed level's, when every armed level is held
+    /// (infinite when none is armed), or `None` while one is outside
+    /// (a return into it would change it).
+    #[inline]
+    pub fn quiet_limit(&self) -> Option<f64> {
+        let mut lim = f64::INFINITY;
+        for l in &self.levels[..self.count] {
+            if l.entered_at_sample.is_some() {
+                if l.outside {
+                    return None;
+                }
+                lim = lim.min(l.bound);
+            }
+        }
+        Some(lim)
+    }
+
+    /// Take in steps that were all finite and under
+    /// [`InvarianceWatch::quiet_limit`], whose largest `|x|` is `max_abs`.
+    #[inline]
+    pub fn take_quiet(&mut self, max_abs: f64) {
+        if max_abs > self.max_abs_x {
+            self.max_abs_x = max_abs;
+        }
+    }
+
     /// Take in one interval of steps seen only through its account (an
     /// observer of the wire): the largest `|x|`, the excursions of each
     /// level that started in it and the first step of each

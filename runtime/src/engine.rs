@@ -58,7 +58,8 @@ pub fn run_with(
     let start = std::time::Instant::now();
     let mut src = InProcess::new(Law(scn.law), scn.plant.h, scn.safe_command);
     // The simulated device cannot fail, so neither can the loop's start.
-    let mut lp = match PlantLoop::new(scn, sim_device(scn), MemoryRecords::default()) {
+    let rec = MemoryRecords::for_samples(scn.samples);
+    let mut lp = match PlantLoop::new(scn, sim_device(scn), rec) {
         Ok(lp) => lp,
         Err(e) => unreachable!("the simulated plant failed: {e}"),
     };

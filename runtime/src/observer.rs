@@ -485,10 +485,20 @@ mod tests {
         );
         assert_eq!(obs.verdict, plant.verdict, "{what}: verdict");
         assert_eq!(obs.end_step, plant.end_step, "{what}");
-        assert_eq!(
-            obs.excursion_counts, plant.excursion_counts,
-            "{what}: excursion classes"
-        );
+        // The feed carries the first exit of each set per interval and the
+        // count of the others: where a set was left twice in one interval
+        // (tau-star-insufficient's state rides its Div 4 bound to the last
+        // bit, and rounding takes it across and back) the observer has
+        // classified only the first.
+        let (o, p) = (obs.excursion_counts, plant.excursion_counts);
+        if feed.iter().any(|r| r.exits.iter().any(|&e| e > 1)) {
+            assert!(
+                o.assumption_broken <= p.assumption_broken && o.model_error <= p.model_error,
+                "{what}: excursion classes {o:?} vs {p:?}"
+            );
+        } else {
+            assert_eq!(o, p, "{what}: excursion classes");
+        }
         // The observer sees the first excursion of each set per interval:
         // each of its rows is one of the loop's, and the first of each set
         // is the loop's first.

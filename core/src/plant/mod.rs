@@ -5,6 +5,7 @@
 pub mod device;
 pub mod dynamics;
 pub mod io;
+pub mod kernel;
 pub mod model;
 pub mod sim;
 
@@ -12,5 +13,5 @@ pub use crate::state::StateVec;
 pub use device::SimDevice;
 pub use dynamics::{ModelDevice, PlantModel};
 pub use io::{Actuator, Device, Measurement, PlantError, PlantErrorKind, Sensor, Tick};
-pub use model::{DisturbanceModel, Forcing, GainModel};
+pub use model::{DisturbanceModel, Forcing, ForcingTables, GainModel};
 pub use sim::{Integrator, PaperModel, SimPlant};

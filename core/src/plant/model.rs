@@ -222,6 +222,11 @@ impl Forcing {
         self.held_sign = sign(x_k);
     }
 
+    /// `sign(x_k)` of the worst-case disturbance, as last set.
+    pub fn held_sign(&self) -> f64 {
+        self.held_sign
+    }
+
     /// `(g, delta)` at the current grid point.
     #[inline(always)]
     pub fn current(&self) -> (f64, f64) {
@@ -253,6 +258,258 @@ impl Forcing {
             }
             _ => {}
         }
+    }
+}
+
+/// Closer to zero than this, a value of the tables may round to the other
+/// sign than libm's evaluation of the same point: such points take libm's.
+const ZERO_CLEAR: f64 = 1e-12;
+
+/// Grid points of one forcing table: the most steps of an Euler block,
+/// and the spacing of the exact anchors.
+pub const TABLE_POINTS: usize = 512;
+
+/// `cos(omega j h)` and `sin(omega j h)` for `j < TABLE_POINTS`, and the
+/// exact value at the last anchor used.
+#[derive(Debug, Clone)]
+struct PhasorTable {
+    omega: f64,
+    phase: f64,
+    h: f64,
+    cos: [f64; TABLE_POINTS],
+    sin: [f64; TABLE_POINTS],
+    /// Anchor index `q` (step `q TABLE_POINTS`) and its `(cos, sin)`.
+    anchor: (u64, (f64, f64)),
+}
+
+impl PhasorTable {
+    fn new(omega: f64, phase: f64, h: f64) -> Self {
+        let mut t = PhasorTable {
+            omega,
+            phase,
+            h,
+            cos: [0.0; TABLE_POINTS],
+            sin: [0.0; TABLE_POINTS],
+            anchor: (0, (cos(phase), sin(phase))),
+        };
+        for j in 0..TABLE_POINTS {
+            let a = omega * (j as f64 * h);
+            t.cos[j] = cos(a);
+            t.sin[j] = sin(a);
+        }
+        t
+    }
+
+    /// `(cos, sin)` of `omega t + phase` at anchor `q`'s step, exact
+    /// (libm, once per anchor).
+    #[inline]
+    fn anchor(&mut self, q: u64) -> (f64, f64) {
+        if self.anchor.0 != q {
+            let t = (q * TABLE_POINTS as u64) as f64 * self.h;
+            let a = self.omega * t + self.phase;
+            self.anchor = (q, (cos(a), sin(a)));
+        }
+        self.anchor.1
+    }
+
+    /// The cosine `r` steps after the anchor `(c, s)`.
+    #[inline(always)]
+    fn cos_at(&self, (c, s): (f64, f64), r: usize) -> f64 {
+        c * self.cos[r] - s * self.sin[r]
+    }
+
+    /// The sine `r` steps after the anchor `(c, s)`.
+    #[inline(always)]
+    fn sin_at(&self, (c, s): (f64, f64), r: usize) -> f64 {
+        s * self.cos[r] + c * self.sin[r]
+    }
+
+    /// The sign every one of the points `r0..r1` after the anchor `at`
+    /// has, when it is sure without evaluating them: the run spans less
+    /// than a half period (so no two zeros) and both its ends are clear of
+    /// zero by more than the evaluation's error. Between them the true
+    /// function has no zero and its magnitude is concave, so it is no
+    /// smaller inside than at the ends; every point has the ends' sign.
+    #[inline]
+    fn run_sign(&self, at: (f64, f64), r0: usize, r1: usize, of_sin: bool) -> Option<f64> {
+        const CLEAR: f64 = ZERO_CLEAR;
+        if r1 <= r0 || self.omega.abs() * ((r1 - r0) as f64 * self.h) >= 3.0 {
+            return None;
+        }
+        let v = |r| {
+            if of_sin {
+                self.sin_at(at, r)
+            } else {
+                self.cos_at(at, r)
+            }
+        };
+        match (v(r0), v(r1 - 1)) {
+            (a, b) if a > CLEAR && b > CLEAR => Some(1.0),
+            (a, b) if a < -CLEAR && b < -CLEAR => Some(-1.0),
+            _ => None,
+        }
+    }
+}
+
+/// The forcing of an Euler block, `(h g, h g delta)` on the steps from
+/// `n`, from tables: each point is one angle sum of an exact anchor (every
+/// [`TABLE_POINTS`] steps) and the table's `omega r h`, independent of the
+/// others.
+///
+/// Why: a rotation per point (what [`Forcing`] does step by step) is a
+/// chain the processor cannot overlap, and an anchor per block costs six
+/// libm calls; the angle sums of a block are independent and vectorise,
+/// the anchors are shared by every block between them, and nothing drifts.
+#[derive(Debug, Clone)]
+pub struct ForcingTables {
+    gain: GainModel,
+    dist: DisturbanceModel,
+    h: f64,
+    /// sin(3 pi t) of the switching gain.
+    t_gain: PhasorTable,
+    /// cos(10 t) of the paper's disturbance, or the sine disturbance.
+    t_a: PhasorTable,
+    /// cos(sqrt2 t) of the paper's disturbance.
+    t_b: PhasorTable,
+}
+
+impl ForcingTables {
+    /// The tables of `gain` and `dist` on a grid of spacing `h`.
+    pub fn new(gain: GainModel, dist: DisturbanceModel, h: f64) -> Self {
+        let (wa, pa) = match dist {
+            DisturbanceModel::Sine { omega, phase, .. } => (omega, phase),
+            _ => (10.0, 0.0),
+        };
+        ForcingTables {
+            gain,
+            dist,
+            h,
+            t_gain: PhasorTable::new(SWITCH_OMEGA, 0.0, h),
+            t_a: PhasorTable::new(wa, pa, h),
+            t_b: PhasorTable::new(SQRT2, 0.0, h),
+        }
+    }
+
+    /// `(h g, h g delta)` of steps `n + j` into `hg[j]`, `hgd[j]` for `j <
+    /// hg.len()`; `held_sign` is `sign(x_k)` of the worst-case disturbance.
+    /// Returns `h g` when it is one value over the whole block (a constant
+    /// gain, or a switching gain that does not switch in it).
+    pub fn euler_grid(
+        &mut self,
+        n: u64,
+        held_sign: f64,
+        hg: &mut [f64],
+        hgd: &mut [f64],
+    ) -> Option<f64> {
+        let len = hg.len().min(hgd.len());
+        let mut constant = None;
+        let mut varies = false;
+        let mut off = 0;
+        while off < len {
+            let m = n + off as u64;
+            let q = m / TABLE_POINTS as u64;
+            let r = (m % TABLE_POINTS as u64) as usize;
+            let count = (len - off).min(TABLE_POINTS - r);
+            let run = off..off + count;
+            let fill = self.fill_run(q, r, held_sign, &mut hg[run.clone()], &mut hgd[run]);
+            match (fill, constant) {
+                (Some(v), None) if !varies => constant = Some(v),
+                (Some(v), Some(c)) if v.to_bits() == c.to_bits() => {}
+                _ => varies = true,
+            }
+            off += count;
+        }
+        if varies {
+            None
+        } else {
+            constant
+        }
+    }
+
+    /// One run of points `r..r + hg.len()` after anchor `q`; returns `h g`
+    /// when it is one value over the run.
+    fn fill_run(
+        &mut self,
+        q: u64,
+        r: usize,
+        held_sign: f64,
+        hg: &mut [f64],
+        hgd: &mut [f64],
+    ) -> Option<f64> {
+        let h = self.h;
+        let r1 = r + hg.len();
+        let constant = match self.gain {
+            GainModel::Constant { g } => Some(h * g),
+            GainModel::Switching { g1, g2 } => {
+                let at = self.t_gain.anchor(q);
+                let tg = &self.t_gain;
+                // sign() of +-1 is itself: the same bits as point by point.
+                let c = tg
+                    .run_sign(at, r, r1, true)
+                    .map(|sg| h * switching(g1, g2, sg));
+                if c.is_none() {
+                    let n0 = q * TABLE_POINTS as u64 + r as u64;
+                    for (j, v) in hg.iter_mut().enumerate() {
+                        let s = tg.sin_at(at, r + j);
+                        // At a zero the sign is the evaluation's: libm's,
+                        // as [`GainModel::eval`] takes it.
+                        let s = if s.abs() < ZERO_CLEAR {
+                            sin(SWITCH_OMEGA * ((n0 + j as u64) as f64 * h))
+                        } else {
+                            s
+                        };
+                        *v = h * switching(g1, g2, s);
+                    }
+                }
+                c
+            }
+        };
+        if let Some(c) = constant {
+            hg.fill(c);
+        }
+        let pairs = hg.iter().zip(hgd.iter_mut());
+        match self.dist {
+            DisturbanceModel::Zero => pairs.for_each(|(a, b)| *b = a * 0.0),
+            DisturbanceModel::Constant { value } => pairs.for_each(|(a, b)| *b = a * value),
+            DisturbanceModel::Worst { varpi } => {
+                let d = varpi * held_sign;
+                pairs.for_each(|(a, b)| *b = a * d)
+            }
+            DisturbanceModel::Sine { amplitude, .. } => {
+                let at = self.t_a.anchor(q);
+                let ta = &self.t_a;
+                for (j, (a, b)) in pairs.enumerate() {
+                    *b = a * (amplitude * ta.sin_at(at, r + j));
+                }
+            }
+            DisturbanceModel::Paper { dbar } => {
+                let (at_a, at_b) = (self.t_a.anchor(q), self.t_b.anchor(q));
+                let (ta, tb) = (&self.t_a, &self.t_b);
+                match tb.run_sign(at_b, r, r1, false) {
+                    Some(sb) => {
+                        for (j, (a, b)) in pairs.enumerate() {
+                            *b = a * paper_delta(dbar, ta.cos_at(at_a, r + j), sb);
+                        }
+                    }
+                    None => {
+                        let n0 = q * TABLE_POINTS as u64 + r as u64;
+                        for (j, (a, b)) in pairs.enumerate() {
+                            let ca = ta.cos_at(at_a, r + j);
+                            let cb = tb.cos_at(at_b, r + j);
+                            // At a zero the sign is libm's, as in
+                            // [`DisturbanceModel::eval`].
+                            let cb = if cb.abs() < ZERO_CLEAR {
+                                cos(SQRT2 * ((n0 + j as u64) as f64 * h))
+                            } else {
+                                cb
+                            };
+                            *b = a * paper_delta(dbar, ca, cb);
+                        }
+                    }
+                }
+            }
+        }
+        constant
     }
 }
 
@@ -306,6 +563,93 @@ mod tests {
             sign_mismatch <= 2,
             "{sign_mismatch} sign flips differ from libm"
         );
+    }
+
+    #[test]
+    fn tables_track_libm_over_a_block() {
+        let h = 1e-6;
+        for (gain, dist) in [
+            (
+                GainModel::Switching { g1: 1.0, g2: 1.5 },
+                DisturbanceModel::Paper { dbar: 4.4 },
+            ),
+            (
+                GainModel::Constant { g: 2.0 },
+                DisturbanceModel::Sine {
+                    amplitude: 2.0,
+                    omega: 7.0,
+                    phase: 0.3,
+                },
+            ),
+            (
+                GainModel::Constant { g: 0.5 },
+                DisturbanceModel::Worst { varpi: 1.5 },
+            ),
+        ] {
+            let mut tables = ForcingTables::new(gain, dist, h);
+            let (mut hg, mut hgd) = ([0.0; 700], [0.0; 700]);
+            let mut sign_mismatch = 0;
+            for start in [0u64, 138, 500, 1_234_567, 4_999_862] {
+                tables.euler_grid(start, -1.0, &mut hg, &mut hgd);
+                for j in 0..700 {
+                    let t = (start + j as u64) as f64 * h;
+                    let (g, d) = (gain.eval(t), dist.eval(t, -1.0));
+                    if (hg[j] - h * g).abs() > 1e-18 || (hgd[j] - h * g * d).abs() > 1e-6 * h {
+                        sign_mismatch += 1;
+                    } else {
+                        assert!((hgd[j] - h * g * d).abs() < 1e-11 * h, "{dist:?} {t}");
+                    }
+                }
+            }
+            assert!(
+                sign_mismatch <= 2,
+                "{sign_mismatch} sign flips differ from libm"
+            );
+        }
+    }
+
+    /// A run whose sign is taken from its ends gives the bits of the run
+    /// evaluated point by point, at and around the zeros of both signs
+    /// (the gain's at t = m/3, the paper's cos(sqrt2 t) at pi/(2 sqrt2)),
+    /// for blocks of every length and across anchors.
+    #[test]
+    fn block_signs_give_the_bits_of_point_by_point() {
+        let h = 1e-6;
+        let (g1, g2, dbar) = (1.0, 1.5, 4.4);
+        let mut tables = ForcingTables::new(
+            GainModel::Switching { g1, g2 },
+            DisturbanceModel::Paper { dbar },
+            h,
+        );
+        let mut exact = tables.clone();
+        let zero_b = (core::f64::consts::PI / (2.0 * SQRT2) / h) as i64;
+        let offsets = [-600i64, -513, -512, -300, -138, -1, 0, 1, 5];
+        let starts = [333_333i64, 666_667, zero_b]
+            .into_iter()
+            .flat_map(|z| offsets.iter().map(move |o| z + o));
+        for start in starts {
+            for n in [1usize, 2, 138, 512, 700] {
+                let (mut hg, mut hgd) = ([0.0; 700], [0.0; 700]);
+                tables.euler_grid(start as u64, 0.0, &mut hg[..n], &mut hgd[..n]);
+                for j in 0..n {
+                    let m = start as u64 + j as u64;
+                    let (q, r) = (m / TABLE_POINTS as u64, (m % TABLE_POINTS as u64) as usize);
+                    let (at_g, at_a, at_b) = (
+                        exact.t_gain.anchor(q),
+                        exact.t_a.anchor(q),
+                        exact.t_b.anchor(q),
+                    );
+                    let t = m as f64 * h;
+                    let near = |v: f64, exact: f64| if v.abs() < ZERO_CLEAR { exact } else { v };
+                    let sg = near(exact.t_gain.sin_at(at_g, r), sin(SWITCH_OMEGA * t));
+                    let cb = near(exact.t_b.cos_at(at_b, r), cos(SQRT2 * t));
+                    let g = h * switching(g1, g2, sg);
+                    let d = paper_delta(dbar, exact.t_a.cos_at(at_a, r), cb);
+                    assert_eq!(hg[j].to_bits(), g.to_bits(), "gain {start} {n} {j}");
+                    assert_eq!(hgd[j].to_bits(), (g * d).to_bits(), "delta {start} {n} {j}");
+                }
+            }
+        }
     }
 
     #[test]

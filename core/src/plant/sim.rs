@@ -1,6 +1,7 @@
 //! The simulated plant: state, step counter and a fixed-step integrator
 //! (explicit Euler as the paper uses, or RK4) over a [`Forcing`].
 
+use super::kernel::EulerSegment;
 use super::model::{DisturbanceModel, Forcing, GainModel};
 
 /// Fixed-step integration scheme.
@@ -8,7 +9,9 @@ use super::model::{DisturbanceModel, Forcing, GainModel};
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum Integrator {
-    /// Explicit Euler, the paper's scheme: `x += h g(t)(delta(t) + u)`.
+    /// Explicit Euler, the paper's scheme: `x += h g(t)(delta(t) + u)`,
+    /// evaluated as `x_s + (B + u A)` over each segment of constant `u`
+    /// (see [`super::kernel`]).
     #[default]
     Euler,
     /// Classic fourth-order Runge-Kutta.
@@ -41,6 +44,8 @@ pub struct SimPlant {
     forcing: Forcing,
     x: f64,
     n: u64,
+    /// Euler: the segment of constant command in force.
+    seg: EulerSegment,
 }
 
 impl SimPlant {
@@ -54,6 +59,8 @@ impl SimPlant {
             forcing: Forcing::new(model.gain, model.disturbance, spacing),
             x: model.x0,
             n: 0,
+            // No command yet: the first step starts a segment.
+            seg: EulerSegment::start(model.x0, f64::NAN),
             model,
         }
     }
@@ -88,6 +95,20 @@ impl SimPlant {
         self.forcing.hold_sample(x_k);
     }
 
+    /// Start a hold interval without re-anchoring the step-by-step
+    /// forcing (a caller that evaluates the forcing from
+    /// [`super::model::ForcingTables`]): latch `sign(x_k)`, start a fresh
+    /// Euler segment.
+    pub fn begin_segment(&mut self, x_k: f64) {
+        self.forcing.hold_sample(x_k);
+        self.seg = EulerSegment::start(self.x, f64::NAN);
+    }
+
+    /// `sign(x_k)` of the worst-case disturbance in force.
+    pub fn held_sign(&self) -> f64 {
+        self.forcing.held_sign()
+    }
+
     /// Latch `sign(x_k)` for the worst-case disturbance without
     /// re-anchoring (the realtime plant re-anchors on its own cadence).
     pub fn hold_sample(&mut self, x_k: f64) {
@@ -98,6 +119,26 @@ impl SimPlant {
     /// drift when no hold starts for a long while).
     pub fn reanchor(&mut self) {
         self.forcing.anchor(self.time());
+        // A fresh anchor starts a fresh segment (bounds the running sums).
+        self.seg = EulerSegment::start(self.x, f64::NAN);
+    }
+
+    /// The Euler segment for command `u`: a new one from the current state
+    /// when `u` is not the one in force.
+    #[inline(always)]
+    fn segment(&mut self, u: f64) -> &mut EulerSegment {
+        if !self.seg.holds(u) {
+            self.seg = EulerSegment::start(self.x, u);
+        }
+        &mut self.seg
+    }
+
+    /// Move the plant `steps` steps on, to state `x` (computed by the
+    /// caller's kernel, [`super::kernel::ChunkSegment`]).
+    #[inline]
+    pub fn euler_take(&mut self, steps: u64, x: f64) {
+        self.x = x;
+        self.n += steps;
     }
 
     /// Start a hold interval of `steps` plant steps and evaluate its forcing
@@ -139,8 +180,8 @@ impl SimPlant {
         let h = self.model.h;
         match self.model.integrator {
             Integrator::Euler => {
-                let (g, d) = grid[j];
-                self.x += h * (g * (d + u));
+                let (hg, hgd) = EulerSegment::forcing(h, grid[j].0, grid[j].1);
+                self.x = self.segment(u).step(hg, hgd);
             }
             Integrator::Rk4 => {
                 let (g0, d0) = grid[2 * j];
@@ -163,7 +204,8 @@ impl SimPlant {
         match self.model.integrator {
             Integrator::Euler => {
                 let (g, d) = self.forcing.current();
-                self.x += h * (g * (d + u));
+                let (hg, hgd) = EulerSegment::forcing(h, g, d);
+                self.x = self.segment(u).step(hg, hgd);
                 self.forcing.advance();
             }
             Integrator::Rk4 => {

@@ -80,6 +80,19 @@ impl Records for MemoryRecords {
 }
 
 impl MemoryRecords {
+    /// Records with room for `samples` samples and their timing rows, so
+    /// a run does not copy them while it grows them (the engine runs a
+    /// sample in well under a microsecond; doubling and copying the rows
+    /// cost a tenth of that).
+    pub fn for_samples(samples: u64) -> Self {
+        let n = usize::try_from(samples).unwrap_or(0).saturating_add(2);
+        MemoryRecords {
+            samples: Vec::with_capacity(n),
+            timing: Vec::with_capacity(n),
+            ..Default::default()
+        }
+    }
+
     /// Records that keep the monitor's feed too (one report per command).
     pub fn keeping_feed() -> Self {
         MemoryRecords {

@@ -66,6 +66,111 @@ pub struct Judgement {
     pub verdict: Verdict,
 }
 
+/// The verified region over a run's timing boxes. The box only grows, so
+/// the first box of the history the region does not contain splits it in
+/// two; a box inside the last verified one is verified, one holding the
+/// first unverified one is not (the region is a down-set of boxes), and
+/// only the rest is asked.
+struct Region<'a> {
+    verifier: Option<&'a dyn Fn(&TimingBox) -> bool>,
+    box_history: &'a [(u64, TimingBox)],
+    split: Option<usize>,
+    last_ok: Option<TimingBox>,
+    first_bad: Option<TimingBox>,
+}
+
+impl<'a> Region<'a> {
+    fn new(
+        verifier: Option<&'a dyn Fn(&TimingBox) -> bool>,
+        box_history: &'a [(u64, TimingBox)],
+        final_box: Option<TimingBox>,
+    ) -> Self {
+        let split = match (verifier, final_box) {
+            (Some(v), Some(b)) if !v(&b) => Some(box_history.partition_point(|(_, b)| v(b))),
+            _ => None,
+        };
+        let last_ok = split
+            .and_then(|i| i.checked_sub(1))
+            .map(|i| box_history[i].1);
+        let first_bad = split.and_then(|i| box_history.get(i)).map(|e| e.1);
+        Region {
+            verifier,
+            box_history,
+            split,
+            last_ok,
+            first_bad,
+        }
+    }
+
+    /// Whether the region holds the box `b`.
+    fn verified(&self, b: &Option<TimingBox>) -> bool {
+        match (self.verifier, b) {
+            (Some(v), Some(b)) => {
+                if self.split.is_none() || self.last_ok.is_some_and(|ok| inside(b, &ok)) {
+                    true
+                } else if self.first_bad.is_some_and(|bad| inside(&bad, b)) {
+                    false
+                } else {
+                    v(b)
+                }
+            }
+            _ => false,
+        }
+    }
+
+    /// Where the run left the region, and by which component: the delay
+    /// broke it when the same periods with the delays before it (none, at
+    /// first) are verified.
+    fn left(&self, h: f64) -> Option<PremiseBreak> {
+        let (v, i) = (self.verifier?, self.split?);
+        let &(k, b) = self.box_history.get(i)?;
+        let before = self.last_ok.map_or((0, 0), |p| (p.delay_min, p.delay_max));
+        let same_periods = TimingBox {
+            delay_min: before.0.min(b.delay_min),
+            delay_max: before.1.min(b.delay_max),
+            ..b
+        };
+        let (component, steps) = if v(&same_periods) {
+            (Component::Delay, b.delay_max)
+        } else {
+            (Component::Period, b.period_max)
+        };
+        Some(PremiseBreak {
+            against: Against::VerifiedRegion,
+            k: Some(k),
+            component,
+            steps,
+            seconds: steps as f64 * h,
+        })
+    }
+}
+
+/// Classify the excursions `seen`: a model error where the timing was
+/// inside the theorem (when it covers the run) or the verified region.
+fn classify(
+    seen: &[Seen],
+    tau_star_known: bool,
+    region: &Region<'_>,
+) -> (Vec<ExcursionRow>, ExcursionCounts) {
+    let mut counts = ExcursionCounts::default();
+    let mut excursions = Vec::with_capacity(seen.len());
+    for s in seen {
+        let mut row = s.row;
+        let inside_theorem = tau_star_known && row.theorem_break.is_none();
+        row.classification = if inside_theorem || region.verified(&s.timing_box) {
+            Classification::ModelError
+        } else {
+            Classification::AssumptionBroken
+        };
+        match row.classification {
+            Classification::AssumptionBroken => counts.assumption_broken += 1,
+            Classification::ModelError => counts.model_error += 1,
+        }
+        excursions.push(row);
+    }
+    (excursions, counts)
+}
+
 /// Judge a finished run: `mon` closed its last interval, `box_history` is
 /// (k, box) each time the timing box grew, `seen` the excursions in order.
 pub fn judge(
@@ -78,79 +183,16 @@ pub fn judge(
 ) -> Judgement {
     let verifier = premise.region.as_deref();
     let h = scn.plant.h;
-    // The region: the box only grows, so the first box of the history the
-    // region does not contain splits it in two; a box inside the last
-    // verified one is verified, one holding the first unverified one is not
-    // (the region is a down-set of boxes), and only the rest is asked.
     let final_box = mon.timing_box();
-    let split = match (verifier, final_box) {
-        (Some(v), Some(b)) if !v(&b) => Some(box_history.partition_point(|(_, b)| v(b))),
-        _ => None,
-    };
-    let last_ok = split
-        .and_then(|i| i.checked_sub(1))
-        .map(|i| box_history[i].1);
-    let first_bad = split.and_then(|i| box_history.get(i)).map(|e| e.1);
-    let verified = |b: &Option<TimingBox>| match (verifier, b) {
-        (Some(v), Some(b)) => {
-            if split.is_none() || last_ok.is_some_and(|ok| inside(b, &ok)) {
-                true
-            } else if first_bad.is_some_and(|bad| inside(&bad, b)) {
-                false
-            } else {
-                v(b)
-            }
-        }
-        _ => false,
-    };
+    let region = Region::new(verifier, box_history, final_box);
     // The theorem covers a run only where its tau* is sufficient.
     let tau_star_known = scn.tau_star().is_some() && premise.theorem_sufficient;
-    let mut counts = ExcursionCounts::default();
-    let mut excursions = Vec::with_capacity(seen.len());
-    for s in seen {
-        let mut row = s.row;
-        let inside_theorem = tau_star_known && row.theorem_break.is_none();
-        row.classification = if inside_theorem || verified(&s.timing_box) {
-            Classification::ModelError
-        } else {
-            Classification::AssumptionBroken
-        };
-        match row.classification {
-            Classification::AssumptionBroken => counts.assumption_broken += 1,
-            Classification::ModelError => counts.model_error += 1,
-        }
-        excursions.push(row);
-    }
+    let (excursions, counts) = classify(seen, tau_star_known, &region);
     // The first exit: the outermost set left, at its first exit step.
     let first = excursions
         .iter()
         .min_by_key(|e| (e.level as u8, e.step))
         .copied();
-    let region_break = match (verifier, split) {
-        (Some(v), Some(i)) => box_history.get(i).map(|&(k, b)| {
-            // The delay broke it when the same periods with the delays
-            // before it (none, at first) are verified.
-            let before = last_ok.map_or((0, 0), |p| (p.delay_min, p.delay_max));
-            let same_periods = TimingBox {
-                delay_min: before.0.min(b.delay_min),
-                delay_max: before.1.min(b.delay_max),
-                ..b
-            };
-            let (component, steps) = if v(&same_periods) {
-                (Component::Delay, b.delay_max)
-            } else {
-                (Component::Period, b.period_max)
-            };
-            PremiseBreak {
-                against: Against::VerifiedRegion,
-                k: Some(k),
-                component,
-                steps,
-                seconds: steps as f64 * h,
-            }
-        }),
-        _ => None,
-    };
     let verdict = Verdict::judge(VerdictInputs {
         summary,
         first_exit: first.map(|e| SetExit {
@@ -161,7 +203,7 @@ pub fn judge(
         first_exit_assumption_broken: first
             .is_some_and(|e| e.classification == Classification::AssumptionBroken),
         theorem: mon.theorem_break().map(|b| PremiseBreak::theorem(b, h)),
-        verified_region: region_break,
+        verified_region: region.left(h),
         region_known: verifier.is_some(),
         theorem_sufficient: premise.theorem_sufficient,
         timing_box: final_box,

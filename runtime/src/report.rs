@@ -430,6 +430,78 @@ pub struct VerdictInputs<'a> {
     pub h: f64,
 }
 
+/// The verdict's account of the timing against the theorem.
+fn theorem_text(v: &VerdictInputs<'_>) -> String {
+    match (&v.theorem, v.summary.tau_star) {
+        (_, None) => "no tau* (no c1): no theorem to hold the timing against".to_string(),
+        (None, Some(ts)) if v.theorem_sufficient => format!(
+            "timing inside the theorem: every hold below tau* = {:.2} us, no input delay",
+            ts * 1e6
+        ),
+        (None, Some(ts)) => format!(
+            "every hold below tau* = {:.2} us with no input delay, but tau* does not keep Div 4 for these bounds (the theorem's statement drops its proof's Case 2: docs/THEORY.md)",
+            ts * 1e6
+        ),
+        (Some(b), Some(ts)) => format!(
+            "timing outside the theorem (tau* = {:.2} us, zero delay) from {}",
+            ts * 1e6,
+            b.describe()
+        ),
+    }
+}
+
+/// The verdict's account of the timing against the verified region.
+fn region_text(v: &VerdictInputs<'_>) -> String {
+    let box_text = v.timing_box.map_or(String::new(), |b| {
+        let us = |steps: u64| steps as f64 * v.h * 1e6;
+        format!(
+            " (period {:.2}..{:.2} us, delay {:.2}..{:.2} us)",
+            us(b.period_min.min(b.period_max)),
+            us(b.period_max),
+            us(b.delay_min),
+            us(b.delay_max)
+        )
+    });
+    if !v.region_known {
+        "no verified region for this scenario".to_string()
+    } else if let Some(b) = &v.verified_region {
+        format!("outside the verified region from {}", b.describe())
+    } else {
+        format!("inside the verified region{box_text}")
+    }
+}
+
+/// The verdict's account of the first set left.
+fn exit_text(e: SetExit) -> String {
+    let what = if e.level == Level::Barrier {
+        "LEFT THE BARRIER |x| < eps".to_string()
+    } else {
+        format!("left {}", level_text(e.level))
+    };
+    format!("the state {what} at t = {:.6} s (step {})", e.t, e.step)
+}
+
+/// The verdict's account of the sets kept.
+fn kept_text(s: &Summary) -> String {
+    match (s.first_entry_final_set, s.first_entry_div34) {
+        (Some(e), _) if e.k == 0 => {
+            "the state stayed in the final set (Div 4) at every plant step".to_string()
+        }
+        (Some(e), _) => format!(
+            "the state entered the final set (Div 4) at t = {:.6} s and stayed, at every plant step",
+            e.t
+        ),
+        (None, Some(e)) => format!(
+            "the state entered Div 3 u Div 4 at t = {:.6} s and stayed, at every plant step",
+            e.t
+        ),
+        (None, None) if s.div34_bound.is_some() => {
+            "the state never reached Div 3 u Div 4 and left no set it had entered".to_string()
+        }
+        (None, None) => "the state stayed inside the barrier at every plant step".to_string(),
+    }
+}
+
 fn level_text(l: Level) -> &'static str {
     match l {
         Level::Barrier => "the barrier |x| < eps",
@@ -451,64 +523,9 @@ impl Verdict {
             (false, true) => VerdictKind::ViolatedAssumptionBroken,
             (false, false) => VerdictKind::ViolatedModelError,
         };
-        let box_text = v.timing_box.map_or(String::new(), |b| {
-            let us = |steps: u64| steps as f64 * v.h * 1e6;
-            format!(
-                " (period {:.2}..{:.2} us, delay {:.2}..{:.2} us)",
-                us(b.period_min.min(b.period_max)),
-                us(b.period_max),
-                us(b.delay_min),
-                us(b.delay_max)
-            )
-        });
-        let theorem_text = match (&v.theorem, s.tau_star) {
-            (_, None) => "no tau* (no c1): no theorem to hold the timing against".to_string(),
-            (None, Some(ts)) if v.theorem_sufficient => format!(
-                "timing inside the theorem: every hold below tau* = {:.2} us, no input delay",
-                ts * 1e6
-            ),
-            (None, Some(ts)) => format!(
-                "every hold below tau* = {:.2} us with no input delay, but tau* does not keep Div 4 for these bounds (the theorem's statement drops its proof's Case 2: docs/THEORY.md)",
-                ts * 1e6
-            ),
-            (Some(b), Some(ts)) => format!(
-                "timing outside the theorem (tau* = {:.2} us, zero delay) from {}",
-                ts * 1e6,
-                b.describe()
-            ),
-        };
-        let region_text = if !v.region_known {
-            "no verified region for this scenario".to_string()
-        } else if let Some(b) = &v.verified_region {
-            format!("outside the verified region from {}", b.describe())
-        } else {
-            format!("inside the verified region{box_text}")
-        };
-        let exit_text = v.first_exit.map(|e| {
-            let what = if e.level == Level::Barrier {
-                "LEFT THE BARRIER |x| < eps".to_string()
-            } else {
-                format!("left {}", level_text(e.level))
-            };
-            format!("the state {what} at t = {:.6} s (step {})", e.t, e.step)
-        });
-        let kept = match (s.first_entry_final_set, s.first_entry_div34) {
-            (Some(e), _) if e.k == 0 => {
-                "the state stayed in the final set (Div 4) at every plant step".to_string()
-            }
-            (Some(e), _) => format!(
-                "the state entered the final set (Div 4) at t = {:.6} s and stayed, at every plant step",
-                e.t
-            ),
-            (None, Some(e)) => format!(
-                "the state entered Div 3 u Div 4 at t = {:.6} s and stayed, at every plant step",
-                e.t
-            ),
-            (None, None) if s.div34_bound.is_some() => {
-                "the state never reached Div 3 u Div 4 and left no set it had entered".to_string()
-            }
-            (None, None) => "the state stayed inside the barrier at every plant step".to_string(),
-        };
+        let (theorem_text, region_text) = (theorem_text(&v), region_text(&v));
+        let exit_text = v.first_exit.map(exit_text);
+        let kept = kept_text(s);
         let line = match kind {
             VerdictKind::Held => format!("{}: {kept}; {theorem_text}", kind.label()),
             VerdictKind::HeldVerified => format!(

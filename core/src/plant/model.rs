@@ -436,6 +436,13 @@ impl ForcingTables {
         hg: &mut [f64],
         hgd: &mut [f64],
     ) -> Option<f64> {
+        let constant = self.fill_gain(q, r, hg);
+        self.fill_delta(q, r, held_sign, hg, hgd);
+        constant
+    }
+
+    /// `h g` of the run into `hg`; returns it when it is one value.
+    fn fill_gain(&mut self, q: u64, r: usize, hg: &mut [f64]) -> Option<f64> {
         let h = self.h;
         let r1 = r + hg.len();
         let constant = match self.gain {
@@ -467,6 +474,13 @@ impl ForcingTables {
         if let Some(c) = constant {
             hg.fill(c);
         }
+        constant
+    }
+
+    /// `h g delta` of the run into `hgd`, from its `h g` in `hg`.
+    fn fill_delta(&mut self, q: u64, r: usize, held_sign: f64, hg: &[f64], hgd: &mut [f64]) {
+        let h = self.h;
+        let r1 = r + hg.len();
         let pairs = hg.iter().zip(hgd.iter_mut());
         match self.dist {
             DisturbanceModel::Zero => pairs.for_each(|(a, b)| *b = a * 0.0),
@@ -509,7 +523,6 @@ impl ForcingTables {
                 }
             }
         }
-        constant
     }
 }
 

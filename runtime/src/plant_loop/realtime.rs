@@ -252,124 +252,184 @@ impl<K: Clock> Realtime<'_, K> {
 
     /// Run the plant from the handshake to the scenario's end.
     pub fn run<D: Device, R: Records>(&mut self, lp: &mut PlantLoop<'_, D, R>) -> End {
-        let scn = lp.scn;
-        let h_ns = (scn.plant.h * 1e9).round() as u64;
-        let total = scn.total_steps;
-        let m = scn.steps_per_sample;
-        let latch = matches!(scn.actuation, Actuation::Deadline { .. });
-        let watchdog_steps = scn.watchdog_periods * m;
-        let silence_ns = (self.peer_timeout * 1e9) as u64;
-        let t0 = self.clock.now_ns() + START_DELAY_NS;
-        self.costs.t0_ns = t0;
-        // The first state tells the controller when step 0 is.
-        if let Err(e) = self.publish(lp, 0, 0, 0, t0) {
-            return e;
-        }
-        self.seq = 1;
-        if let Err(e) = self.warm_up(lp, t0) {
-            return e;
-        }
-        self.clock.wait_until(t0);
-        let mut last_k = None;
-        let mut last_cmd_ns = t0;
-        let mut next_peer_check = t0;
-        let mut was_late = false;
-        while lp.n() < total {
-            let n = lp.n();
+        let mut pace = match self.start(lp) {
+            Ok(p) => p,
+            Err(e) => return e,
+        };
+        while lp.n() < lp.scn.total_steps {
             if self.stop.requested() {
-                return End::interrupted(&self.stop, false, lp.command().1, n);
+                return End::interrupted(&self.stop, false, lp.command().1, lp.n());
             }
-            let due = t0 + (n + 1) * h_ns;
-            let now = match self.clock.now_ns() {
-                t if t < due => {
-                    was_late = false;
-                    self.clock.wait_until(due)
-                }
-                t => {
-                    let deficit = t - due;
-                    let c = &mut self.costs.catch_up;
-                    if deficit > h_ns {
-                        c.late_steps += 1;
-                        if !was_late {
-                            c.episodes += 1;
-                            was_late = true;
-                        }
-                    }
-                    c.max_deficit_ns = c.max_deficit_ns.max(deficit);
-                    t
-                }
-            };
-            if latch && n.is_multiple_of(m) {
-                // Deadline actuation: sample k is the state of step k m.
-                let k = n / m;
-                if let Err(e) = self.publish(lp, k, n, msg::STATE_SAMPLE, now) {
-                    return e;
-                }
-            }
-            let got = match self.receive(lp, &mut last_k, now) {
-                Ok(g) => g,
-                Err(e) => return e,
-            };
-            let before = lp.monitor().commands();
-            if let Err(e) = lp.apply_due(now) {
-                return End::Failed(e);
-            }
-            let applied = lp.monitor().commands() > before;
-            if got {
-                last_cmd_ns = now;
-            }
-            let since = n.saturating_sub(lp.monitor().current().effect_step);
-            if !applied && !lp.safe() && lp.pending() == 0 && since >= watchdog_steps {
-                // The controller fell silent: hold the safe command until it is back.
-                if let Err(e) = lp.engage_safe(now) {
-                    return End::Failed(e);
-                }
-            }
-            if let Err(e) = lp.run_until(n + 1, now) {
-                return End::Failed(e);
-            }
-            let n = lp.n();
-            let every = if was_late {
-                CATCH_UP_PUBLISH.max(scn.publish_every)
-            } else {
-                scn.publish_every
-            };
-            if !latch && (n.is_multiple_of(every) || n == total) {
-                let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
-                let b = if measure { self.clock.now_ns() } else { 0 };
-                let seq = self.seq;
-                let step = lp.x_tick();
-                if let Err(e) = self.publish(lp, seq, step, 0, now) {
-                    return e;
-                }
-                self.seq += 1;
-                if measure {
-                    self.costs
-                        .publish_cost_ns
-                        .record(self.clock.now_ns().saturating_sub(b));
-                }
-            }
-            let done = self.clock.now_ns();
-            self.costs.step_cost_ns.record(done.saturating_sub(now));
-            if applied {
-                self.costs
-                    .command_step_cost_ns
-                    .record(done.saturating_sub(now));
-            }
-            // A silent controller (the watchdog holds the safe command by
-            // now): look at its liveness, which costs ~150 us, so only then.
-            if lp.safe() && done >= next_peer_check {
-                next_peer_check = done + PEER_CHECK_NS;
-                if let Err(e) = self.link.check_peer() {
-                    return End::Failed(e.into());
-                }
-                if done.saturating_sub(last_cmd_ns) > silence_ns && !self.costs.controller_done {
-                    return End::Failed(
-                        transport::WaitError::Timeout(Duration::from_nanos(silence_ns)).into(),
-                    );
-                }
+            let now = self.pace(&mut pace, lp.n());
+            if let Err(e) = self.tick(lp, &mut pace, now) {
+                return e;
             }
         }
         End::Completed
     }
+
+    /// Publish the t0 state, take the warm-up and wait for step 0.
+    fn start<D: Device, R: Records>(&mut self, lp: &mut PlantLoop<'_, D, R>) -> Result<Pace, End> {
+        let scn = lp.scn;
+        let t0 = self.clock.now_ns() + START_DELAY_NS;
+        self.costs.t0_ns = t0;
+        // The first state tells the controller when step 0 is.
+        self.publish(lp, 0, 0, 0, t0)?;
+        self.seq = 1;
+        self.warm_up(lp, t0)?;
+        self.clock.wait_until(t0);
+        Ok(Pace {
+            t0,
+            h_ns: (scn.plant.h * 1e9).round() as u64,
+            latch: matches!(scn.actuation, Actuation::Deadline { .. }),
+            watchdog_steps: scn.watchdog_periods * scn.steps_per_sample,
+            silence_ns: (self.peer_timeout * 1e9) as u64,
+            last_k: None,
+            last_cmd_ns: t0,
+            next_peer_check: t0,
+            was_late: false,
+        })
+    }
+
+    /// Wait until step `n` is due, or count it late; returns the time.
+    #[inline]
+    fn pace(&mut self, p: &mut Pace, n: Tick) -> u64 {
+        let due = p.t0 + (n + 1) * p.h_ns;
+        match self.clock.now_ns() {
+            t if t < due => {
+                p.was_late = false;
+                self.clock.wait_until(due)
+            }
+            t => {
+                let deficit = t - due;
+                let c = &mut self.costs.catch_up;
+                if deficit > p.h_ns {
+                    c.late_steps += 1;
+                    if !p.was_late {
+                        c.episodes += 1;
+                        p.was_late = true;
+                    }
+                }
+                c.max_deficit_ns = c.max_deficit_ns.max(deficit);
+                t
+            }
+        }
+    }
+
+    /// One tick at `now`: latch the sample, take and apply the commands,
+    /// run the watchdog, advance one step, publish, account.
+    #[inline]
+    fn tick<D: Device, R: Records>(
+        &mut self,
+        lp: &mut PlantLoop<'_, D, R>,
+        p: &mut Pace,
+        now: u64,
+    ) -> Result<(), End> {
+        let n = lp.n();
+        let m = lp.scn.steps_per_sample;
+        if p.latch && n.is_multiple_of(m) {
+            // Deadline actuation: sample k is the state of step k m.
+            self.publish(lp, n / m, n, msg::STATE_SAMPLE, now)?;
+        }
+        if self.receive(lp, &mut p.last_k, now)? {
+            p.last_cmd_ns = now;
+        }
+        let before = lp.monitor().commands();
+        lp.apply_due(now).map_err(End::Failed)?;
+        let applied = lp.monitor().commands() > before;
+        let since = n.saturating_sub(lp.monitor().current().effect_step);
+        if !applied && !lp.safe() && lp.pending() == 0 && since >= p.watchdog_steps {
+            // The controller fell silent: hold the safe command until it is back.
+            lp.engage_safe(now).map_err(End::Failed)?;
+        }
+        lp.run_until(n + 1, now).map_err(End::Failed)?;
+        if !p.latch {
+            self.publish_step(lp, p.was_late, now)?;
+        }
+        let done = self.clock.now_ns();
+        self.costs.step_cost_ns.record(done.saturating_sub(now));
+        if applied {
+            self.costs
+                .command_step_cost_ns
+                .record(done.saturating_sub(now));
+        }
+        self.watch_peer(lp, p, done)
+    }
+
+    /// Publish the state of the step just taken when it is due (every
+    /// `publish_every` steps, every [`CATCH_UP_PUBLISH`] while behind, and
+    /// the last), measuring one publication in [`PUBLISH_COST_EVERY`].
+    #[inline]
+    fn publish_step<D: Device, R: Records>(
+        &mut self,
+        lp: &mut PlantLoop<'_, D, R>,
+        was_late: bool,
+        now: u64,
+    ) -> Result<(), End> {
+        let scn = lp.scn;
+        let n = lp.n();
+        let every = if was_late {
+            CATCH_UP_PUBLISH.max(scn.publish_every)
+        } else {
+            scn.publish_every
+        };
+        if !(n.is_multiple_of(every) || n == scn.total_steps) {
+            return Ok(());
+        }
+        let measure = n.is_multiple_of(PUBLISH_COST_EVERY);
+        let b = if measure { self.clock.now_ns() } else { 0 };
+        let seq = self.seq;
+        let step = lp.x_tick();
+        self.publish(lp, seq, step, 0, now)?;
+        self.seq += 1;
+        if measure {
+            self.costs
+                .publish_cost_ns
+                .record(self.clock.now_ns().saturating_sub(b));
+        }
+        Ok(())
+    }
+
+    /// A silent controller (the watchdog holds the safe command by now):
+    /// look at its liveness, which costs ~150 us, so only then, and end
+    /// the run when it has been silent past the peer timeout.
+    #[inline]
+    fn watch_peer<D: Device, R: Records>(
+        &mut self,
+        lp: &PlantLoop<'_, D, R>,
+        p: &mut Pace,
+        done: u64,
+    ) -> Result<(), End> {
+        if !lp.safe() || done < p.next_peer_check {
+            return Ok(());
+        }
+        p.next_peer_check = done + PEER_CHECK_NS;
+        self.link.check_peer().map_err(|e| End::Failed(e.into()))?;
+        if done.saturating_sub(p.last_cmd_ns) > p.silence_ns && !self.costs.controller_done {
+            return Err(End::Failed(
+                transport::WaitError::Timeout(Duration::from_nanos(p.silence_ns)).into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the realtime schedule carries from tick to tick.
+struct Pace {
+    /// CLOCK_MONOTONIC of step 0, and the step, ns.
+    t0: u64,
+    h_ns: u64,
+    /// Deadline actuation: the plant latches and publishes the samples.
+    latch: bool,
+    /// Steps without a command before the watchdog engages.
+    watchdog_steps: u64,
+    /// Controller silence that ends the run, ns.
+    silence_ns: u64,
+    /// The newest command's sample index.
+    last_k: Option<u64>,
+    /// When a command last came, and when to look at the peer next.
+    last_cmd_ns: u64,
+    next_peer_check: u64,
+    /// The step before was late (the plant is catching up).
+    was_late: bool,
 }

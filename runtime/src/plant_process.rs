@@ -88,7 +88,7 @@ fn open_records(args: &ProcessArgs, mode: Mode) -> Result<FileRecords, Failure> 
         Mode::Lockstep => Overflow::Block,
         Mode::Realtime => Overflow::Drop,
     };
-    Ok(FileRecords::create(
+    let rec = FileRecords::create(
         &args.out,
         scn.housekeeping_core(),
         overflow,
@@ -102,7 +102,12 @@ fn open_records(args: &ProcessArgs, mode: Mode) -> Result<FileRecords, Failure> 
     ))
     .with_feed(crate::transport::feed::FeedPublisher::open(
         &crate::transport::RunId::new(&args.run_id)?,
-    )?))
+    )?);
+    Ok(match mode {
+        // The feed's reports go out while the plant waits for u_k.
+        Mode::Lockstep => rec.holding_feed(),
+        Mode::Realtime => rec,
+    })
 }
 
 /// The loop in lockstep, each sample's command awaited over the link;

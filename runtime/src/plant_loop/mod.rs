@@ -546,6 +546,7 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             crate::timing::mono_ns().saturating_sub(self.effect_ns)
         };
         self.close(c, wall);
+        self.rec.idle();
 
         let summary = self.stats.summarize(
             self.scn,

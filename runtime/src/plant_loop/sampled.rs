@@ -121,6 +121,7 @@ pub fn run_periodic<D: Device, R: Records, C: CommandSource>(
             return e;
         }
         lp.dev.prepare(n, len, x);
+        lp.rec.idle();
         let u = match src.receive(k) {
             Ok(u) => u,
             Err(e) => return e,

@@ -37,6 +37,10 @@ pub trait Records {
     fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
         let _ = r;
     }
+    /// The loop is about to wait (a lockstep plant for `u_k`): work kept
+    /// off the path between a command and the next state goes now.
+    /// Default: nothing.
+    fn idle(&mut self) {}
 }
 
 /// Every row, kept in memory.
@@ -138,6 +142,9 @@ impl MemoryRecords {
 pub struct FileRecords {
     feed: Option<crate::transport::feed::FeedPublisher>,
     feed_errors: u64,
+    /// Reports held for the next [`Records::idle`] (lockstep), at most a
+    /// few: one per interval closed since the loop last waited.
+    feed_held: Option<Vec<crate::transport::msg::IntervalReport>>,
     samples: Recorder<SampleRow>,
     timing: Recorder<TimingRow>,
     violations: Recorder<ViolationRow>,
@@ -174,6 +181,7 @@ impl FileRecords {
     ) -> io::Result<FileRecords> {
         Ok(FileRecords {
             feed: None,
+            feed_held: None,
             feed_errors: 0,
             samples: Recorder::spawn(&dir.join("samples.csv"), 1 << 16, core, overflow)?,
             timing: Recorder::spawn(&dir.join("timing.csv"), 1 << 16, core, overflow)?,
@@ -215,6 +223,30 @@ impl FileRecords {
         self
     }
 
+    /// Hold the feed's reports until the loop waits ([`Records::idle`]).
+    ///
+    /// Why: in lockstep, publishing a report (~0.2 us here) between
+    /// `u_k`'s arrival and the next state lengthens every handshake;
+    /// while the plant waits for the controller it costs nothing.
+    /// Measured with `tauguard bench engine` on samg1: lockstep 37.7 M
+    /// steps/s publishing at once, 45.1 without the feed at all.
+    pub fn holding_feed(mut self) -> Self {
+        self.feed_held = Some(Vec::with_capacity(8));
+        self
+    }
+
+    /// Publish the held reports.
+    fn release_feed(&mut self) {
+        let (Some(f), Some(held)) = (&self.feed, &mut self.feed_held) else {
+            return;
+        };
+        for r in held.drain(..) {
+            if f.send(r).is_err() {
+                self.feed_errors += 1;
+            }
+        }
+    }
+
     /// Reports the feed could not publish.
     pub fn feed_errors(&self) -> u64 {
         self.feed_errors
@@ -222,7 +254,8 @@ impl FileRecords {
 
     /// Stop the writers, wait until every row is on disk, and write
     /// `excursions.csv` (classified at the end of the run).
-    pub fn finish(self, dir: &Path, excursions: &[ExcursionRow]) -> io::Result<WriterStats> {
+    pub fn finish(mut self, dir: &Path, excursions: &[ExcursionRow]) -> io::Result<WriterStats> {
+        self.release_feed();
         let mut stats = vec![
             ("samples.csv".to_string(), self.samples.finish()?),
             ("timing.csv".to_string(), self.timing.finish()?),
@@ -262,11 +295,18 @@ impl Records for FileRecords {
         }
     }
     fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
+        if let Some(held) = &mut self.feed_held {
+            held.push(r);
+            return;
+        }
         if let Some(f) = &self.feed {
             if f.send(r).is_err() {
                 self.feed_errors += 1;
             }
         }
+    }
+    fn idle(&mut self) {
+        self.release_feed();
     }
 }
 

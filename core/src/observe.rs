@@ -323,21 +323,21 @@ fn extremes(xs: &[f64], lim: f64) -> (f64, f64, bool) {
     let mut lo = [f64::INFINITY; LANES];
     let mut hi = [f64::NEG_INFINITY; LANES];
     let mut out = [false; LANES];
+    let mut take = |l: usize, x: f64| {
+        lo[l] = if x < lo[l] { x } else { lo[l] };
+        hi[l] = if x > hi[l] { x } else { hi[l] };
+        // NaN compares false: it is outside.
+        out[l] |= !(x.abs() < lim);
+    };
     let chunks = xs.chunks_exact(LANES);
     let rest = chunks.remainder();
     for c in chunks {
-        for l in 0..LANES {
-            let x = c[l];
-            lo[l] = if x < lo[l] { x } else { lo[l] };
-            hi[l] = if x > hi[l] { x } else { hi[l] };
-            // NaN compares false: it is outside.
-            out[l] |= !(x.abs() < lim);
+        for (l, &x) in c.iter().enumerate() {
+            take(l, x);
         }
     }
     for &x in rest {
-        lo[0] = if x < lo[0] { x } else { lo[0] };
-        hi[0] = if x > hi[0] { x } else { hi[0] };
-        out[0] |= !(x.abs() < lim);
+        take(0, x);
     }
     let lo = lo
         .iter()

@@ -56,18 +56,15 @@ pub struct SimDevice {
     /// Steps the grid holds, and the next one to take.
     grid_steps: usize,
     grid_next: usize,
-    euler: bool,
-    /// Euler's forcing, a chunk at a time.
-    tables: ForcingTables,
+    /// Euler's forcing, a chunk at a time (built at the first announced
+    /// hold: the realtime plant never announces one).
+    tables: Option<ForcingTables>,
 }
 
 impl SimDevice {
     /// A device at the model's `x0`, holding `u0` (the safe command).
     pub fn new(plant: SimPlant, u0: f64) -> Self {
         let mut plant = plant;
-        let euler = plant.model().integrator == Integrator::Euler;
-        let m = *plant.model();
-        let tables = ForcingTables::new(m.gain, m.disturbance, m.h);
         let x0 = plant.x();
         plant.begin_hold(x0);
         SimDevice {
@@ -82,9 +79,14 @@ impl SimDevice {
             xs: [0.0; CHUNK],
             grid_steps: 0,
             grid_next: 0,
-            euler,
-            tables,
+            tables: None,
         }
+    }
+
+    /// Whether the plant integrates with Euler (the block kernel's).
+    #[inline(always)]
+    fn euler(&self) -> bool {
+        self.plant.model().integrator == Integrator::Euler
     }
 
     /// The plant inside.
@@ -98,12 +100,14 @@ impl SimDevice {
         let steps = (end - self.plant.steps()).min(CHUNK as u64) as usize;
         let before = core::mem::replace(&mut self.grid_steps, steps);
         self.grid_next = 0;
-        if self.euler {
+        if self.euler() {
+            let m = *self.plant.model();
+            let tables = self
+                .tables
+                .get_or_insert_with(|| ForcingTables::new(m.gain, m.disturbance, m.h));
             // Each chunk anchored exactly at its first step.
             let (a, b) = (&mut self.sum_a[..steps], &mut self.sum_b[..steps]);
-            let step = self
-                .tables
-                .euler_grid(self.plant.steps(), self.plant.held_sign(), a, b);
+            let step = tables.euler_grid(self.plant.steps(), self.plant.held_sign(), a, b);
             match step {
                 // The running sums of one value are its multiples.
                 Some(c) => a.iter_mut().zip(&COUNTS).for_each(|(v, k)| *v = c * k),
@@ -177,7 +181,7 @@ impl SimDevice {
                 }
                 let j = self.grid_next;
                 self.grid_next += 1;
-                if self.euler {
+                if self.euler() {
                     self.euler_states(j, 1);
                     self.plant.euler_take(1, self.xs[0]);
                     return self.xs[0];
@@ -228,9 +232,11 @@ impl Actuator for SimDevice {
 impl Device for SimDevice {
     fn prepare(&mut self, from: Tick, steps: u64, x_k: f64) {
         debug_assert_eq!(from, self.plant.steps(), "prepare at the current step");
-        if self.euler {
-            // The tables anchor each chunk themselves.
-            self.plant.begin_segment(x_k);
+        if self.euler() {
+            // The tables anchor each chunk themselves, and each chunk starts
+            // its own segment; the step-by-step forcing re-anchors when a
+            // hold runs out.
+            self.plant.hold_sample(x_k);
         } else {
             self.plant.begin_hold(x_k);
         }
@@ -249,7 +255,7 @@ impl Device for SimDevice {
         debug_assert_eq!(from, self.plant.steps());
         let mut n = from;
         while n < to {
-            if self.euler && self.in_prepared_hold() {
+            if self.euler() && self.in_prepared_hold() {
                 let (reached, stop) = self.euler_block(n, to, obs);
                 n = reached;
                 if stop {

@@ -114,6 +114,15 @@ impl DisturbanceModel {
 }
 
 const SWITCH_OMEGA: f64 = 3.0 * core::f64::consts::PI;
+
+/// `(omega, phase)` of the disturbance's first phasor: the sine's own, or
+/// the paper's cos(10 t).
+fn first_phasor(dist: DisturbanceModel) -> (f64, f64) {
+    match dist {
+        DisturbanceModel::Sine { omega, phase, .. } => (omega, phase),
+        _ => (10.0, 0.0),
+    }
+}
 const SQRT2: f64 = core::f64::consts::SQRT_2;
 
 #[inline(always)]
@@ -188,10 +197,7 @@ impl Forcing {
     /// A forcing for grid spacing `spacing` (h for Euler, h/2 for RK4),
     /// anchored at `t = 0`.
     pub fn new(gain: GainModel, dist: DisturbanceModel, spacing: f64) -> Self {
-        let (wa, pa) = match dist {
-            DisturbanceModel::Sine { omega, phase, .. } => (omega, phase),
-            _ => (10.0, 0.0),
-        };
+        let (wa, pa) = first_phasor(dist);
         Forcing {
             gain,
             dist,
@@ -324,6 +330,22 @@ impl PhasorTable {
         s * self.cos[r] + c * self.sin[r]
     }
 
+    /// `v`, this table's value at plant step `n`, or libm's there when `v`
+    /// is within [`ZERO_CLEAR`] of zero (where the two may round to
+    /// opposite signs, and the model's `eval` is libm's).
+    #[inline]
+    fn or_exact_at_zero(&self, v: f64, n: u64, of_sin: bool) -> f64 {
+        if v.abs() >= ZERO_CLEAR {
+            return v;
+        }
+        let a = self.omega * (n as f64 * self.h) + self.phase;
+        if of_sin {
+            sin(a)
+        } else {
+            cos(a)
+        }
+    }
+
     /// The sign every one of the points `r0..r1` after the anchor `at`
     /// has, when it is sure without evaluating them: the run spans less
     /// than a half period (so no two zeros) and both its ends are clear of
@@ -332,7 +354,6 @@ impl PhasorTable {
     /// smaller inside than at the ends; every point has the ends' sign.
     #[inline]
     fn run_sign(&self, at: (f64, f64), r0: usize, r1: usize, of_sin: bool) -> Option<f64> {
-        const CLEAR: f64 = ZERO_CLEAR;
         if r1 <= r0 || self.omega.abs() * ((r1 - r0) as f64 * self.h) >= 3.0 {
             return None;
         }
@@ -344,8 +365,8 @@ impl PhasorTable {
             }
         };
         match (v(r0), v(r1 - 1)) {
-            (a, b) if a > CLEAR && b > CLEAR => Some(1.0),
-            (a, b) if a < -CLEAR && b < -CLEAR => Some(-1.0),
+            (a, b) if a > ZERO_CLEAR && b > ZERO_CLEAR => Some(1.0),
+            (a, b) if a < -ZERO_CLEAR && b < -ZERO_CLEAR => Some(-1.0),
             _ => None,
         }
     }
@@ -376,10 +397,7 @@ pub struct ForcingTables {
 impl ForcingTables {
     /// The tables of `gain` and `dist` on a grid of spacing `h`.
     pub fn new(gain: GainModel, dist: DisturbanceModel, h: f64) -> Self {
-        let (wa, pa) = match dist {
-            DisturbanceModel::Sine { omega, phase, .. } => (omega, phase),
-            _ => (10.0, 0.0),
-        };
+        let (wa, pa) = first_phasor(dist);
         ForcingTables {
             gain,
             dist,
@@ -402,8 +420,8 @@ impl ForcingTables {
         hgd: &mut [f64],
     ) -> Option<f64> {
         let len = hg.len().min(hgd.len());
+        // Some(c) while every run so far had the one value c.
         let mut constant = None;
-        let mut varies = false;
         let mut off = 0;
         while off < len {
             let m = n + off as u64;
@@ -412,18 +430,14 @@ impl ForcingTables {
             let count = (len - off).min(TABLE_POINTS - r);
             let run = off..off + count;
             let fill = self.fill_run(q, r, held_sign, &mut hg[run.clone()], &mut hgd[run]);
-            match (fill, constant) {
-                (Some(v), None) if !varies => constant = Some(v),
-                (Some(v), Some(c)) if v.to_bits() == c.to_bits() => {}
-                _ => varies = true,
-            }
+            constant = match (off, fill, constant) {
+                (0, v, _) => v,
+                (_, Some(v), Some(c)) if v.to_bits() == c.to_bits() => Some(c),
+                _ => None,
+            };
             off += count;
         }
-        if varies {
-            None
-        } else {
-            constant
-        }
+        constant
     }
 
     /// One run of points `r..r + hg.len()` after anchor `q`; returns `h g`
@@ -457,14 +471,7 @@ impl ForcingTables {
                 if c.is_none() {
                     let n0 = q * TABLE_POINTS as u64 + r as u64;
                     for (j, v) in hg.iter_mut().enumerate() {
-                        let s = tg.sin_at(at, r + j);
-                        // At a zero the sign is the evaluation's: libm's,
-                        // as [`GainModel::eval`] takes it.
-                        let s = if s.abs() < ZERO_CLEAR {
-                            sin(SWITCH_OMEGA * ((n0 + j as u64) as f64 * h))
-                        } else {
-                            s
-                        };
+                        let s = tg.or_exact_at_zero(tg.sin_at(at, r + j), n0 + j as u64, true);
                         *v = h * switching(g1, g2, s);
                     }
                 }
@@ -479,7 +486,6 @@ impl ForcingTables {
 
     /// `h g delta` of the run into `hgd`, from its `h g` in `hg`.
     fn fill_delta(&mut self, q: u64, r: usize, held_sign: f64, hg: &[f64], hgd: &mut [f64]) {
-        let h = self.h;
         let r1 = r + hg.len();
         let pairs = hg.iter().zip(hgd.iter_mut());
         match self.dist {
@@ -510,13 +516,7 @@ impl ForcingTables {
                         for (j, (a, b)) in pairs.enumerate() {
                             let ca = ta.cos_at(at_a, r + j);
                             let cb = tb.cos_at(at_b, r + j);
-                            // At a zero the sign is libm's, as in
-                            // [`DisturbanceModel::eval`].
-                            let cb = if cb.abs() < ZERO_CLEAR {
-                                cos(SQRT2 * ((n0 + j as u64) as f64 * h))
-                            } else {
-                                cb
-                            };
+                            let cb = tb.or_exact_at_zero(cb, n0 + j as u64, false);
                             *b = a * paper_delta(dbar, ca, cb);
                         }
                     }

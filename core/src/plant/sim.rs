@@ -95,15 +95,6 @@ impl SimPlant {
         self.forcing.hold_sample(x_k);
     }
 
-    /// Start a hold interval without re-anchoring the step-by-step
-    /// forcing (a caller that evaluates the forcing from
-    /// [`super::model::ForcingTables`]): latch `sign(x_k)`, start a fresh
-    /// Euler segment.
-    pub fn begin_segment(&mut self, x_k: f64) {
-        self.forcing.hold_sample(x_k);
-        self.seg = EulerSegment::start(self.x, f64::NAN);
-    }
-
     /// `sign(x_k)` of the worst-case disturbance in force.
     pub fn held_sign(&self) -> f64 {
         self.forcing.held_sign()

@@ -235,16 +235,24 @@ impl FileRecords {
         self
     }
 
-    /// Publish the held reports.
-    fn release_feed(&mut self) {
-        let (Some(f), Some(held)) = (&self.feed, &mut self.feed_held) else {
-            return;
-        };
-        for r in held.drain(..) {
+    /// Publish one report, counting a failure.
+    fn publish(&mut self, r: crate::transport::msg::IntervalReport) {
+        if let Some(f) = &self.feed {
             if f.send(r).is_err() {
                 self.feed_errors += 1;
             }
         }
+    }
+
+    /// Publish the held reports.
+    fn release_feed(&mut self) {
+        let Some(mut held) = self.feed_held.take() else {
+            return;
+        };
+        for r in held.drain(..) {
+            self.publish(r);
+        }
+        self.feed_held = Some(held);
     }
 
     /// Reports the feed could not publish.
@@ -295,14 +303,9 @@ impl Records for FileRecords {
         }
     }
     fn interval(&mut self, r: crate::transport::msg::IntervalReport) {
-        if let Some(held) = &mut self.feed_held {
-            held.push(r);
-            return;
-        }
-        if let Some(f) = &self.feed {
-            if f.send(r).is_err() {
-                self.feed_errors += 1;
-            }
+        match &mut self.feed_held {
+            Some(held) if self.feed.is_some() => held.push(r),
+            _ => self.publish(r),
         }
     }
     fn idle(&mut self) {

@@ -18,9 +18,14 @@ use tauguard::control::Controller;
 pub const CONTROLLER_HEADER: &str = "k,t_k,x_k,u_k,compute_ns";
 
 fn row(log: &mut CsvStream, r: (u64, f64, f64, f64, u64)) {
-    use std::fmt::Write;
     let (k, t, x, u, ns) = r;
-    let _ = writeln!(log.row(), "{k},{t},{x},{u},{ns}");
+    tauguard::decimal::Line::new(log.row())
+        .u(k)
+        .f(t)
+        .f(x)
+        .f(u)
+        .u(ns)
+        .end();
 }
 
 /// Run the lockstep controller with the scenario's law.

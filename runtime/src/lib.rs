@@ -10,6 +10,7 @@
 //! is the only module that names iceoryx2; [`records`] writes run folders;
 //! [`launch`] starts and watches the two processes.
 
+pub mod decimal;
 pub mod engine;
 pub mod exit;
 pub mod faults;

@@ -12,6 +12,7 @@ use std::path::Path;
 pub use tauguard_core::monitor::{Component, Interval};
 pub use tauguard_core::observe::TrajectoryPoint;
 
+use crate::decimal::Line;
 use crate::invariance::Level;
 
 /// Version of the records' layout (CSV columns and `summary.json`). 1: the
@@ -52,11 +53,13 @@ impl CsvRow for SampleRow {
     const HEADER: &'static str = "k,t_k,x_k,u_k,division,steps";
     fn write_row(&self, out: &mut String) {
         let r = &self.0;
-        let _ = write!(out, "{},{},{},{},", r.k, r.t, r.x, r.u);
-        if let Some(d) = self.1 {
-            let _ = write!(out, "{d}");
-        }
-        let _ = writeln!(out, ",{}", r.steps);
+        let mut l = Line::new(out);
+        l.u(r.k).f(r.t).f(r.x).f(r.u);
+        match self.1 {
+            Some(d) => l.u(u64::from(d)),
+            None => l.s(""),
+        };
+        l.u(r.steps).end();
     }
 }
 
@@ -68,7 +71,13 @@ impl CsvRow for TrajectoryRow {
     const HEADER: &'static str = "t,x,x_min,x_max,u";
     fn write_row(&self, out: &mut String) {
         let p = &self.0;
-        let _ = writeln!(out, "{},{},{},{},{}", p.t, p.x, p.x_min, p.x_max, p.u);
+        Line::new(out)
+            .f(p.t)
+            .f(p.x)
+            .f(p.x_min)
+            .f(p.x_max)
+            .f(p.u)
+            .end();
     }
 }
 
@@ -152,22 +161,20 @@ fn ns(steps: u64, h: f64) -> u64 {
 impl CsvRow for TimingRow {
     const HEADER: &'static str = "k,status,state_step,effect_step,hold_steps,hold_ns,hold_wall_ns,actuation_steps,transport_ns,period_steps,delay_steps,age_steps";
     fn write_row(&self, out: &mut String) {
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.k,
-            self.status.name(),
-            self.state_step,
-            self.effect_step,
-            self.hold_steps,
-            self.hold_ns,
-            self.hold_wall_ns,
-            self.actuation_steps,
-            self.transport_ns,
-            self.period_steps,
-            self.actuation_steps,
-            self.age_steps
-        );
+        Line::new(out)
+            .u(self.k)
+            .s(self.status.name())
+            .u(self.state_step)
+            .u(self.effect_step)
+            .u(self.hold_steps)
+            .u(self.hold_ns)
+            .u(self.hold_wall_ns)
+            .u(self.actuation_steps)
+            .u(self.transport_ns)
+            .u(self.period_steps)
+            .u(self.actuation_steps)
+            .u(self.age_steps)
+            .end();
     }
 }
 
@@ -407,21 +414,19 @@ impl CsvRow for TickRow {
     const HEADER: &'static str =
         "k,status,deadline_ns,wake_ns,period_ns,wake_latency_ns,staleness_ns,compute_ns,state_step,x_k,u_k";
     fn write_row(&self, out: &mut String) {
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            self.k,
-            self.status,
-            self.deadline_ns,
-            self.wake_ns,
-            self.period_ns,
-            self.wake_latency_ns,
-            self.staleness_ns,
-            self.compute_ns,
-            self.state_step,
-            self.x,
-            self.u
-        );
+        Line::new(out)
+            .u(self.k)
+            .s(self.status)
+            .u(self.deadline_ns)
+            .u(self.wake_ns)
+            .u(self.period_ns)
+            .u(self.wake_latency_ns)
+            .u(self.staleness_ns)
+            .u(self.compute_ns)
+            .u(self.state_step)
+            .f(self.x)
+            .f(self.u)
+            .end();
     }
 }
 

@@ -8,6 +8,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone)]
 pub struct NsHistogram {
     h: Histogram<u64>,
+    /// A run of equal values not yet in `h`: `(value, count)`. Lockstep
+    /// records the same hold, delay, age and period for every command, in
+    /// the plant loop and in the observer; one `record_n` per run costs
+    /// a fraction of HdrHistogram's record per value.
+    run: (u64, u64),
 }
 
 /// The values a histogram holds without growing: 1000 s. A histogram that
@@ -31,26 +36,42 @@ impl NsHistogram {
         let mut h = Histogram::new_with_bounds(1, PREALLOCATED_NS, 3)
             .expect("1 ns .. PREALLOCATED_NS at 3 digits are valid bounds");
         h.auto(true);
-        NsHistogram { h }
+        NsHistogram { h, run: (0, 0) }
     }
 
     /// Record one value (0 is recorded as 0).
     #[inline]
     pub fn record(&mut self, ns: u64) {
         // Auto-resizing histograms accept every u64 below 2^63; clamp above.
-        let _ = self.h.record(ns.min(i64::MAX as u64));
+        let ns = ns.min(i64::MAX as u64);
+        if self.run.1 > 0 && self.run.0 == ns {
+            self.run.1 += 1;
+        } else {
+            self.settle();
+            self.run = (ns, 1);
+        }
+    }
+
+    /// Put the pending run of equal values into the histogram.
+    pub fn settle(&mut self) {
+        if self.run.1 > 0 {
+            let _ = self.h.record_n(self.run.0, self.run.1);
+            self.run.1 = 0;
+        }
     }
 
     /// Forget every value, keeping the allocation.
     pub fn reset(&mut self) {
         self.h.reset();
+        self.run.1 = 0;
     }
 
     /// HdrHistogram's V2 encoding (uncompressed: cheap to make).
     pub fn encode(&self) -> Vec<u8> {
         let mut out = Vec::new();
         use hdrhistogram::serialization::Serializer;
-        let _ = hdrhistogram::serialization::V2Serializer::new().serialize(&self.h, &mut out);
+        let _ =
+            hdrhistogram::serialization::V2Serializer::new().serialize(&*self.inner(), &mut out);
         out
     }
 
@@ -64,19 +85,26 @@ impl NsHistogram {
         Some(n)
     }
 
-    /// The underlying histogram.
-    pub fn inner(&self) -> &Histogram<u64> {
-        &self.h
+    /// The underlying histogram, every value in it (a copy while a run of
+    /// equal values is pending: [`NsHistogram::settle`] first avoids it).
+    pub fn inner(&self) -> std::borrow::Cow<'_, Histogram<u64>> {
+        if self.run.1 == 0 {
+            std::borrow::Cow::Borrowed(&self.h)
+        } else {
+            let mut h = self.h.clone();
+            let _ = h.record_n(self.run.0, self.run.1);
+            std::borrow::Cow::Owned(h)
+        }
     }
 
     /// Number of values.
     pub fn len(&self) -> u64 {
-        self.h.len()
+        self.h.len() + self.run.1
     }
 
     /// Whether nothing was recorded.
     pub fn is_empty(&self) -> bool {
-        self.h.is_empty()
+        self.len() == 0
     }
 
     /// Counts in bins of `width_ns` from `lo_ns` up to `hi_ns`; values
@@ -88,7 +116,7 @@ impl NsHistogram {
             .map(|i| (lo_ns + i as u64 * width, lo_ns + (i as u64 + 1) * width, 0))
             .collect();
         let mut over = 0;
-        for v in self.h.iter_recorded() {
+        for v in self.inner().iter_recorded() {
             let x = v.value_iterated_to();
             let c = v.count_at_value();
             if x < lo_ns {
@@ -104,10 +132,10 @@ impl NsHistogram {
 
     /// `(percentile, value)` pairs for a percentile plot.
     pub fn percentile_curve(&self) -> Vec<(f64, u64)> {
-        if self.h.is_empty() {
+        if self.is_empty() {
             return Vec::new();
         }
-        self.h
+        self.inner()
             .iter_quantiles(4)
             .map(|v| (v.quantile_iterated_to(), v.value_iterated_to()))
             .collect()
@@ -116,11 +144,14 @@ impl NsHistogram {
     /// Add all of `other`.
     pub fn add(&mut self, other: &NsHistogram) {
         let _ = self.h.add(&other.h);
+        if other.run.1 > 0 {
+            let _ = self.h.record_n(other.run.0, other.run.1);
+        }
     }
 
     /// The percentile table.
     pub fn percentiles(&self) -> Percentiles {
-        let h = &self.h;
+        let h = &*self.inner();
         let q = |p: f64| {
             if h.is_empty() {
                 0
@@ -232,7 +263,7 @@ pub fn write_intervals(
             // Tags may not hold ',' or whitespace; ours are identifiers.
             let tag = Tag::new(i.tag)
                 .ok_or_else(|| std::io::Error::other(format!("bad tag {:?}", i.tag)))?;
-            w.write_histogram(i.histogram.inner(), i.start, i.length, Some(tag))
+            w.write_histogram(&i.histogram.inner(), i.start, i.length, Some(tag))
                 .map_err(|e| std::io::Error::other(format!("encoding {}: {e:?}", i.tag)))?;
         }
     }
@@ -294,6 +325,53 @@ mod tests {
         assert!((989_000..=991_000).contains(&p.p99), "{}", p.p99);
         assert!(p.max >= 999_000 && p.max <= 1_001_000);
         assert_eq!(NsHistogram::new().percentiles().count, 0);
+    }
+
+    #[test]
+    fn runs_of_equal_values_count_as_single_records() {
+        // Runs of every length, 0 and a value past the preallocated range
+        // included: every reading must be that of a plain histogram.
+        let mut plain = Histogram::<u64>::new_with_bounds(1, PREALLOCATED_NS, 3).unwrap();
+        plain.auto(true);
+        let mut h = NsHistogram::new();
+        let mut other = NsHistogram::new();
+        let mut s = 12345u64;
+        for i in 0..20_000u64 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let v = match (s >> 60) % 4 {
+                0 => 0,
+                1 => 138_000,
+                2 => (s >> 20) % 5_000_000,
+                _ => 2 * PREALLOCATED_NS,
+            };
+            for _ in 0..(s >> 56) % 5 {
+                plain.record(v).unwrap();
+                if i % 3 == 0 {
+                    other.record(v);
+                } else {
+                    h.record(v);
+                }
+            }
+        }
+        let mut merged = h.clone();
+        merged.add(&other);
+        assert_eq!(merged.len(), plain.len());
+        assert_eq!(*merged.inner(), plain);
+        let p = merged.percentiles();
+        assert_eq!(
+            (p.count, p.p50, p.max),
+            (plain.len(), plain.value_at_quantile(0.5), plain.max())
+        );
+        assert_eq!(
+            NsHistogram::decode(&merged.encode()).unwrap().percentiles(),
+            p
+        );
+        merged.settle();
+        assert_eq!(*merged.inner(), plain);
+        merged.reset();
+        assert!(merged.is_empty() && merged.percentiles().count == 0);
     }
 
     #[test]

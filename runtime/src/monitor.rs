@@ -183,7 +183,7 @@ pub struct TimingTables {
 impl TimingHistograms {
     /// Record the interval `c` closed.
     pub fn record(&mut self, c: &tauguard_core::monitor::Closed, h: f64, hold_wall_ns: u64) {
-        let ns = |steps: u64| (steps as f64 * h * 1e9).round() as u64;
+        let ns = |steps: u64| crate::rows::steps_ns(steps, h);
         let i = &c.interval;
         // The safe command's initial hold is counted, not a command's timing.
         if i.cmd.k.is_some() {

@@ -78,7 +78,8 @@ impl<'s> Observer<'s> {
             }),
             watch: InvarianceWatch::new(scn.eps, scn.divisions()),
             stats: SampleStats::new(scn),
-            rec: MemoryRecords::default(),
+            // Room for every row of the run: no copies while it grows.
+            rec: MemoryRecords::for_samples(scn.samples).with_trajectory_room(),
             hist: TimingHistograms::default(),
             seen: Vec::new(),
             box_history: Vec::new(),

@@ -154,8 +154,24 @@ impl TimingRow {
     }
 }
 
+/// `steps` plant steps of `h` seconds in whole ns: `(steps h 1e9).round()`
+/// to the bit, without libm's `round` (a call on the baseline x86-64
+/// target, made several times per command on the plant's path).
+#[inline]
+pub fn steps_ns(steps: u64, h: f64) -> u64 {
+    let x = steps as f64 * h * 1e9;
+    // The cast truncates and saturates (NaN to 0); below 2^53 the fraction
+    // `x - t` is exact, above it there is none.
+    let t = x as u64;
+    if x - t as f64 >= 0.5 {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
 fn ns(steps: u64, h: f64) -> u64 {
-    (steps as f64 * h * 1e9).round() as u64
+    steps_ns(steps, h)
 }
 
 impl CsvRow for TimingRow {
@@ -553,6 +569,31 @@ pub fn read_timing(path: &Path) -> io::Result<Vec<TimingRow>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn steps_ns_rounds_as_round_does() {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        for i in 0..1_000_000u64 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let steps = if i % 2 == 0 { s >> (s % 64) } else { i };
+            let h = [
+                1e-6,
+                1e-7,
+                2.5e-7,
+                1.3e-6,
+                1e-3,
+                0.1,
+                f64::from_bits(s >> 2),
+            ][(i % 7) as usize];
+            let want = (steps as f64 * h * 1e9).round() as u64;
+            assert_eq!(steps_ns(steps, h), want, "steps {steps}, h {h:e}");
+        }
+        for h in [f64::NAN, f64::INFINITY, 0.0, -1e-6] {
+            assert_eq!(steps_ns(138, h), (138.0 * h * 1e9).round() as u64, "{h}");
+        }
+    }
 
     #[test]
     fn a_cut_last_row_and_an_extra_field_are_refused() {

@@ -146,7 +146,7 @@ impl Intervals {
             self.close();
             self.index = index;
         }
-        let ns = |steps: u64| (steps as f64 * self.h * 1e9).round() as u64;
+        let ns = |steps: u64| crate::rows::steps_ns(steps, self.h);
         let c = &mut self.current;
         c[0].record(r.hold_ns);
         if r.hold_wall_ns > 0 {

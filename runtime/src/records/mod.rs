@@ -97,6 +97,13 @@ impl MemoryRecords {
         }
     }
 
+    /// The same room for the trajectory (an observer keeps a point per
+    /// command).
+    pub fn with_trajectory_room(mut self) -> Self {
+        self.trajectory.reserve(self.samples.capacity());
+        self
+    }
+
     /// Records that keep the monitor's feed too (one report per command).
     pub fn keeping_feed() -> Self {
         MemoryRecords {

@@ -55,11 +55,7 @@ pub const POLL: Duration = Duration::from_millis(10);
 /// The writer thread: rows in whole lines; a write that fails (a full
 /// disk) is cut back to the last whole row and ends the writer with the
 /// error, the rows it held uncounted as written.
-fn writer<T: CsvRow>(
-    mut file: std::fs::File,
-    rx: Receiver<T>,
-    overflow: Overflow,
-) -> io::Result<u64> {
+fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64> {
     let mut buf = String::with_capacity(1 << 17);
     let mut written = 0u64;
     let mut pending = 0u64;
@@ -95,19 +91,12 @@ fn writer<T: CsvRow>(
         if closed {
             break;
         }
-        match overflow {
-            // Nothing waits on a realtime loop's queue: poll it.
-            Overflow::Drop => std::thread::sleep(POLL),
-            // A blocked lockstep loop waits for room: wake on the next row.
-            Overflow::Block => match rx.recv_timeout(POLL) {
-                Ok(r) => {
-                    r.write_row(&mut buf);
-                    pending += 1;
-                }
-                Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
-                Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
-            },
-        }
+        // Sleep rather than block on the queue: a blocked writer would be
+        // woken by the next push, a futex call on the loop's path and a
+        // context switch on a core a spinner occupies, for every few rows
+        // of a lockstep run. A loop that finds the queue full (lockstep:
+        // it waits for room) is released by the next drain.
+        std::thread::sleep(POLL);
     }
     file.sync_all()?;
     Ok(written)
@@ -132,7 +121,7 @@ impl<T: CsvRow> Recorder<T> {
                 if let Some(core) = core {
                     crate::timing::pin_to_core(core);
                 }
-                writer(file, rx, overflow)
+                writer(file, rx)
             })?;
         Ok(Recorder {
             tx: Some(tx),

@@ -21,8 +21,18 @@ pub fn push_f64(out: &mut String, x: f64) {
         return;
     }
     let mut buf = zmij::Buffer::new();
-    let d = Digits::of(buf.format_finite(x));
-    if d.n > 0 && tie_possible(x, d.n) {
+    let s = buf.format_finite(x);
+    // Most values' exact decimal is far longer than 19 digits (no tie is
+    // possible) and zmij's text has neither exponent nor a zero fraction:
+    // it is `Display`'s already.
+    let exact = exact_digits(x);
+    let b = s.as_bytes();
+    if exact.is_none() && !b.contains(&b'e') && !s.ends_with(".0") {
+        out.push_str(s);
+        return;
+    }
+    let d = Digits::of(b);
+    if exact == Some(d.n + 1) {
         // Midway between two shortest candidates, zmij and core pick
         // different ones: let core decide (rare: the value's exact decimal
         // is one digit longer than its shortest form and ends in 5).
@@ -45,22 +55,36 @@ struct Digits {
 }
 
 impl Digits {
-    /// Read zmij's "d.ddd", "ddd" or "d.ddde[-]N" (sign dropped).
-    fn of(s: &str) -> Digits {
-        let s = s.strip_prefix('-').unwrap_or(s);
-        let (mantissa, exp) = match s.split_once('e') {
-            Some((m, e)) => (m, e.parse::<i64>().unwrap_or(0)),
+    /// Read zmij's "d.ddd", "ddd" or "d.ddde[+-]N" (sign dropped).
+    fn of(s: &[u8]) -> Digits {
+        let s = s.strip_prefix(b"-").unwrap_or(s);
+        let (mantissa, exp) = match s.iter().rposition(|&c| c == b'e') {
+            Some(i) => {
+                let e = &s[i + 1..];
+                let (neg, e) = match e.first() {
+                    Some(b'-') => (true, &e[1..]),
+                    Some(b'+') => (false, &e[1..]),
+                    _ => (false, e),
+                };
+                let v = e
+                    .iter()
+                    .fold(0i64, |v, &c| v * 10 + i64::from(c.wrapping_sub(b'0')));
+                (&s[..i], if neg { -v } else { v })
+            }
             None => (s, 0),
         };
-        let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+        let int_len = mantissa
+            .iter()
+            .position(|&c| c == b'.')
+            .unwrap_or(mantissa.len());
         let mut d = [0u8; 24];
         let mut n = 0;
-        let mut point = int.len() as i64 + exp;
-        for b in int.bytes().chain(frac.bytes()) {
-            if n == 0 && b == b'0' {
+        let mut point = int_len as i64 + exp;
+        for &c in mantissa.iter().filter(|&&c| c != b'.') {
+            if n == 0 && c == b'0' {
                 point -= 1;
             } else if n < d.len() {
-                d[n] = b;
+                d[n] = c;
                 n += 1;
             }
         }
@@ -75,7 +99,8 @@ impl Digits {
         if neg {
             out.push('-');
         }
-        let digits = |out: &mut String, d: &[u8]| out.extend(d.iter().map(|&b| char::from(b)));
+        let digits =
+            |out: &mut String, d: &[u8]| out.push_str(std::str::from_utf8(d).unwrap_or(""));
         let (d, n, point) = (&self.d[..self.n], self.n as i64, self.point);
         if n == 0 {
             out.push('0');
@@ -95,10 +120,11 @@ impl Digits {
     }
 }
 
-/// Whether `x`'s exact decimal value has exactly one significant digit
-/// more than its shortest form of `shortest` digits: then it ends in 5 and
-/// may lie midway between two candidates. Values past 2^64 answer yes.
-fn tie_possible(x: f64, shortest: usize) -> bool {
+/// The number of significant digits of `x`'s exact decimal value when it
+/// has at most 19 (`None` for most values: a tie between two shortest
+/// forms needs an exact value one digit longer than they are). Values past
+/// 2^64 answer `Some(usize::MAX)`, so that they never take the fast path.
+fn exact_digits(x: f64) -> Option<usize> {
     let bits = x.to_bits() & !(1u64 << 63);
     let (e, f) = ((bits >> 52) as i64, bits & ((1u64 << 52) - 1));
     let (mut m, mut q) = if e == 0 {
@@ -107,34 +133,28 @@ fn tie_possible(x: f64, shortest: usize) -> bool {
         (f | (1u64 << 52), e - 1075)
     };
     if m == 0 {
-        return false;
+        return Some(1);
     }
     let tz = m.trailing_zeros();
     m >>= tz;
     q += i64::from(tz);
     let exact = if q >= 0 {
         if q > 10 {
-            return true;
+            return Some(usize::MAX);
         }
         m << q
     } else {
         // m 2^q = m 5^-q / 10^-q: as many significant digits as m 5^-q.
-        // Past u64, that is 20 or more, never one past a shortest form.
-        match u32::try_from(-q)
+        u32::try_from(-q)
             .ok()
             .and_then(|k| 5u64.checked_pow(k))
-            .and_then(|p| p.checked_mul(m))
-        {
-            Some(v) => v,
-            None => return false,
-        }
+            .and_then(|p| p.checked_mul(m))?
     };
     let mut v = exact;
     while v % 10 == 0 {
         v /= 10;
     }
-    let sig = v.checked_ilog10().map_or(1, |l| l as usize + 1);
-    sig == shortest + 1
+    Some(v.checked_ilog10().map_or(1, |l| l as usize + 1))
 }
 
 /// Append `n` to `out` exactly as `write!(out, "{n}")` would.

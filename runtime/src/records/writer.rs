@@ -1,11 +1,12 @@
 //! Recording off the hot path: a loop hands rows to a writer thread through
 //! a bounded lock-free queue. A realtime loop never blocks on it: a row that
 //! could not be queued is counted and reported, never silently lost; a
-//! lockstep loop, which has no deadline, waits for room instead. The writer polls
-//! the queue every 10 ms rather than blocking on it, so a push never has a
-//! sleeping thread to wake (no futex syscall in the loop, no wake-up on the
-//! loop's core). It writes whole lines, so a crash leaves a file that ends
-//! at a row boundary, at most one poll behind.
+//! lockstep loop, which has no deadline, waits for room instead. The writer
+//! polls the queue every 10 ms rather than blocking on it, so a push never
+//! has a sleeping thread to wake (no futex syscall in the loop, no wake-up
+//! on the loop's core) unless a lockstep loop found the queue full. It
+//! writes whole lines, so a crash leaves a file that ends at a row
+//! boundary, at most one poll behind.
 
 use std::fmt::Write as _;
 use std::io;
@@ -95,8 +96,8 @@ fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64
         // woken by the next push, a futex call on the loop's path and a
         // context switch on a core a spinner occupies, for every few rows
         // of a lockstep run. A loop that finds the queue full (lockstep:
-        // it waits for room) is released by the next drain.
-        std::thread::sleep(POLL);
+        // it waits for room) or that is done unparks it.
+        std::thread::park_timeout(POLL);
     }
     file.sync_all()?;
     Ok(written)
@@ -139,7 +140,17 @@ impl<T: CsvRow> Recorder<T> {
         if let Some(tx) = &self.tx {
             let sent = match self.overflow {
                 Overflow::Drop => tx.try_send(r).is_ok(),
-                Overflow::Block => tx.send(r).is_ok(),
+                Overflow::Block => match tx.try_send(r) {
+                    Ok(()) => true,
+                    Err(crossbeam_channel::TrySendError::Full(r)) => {
+                        // Wake the writer rather than wait out its sleep.
+                        if let Some(h) = &self.handle {
+                            h.thread().unpark();
+                        }
+                        tx.send(r).is_ok()
+                    }
+                    Err(crossbeam_channel::TrySendError::Disconnected(_)) => false,
+                },
             };
             if !sent {
                 self.dropped += 1;
@@ -156,12 +167,15 @@ impl<T: CsvRow> Recorder<T> {
     pub fn finish(mut self) -> io::Result<RecorderStats> {
         self.tx.take();
         let written = match self.handle.take() {
-            Some(h) => h
-                .join()
-                .map_err(|_| {
-                    io::Error::other(format!("recorder of {} panicked", self.path.display()))
-                })?
-                .map_err(|e| named(&self.path, "writing", e))?,
+            Some(h) => {
+                // Out of its sleep: the queue is closed, it writes the rest.
+                h.thread().unpark();
+                h.join()
+                    .map_err(|_| {
+                        io::Error::other(format!("recorder of {} panicked", self.path.display()))
+                    })?
+                    .map_err(|e| named(&self.path, "writing", e))?
+            }
             None => 0,
         };
         Ok(RecorderStats {
@@ -175,6 +189,7 @@ impl<T: CsvRow> Drop for Recorder<T> {
     fn drop(&mut self) {
         self.tx.take();
         if let Some(h) = self.handle.take() {
+            h.thread().unpark();
             let _ = h.join();
         }
     }

@@ -170,10 +170,6 @@ pub fn steps_ns(steps: u64, h: f64) -> u64 {
     }
 }
 
-fn ns(steps: u64, h: f64) -> u64 {
-    steps_ns(steps, h)
-}
-
 impl CsvRow for TimingRow {
     const HEADER: &'static str = "k,status,state_step,effect_step,hold_steps,hold_ns,hold_wall_ns,actuation_steps,transport_ns,period_steps,delay_steps,age_steps";
     fn write_row(&self, out: &mut String) {
@@ -207,7 +203,7 @@ impl TimingRow {
             state_step: i.cmd.sample_step,
             effect_step: i.cmd.effect_step,
             hold_steps: i.hold(),
-            hold_ns: ns(i.hold(), h),
+            hold_ns: steps_ns(i.hold(), h),
             hold_wall_ns,
             actuation_steps: i.delay(),
             transport_ns,
@@ -253,7 +249,7 @@ impl ViolationRow {
             k: i.cmd.k,
             t: i.end_step as f64 * h,
             hold_steps: i.hold(),
-            hold_ns: ns(i.hold(), h),
+            hold_ns: steps_ns(i.hold(), h),
             x,
             over_1_1_tau: c.over_1_1_tau,
             over_2_tau: c.over_2_tau,

@@ -104,8 +104,9 @@ fn open_records(args: &ProcessArgs, mode: Mode) -> Result<FileRecords, Failure> 
         &crate::transport::RunId::new(&args.run_id)?,
     )?);
     Ok(match mode {
-        // The feed's reports go out while the plant waits for u_k.
-        Mode::Lockstep => rec.holding_feed(),
+        // The feed's reports go out, and the rows are formatted, while the
+        // plant waits for u_k.
+        Mode::Lockstep => rec.working_while_waiting(),
         Mode::Realtime => rec,
     })
 }

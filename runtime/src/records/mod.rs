@@ -230,15 +230,24 @@ impl FileRecords {
         self
     }
 
-    /// Hold the feed's reports until the loop waits ([`Records::idle`]).
+    /// Hold the feed's reports and the rows until the loop waits
+    /// ([`Records::idle`]), and format the rows then, on the loop's thread.
     ///
     /// Why: in lockstep, publishing a report (~0.2 us here) between
     /// `u_k`'s arrival and the next state lengthens every handshake;
     /// while the plant waits for the controller it costs nothing.
     /// Measured with `tauguard bench engine` on samg1: lockstep 37.7 M
-    /// steps/s publishing at once, 45.1 without the feed at all.
-    pub fn holding_feed(mut self) -> Self {
+    /// steps/s publishing at once, 45.1 without the feed at all. Rows
+    /// formatted by the writers' threads take that time from the
+    /// controller, whose core they share; formatted while the plant waits,
+    /// they cost neither side.
+    pub fn working_while_waiting(mut self) -> Self {
         self.feed_held = Some(Vec::with_capacity(8));
+        self.samples = self.samples.staging();
+        self.timing = self.timing.staging();
+        self.violations = self.violations.staging();
+        self.trajectory = self.trajectory.staging();
+        self.faults = self.faults.map(Recorder::staging);
         self
     }
 
@@ -317,6 +326,13 @@ impl Records for FileRecords {
     }
     fn idle(&mut self) {
         self.release_feed();
+        self.samples.format_staged(false);
+        self.timing.format_staged(false);
+        self.violations.format_staged(false);
+        self.trajectory.format_staged(false);
+        if let Some(f) = &mut self.faults {
+            f.format_staged(false);
+        }
     }
 }
 

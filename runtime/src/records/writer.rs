@@ -6,7 +6,9 @@
 //! has a sleeping thread to wake (no futex syscall in the loop, no wake-up
 //! on the loop's core) unless a lockstep loop found the queue full. It
 //! writes whole lines, so a crash leaves a file that ends at a row
-//! boundary, at most one poll behind.
+//! boundary, at most one poll behind. A lockstep loop may instead stage its
+//! rows and format them itself while it waits for the controller
+//! ([`Recorder::staging`]): the writer then only writes text.
 
 use std::fmt::Write as _;
 use std::io;
@@ -36,11 +38,30 @@ pub struct RecorderStats {
     pub dropped: u64,
 }
 
+/// What the loop hands the writer: a row to format, or rows it formatted
+/// itself (the text of whole lines and how many).
+enum Msg<T> {
+    Row(T),
+    Text(String, u64),
+}
+
+/// Rows a lockstep loop holds until it waits, and their text so far.
+struct Staged<T> {
+    rows: Vec<T>,
+    text: String,
+    lines: u64,
+}
+
+/// Staged text goes to the writer in pieces of about this size: a killed
+/// plant loses at most this much, about a millisecond of a lockstep run.
+const STAGED_TEXT: usize = 1 << 14;
+
 /// A CSV file written by its own thread.
 pub struct Recorder<T: CsvRow> {
-    tx: Option<Sender<T>>,
+    tx: Option<Sender<Msg<T>>>,
     overflow: Overflow,
     dropped: u64,
+    staged: Option<Staged<T>>,
     handle: Option<JoinHandle<io::Result<u64>>>,
     path: PathBuf,
 }
@@ -56,7 +77,7 @@ pub const POLL: Duration = Duration::from_millis(10);
 /// The writer thread: rows in whole lines; a write that fails (a full
 /// disk) is cut back to the last whole row and ends the writer with the
 /// error, the rows it held uncounted as written.
-fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64> {
+fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<Msg<T>>) -> io::Result<u64> {
     let mut buf = String::with_capacity(1 << 17);
     let mut written = 0u64;
     let mut pending = 0u64;
@@ -66,9 +87,17 @@ fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<T>) -> io::Result<u64
         let mut closed = false;
         loop {
             match rx.try_recv() {
-                Ok(r) => {
-                    r.write_row(&mut buf);
-                    pending += 1;
+                Ok(m) => {
+                    match m {
+                        Msg::Row(r) => {
+                            r.write_row(&mut buf);
+                            pending += 1;
+                        }
+                        Msg::Text(t, n) => {
+                            buf.push_str(&t);
+                            pending += n;
+                        }
+                    }
                     if buf.len() >= 1 << 16 {
                         super::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
                         written += pending;
@@ -115,7 +144,7 @@ impl<T: CsvRow> Recorder<T> {
         overflow: Overflow,
     ) -> io::Result<Self> {
         let file = std::fs::File::create(path).map_err(|e| named(path, "creating", e))?;
-        let (tx, rx) = bounded::<T>(capacity.max(16));
+        let (tx, rx) = bounded::<Msg<T>>(capacity.max(16));
         let handle = std::thread::Builder::new()
             .name("tauguard-recorder".into())
             .spawn(move || {
@@ -128,32 +157,72 @@ impl<T: CsvRow> Recorder<T> {
             tx: Some(tx),
             overflow,
             dropped: 0,
+            staged: None,
             handle: Some(handle),
             path: path.to_path_buf(),
         })
     }
 
-    /// Queue a row. With [`Overflow::Drop`] it never blocks and a full
-    /// queue counts the row as dropped; with [`Overflow::Block`] it waits.
+    /// Hold rows until [`Recorder::format_staged`] rather than queue them:
+    /// the loop formats its own rows when it has time (a lockstep plant
+    /// waiting for `u_k`), and the writer's thread, on the core the
+    /// controller spins on, only writes.
+    pub fn staging(mut self) -> Self {
+        self.staged = Some(Staged {
+            rows: Vec::with_capacity(64),
+            text: String::with_capacity(STAGED_TEXT + 4096),
+            lines: 0,
+        });
+        self
+    }
+
+    /// Queue a row (or stage it). With [`Overflow::Drop`] it never blocks
+    /// and a full queue counts the row as dropped; with [`Overflow::Block`]
+    /// it waits.
     #[inline]
     pub fn push(&mut self, r: T) {
+        match &mut self.staged {
+            Some(s) => s.rows.push(r),
+            None => self.send(Msg::Row(r), 1),
+        }
+    }
+
+    /// Format the staged rows; their text goes to the writer once it is
+    /// [`STAGED_TEXT`] long, or with `flush`.
+    pub fn format_staged(&mut self, flush: bool) {
+        let Some(s) = &mut self.staged else {
+            return;
+        };
+        for r in s.rows.drain(..) {
+            r.write_row(&mut s.text);
+            s.lines += 1;
+        }
+        if s.lines > 0 && (flush || s.text.len() >= STAGED_TEXT) {
+            let text = std::mem::replace(&mut s.text, String::with_capacity(STAGED_TEXT + 4096));
+            let n = std::mem::take(&mut s.lines);
+            self.send(Msg::Text(text, n), n);
+        }
+    }
+
+    /// Hand the writer `m`, which holds `rows` rows.
+    fn send(&mut self, m: Msg<T>, rows: u64) {
         if let Some(tx) = &self.tx {
             let sent = match self.overflow {
-                Overflow::Drop => tx.try_send(r).is_ok(),
-                Overflow::Block => match tx.try_send(r) {
+                Overflow::Drop => tx.try_send(m).is_ok(),
+                Overflow::Block => match tx.try_send(m) {
                     Ok(()) => true,
-                    Err(crossbeam_channel::TrySendError::Full(r)) => {
+                    Err(crossbeam_channel::TrySendError::Full(m)) => {
                         // Wake the writer rather than wait out its sleep.
                         if let Some(h) = &self.handle {
                             h.thread().unpark();
                         }
-                        tx.send(r).is_ok()
+                        tx.send(m).is_ok()
                     }
                     Err(crossbeam_channel::TrySendError::Disconnected(_)) => false,
                 },
             };
             if !sent {
-                self.dropped += 1;
+                self.dropped += rows;
             }
         }
     }
@@ -165,6 +234,7 @@ impl<T: CsvRow> Recorder<T> {
 
     /// Stop the writer, wait for it to write and sync everything.
     pub fn finish(mut self) -> io::Result<RecorderStats> {
+        self.format_staged(true);
         self.tx.take();
         let written = match self.handle.take() {
             Some(h) => {
@@ -187,6 +257,8 @@ impl<T: CsvRow> Recorder<T> {
 
 impl<T: CsvRow> Drop for Recorder<T> {
     fn drop(&mut self) {
+        // A loop that ends by unwinding still leaves its staged rows.
+        self.format_staged(true);
         self.tx.take();
         if let Some(h) = self.handle.take() {
             h.thread().unpark();
@@ -234,6 +306,47 @@ mod tests {
         }
         let st = r.finish().unwrap();
         assert_eq!((st.written, st.dropped), (100_000, 0));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn numbers(p: &Path) -> Vec<u64> {
+        let text = std::fs::read_to_string(p).unwrap();
+        assert_eq!(text.lines().next(), Some("n"));
+        text.lines().skip(1).map(|l| l.parse().unwrap()).collect()
+    }
+
+    #[test]
+    fn staged_rows_are_written_whole_in_order_when_finished_or_dropped() {
+        let dir = std::env::temp_dir().join(format!("tg-stage-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("s.csv");
+        let mut r = Recorder::spawn(&p, 16, None, Overflow::Block)
+            .unwrap()
+            .staging();
+        let mut text_sent = false;
+        for i in 0..50_000 {
+            r.push(Row(i));
+            if i % 3 == 0 {
+                r.format_staged(false);
+            }
+            // Nothing is queued row by row: staged rows wait for a format.
+            text_sent |= r.staged.as_ref().unwrap().lines == 0 && i % 3 == 0;
+        }
+        assert!(text_sent, "text never went to the writer before the end");
+        // Rows pushed after the last format, and text under the threshold.
+        assert!(!r.staged.as_ref().unwrap().rows.is_empty());
+        let st = r.finish().unwrap();
+        assert_eq!((st.written, st.dropped), (50_000, 0));
+        assert_eq!(numbers(&p), (0..50_000).collect::<Vec<_>>());
+        // Dropped without finish (a loop that unwinds): still every row.
+        let mut r = Recorder::spawn(&p, 16, None, Overflow::Block)
+            .unwrap()
+            .staging();
+        for i in 0..1000 {
+            r.push(Row(i));
+        }
+        drop(r);
+        assert_eq!(numbers(&p), (0..1000).collect::<Vec<_>>());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

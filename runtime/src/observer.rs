@@ -196,10 +196,17 @@ impl<'s> Observer<'s> {
     /// its hold passed tau* and the first exit of each set.
     fn events(&mut self, r: &IntervalReport) {
         let h = self.scn.plant.h;
-        let mut exits: Vec<(u64, usize)> = (0..Level::ALL.len())
-            .filter(|&i| r.first_exit[i] != NO_COMMAND && r.first_exit[i] <= r.end_step)
-            .map(|i| (r.first_exit[i], i))
-            .collect();
+        // On the stack: this runs for every report (no allocation per
+        // interval on the core the observer shares with a spinner).
+        let mut exits = [(0u64, 0usize); Level::ALL.len()];
+        let mut n = 0;
+        for i in 0..Level::ALL.len() {
+            if r.first_exit[i] != NO_COMMAND && r.first_exit[i] <= r.end_step {
+                exits[n] = (r.first_exit[i], i);
+                n += 1;
+            }
+        }
+        let exits = &mut exits[..n];
         exits.sort_unstable();
         // Before the next command took effect: at its effect step the close
         // counts a long hold itself (and the next command's delay first).
@@ -208,7 +215,7 @@ impl<'s> Observer<'s> {
         } else {
             r.end_step.saturating_sub(1)
         };
-        for (step, i) in exits {
+        for &mut (step, i) in exits {
             // The plant loop stops where the hold passes tau* and notes it
             // there, and notes it before an exit at that step.
             if let Some(d) = self.mon.open_deadline().filter(|&d| d <= step) {

@@ -18,9 +18,10 @@ fn lockstep_samg1_across_hosts_is_bit_identical_to_sim() {
     let _lock = process_lock();
     let t0 = Instant::now();
     let tmp = fresh_dir("lockstep-scn");
-    // 0.3 s of samg1 (2174 samples): each sample is a round trip through
-    // both bridges, a millisecond or more on this shared 2-core VM.
-    let scn = scenario_variant(&tmp, "samg1", &[("duration = 5.0", "duration = 0.3")]);
+    // 0.1 s of samg1 (725 samples): each sample is a round trip through
+    // both bridges, a millisecond or more on this shared 2-core VM (0.3 s
+    // took 32 s of CI here).
+    let scn = scenario_variant(&tmp, "samg1", &[("duration = 5.0", "duration = 0.1")]);
     let spec = RunSpec {
         mode: "lockstep",
         scenario: scn.clone(),
@@ -57,7 +58,7 @@ fn lockstep_samg1_across_hosts_is_bit_identical_to_sim() {
     );
     let a = std::fs::read(sim.join("samples.csv")).expect("sim samples.csv");
     let b = std::fs::read(run.dir.join("p/samples.csv")).expect("bridged samples.csv");
-    assert!(a.len() > 2000 * 20, "sim wrote {} bytes only", a.len());
+    assert!(a.len() > 700 * 20, "sim wrote {} bytes only", a.len());
     assert!(a == b, "samples.csv across hosts differs from tauguard sim");
 
     for side in ["plant", "controller"] {

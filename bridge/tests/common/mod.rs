@@ -44,12 +44,31 @@ pub fn tauguard() -> PathBuf {
             // makes it: the same features, so nothing is built twice (a
             // `-p tauguard-cli` build would unify other features and
             // rebuild the runtime under the running tests).
-            let st = Command::new(cargo)
-                .args(["build", "--quiet", "--profile", profile])
+            let mut c = Command::new(cargo);
+            c.args(["build", "--quiet", "--profile", profile])
                 .args(["--workspace", "--bins", "--tests"])
-                .current_dir(root())
-                .status()
-                .expect("run cargo build for the tauguard binary");
+                .current_dir(root());
+            // Not the variables cargo gives a running test: ring's build
+            // script watches CARGO_MANIFEST_DIR, so under them this build
+            // rebuilt ring, rustls, quinn, zenoh and the bridge (~2.5 min
+            // of every CI run), and the next outer build rebuilt them back.
+            for (k, _) in std::env::vars_os() {
+                let k = k.to_string_lossy().into_owned();
+                if k.starts_with("CARGO_PKG_")
+                    || k.starts_with("CARGO_MANIFEST_")
+                    || k.starts_with("CARGO_BIN_")
+                    || [
+                        "CARGO_CRATE_NAME",
+                        "CARGO_PRIMARY_PACKAGE",
+                        "CARGO_TARGET_TMPDIR",
+                        "OUT_DIR",
+                    ]
+                    .contains(&k.as_str())
+                {
+                    c.env_remove(&k);
+                }
+            }
+            let st = c.status().expect("run cargo build for the tauguard binary");
             assert!(st.success(), "building the tauguard binary failed: {st}");
             let bin = dir.join("tauguard");
             assert!(bin.exists(), "{} missing after cargo build", bin.display());

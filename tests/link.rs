@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use tauguard::observer::{FeedCounts, Observer};
 use tauguard::transport::feed::ObserverPorts;
 use tauguard::transport::msg::{CMD_FINAL, STATE_FINAL};
-use tauguard::transport::{ControlCommand, ControllerLink, RunId};
+use tauguard::transport::{ControlCommand, ControllerLink, RunId, StateLink};
 use tauguard_bench::stress::{command, state, state_is_whole};
 
 use crate::util::*;
@@ -39,8 +39,12 @@ fn stdout_text(child: &mut Child) -> String {
 }
 
 fn connect(run: &RunId) -> ControllerLink {
+    connect_with(run, StateLink::PublishSubscribe)
+}
+
+fn connect_with(run: &RunId, state: StateLink) -> ControllerLink {
     tauguard::transport::quiet_logs();
-    let mut link = ControllerLink::open_controller(run).unwrap();
+    let mut link = ControllerLink::open_controller_with(run, state).unwrap();
     link.wait_for_peer(Duration::from_secs(10)).unwrap();
     link
 }
@@ -52,12 +56,26 @@ fn final_command(k: u64) -> ControlCommand {
     c
 }
 
-#[test]
-fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() {
+/// What a stress run counted: reads, states passed over as the link
+/// counted them, and as the seq gaps show them.
+struct Stressed {
+    reads: u64,
+    passed: u64,
+    gaps: u64,
+}
+
+/// The stress through a real plant-side process with the state on `state`;
+/// asserts what both state links keep (every command in order and whole,
+/// states whole and newest, the final one the plant's last).
+fn stress(state: StateLink) -> Stressed {
     let _g = process_lock();
     let run = RunId::fresh("link-stress");
-    let mut plant = spawn_stress(&run, &["--states", "300000"]);
-    let link = connect(&run);
+    let mut args = vec!["--states", "300000"];
+    if state == StateLink::Blackboard {
+        args.push("--state-on-blackboard");
+    }
+    let mut plant = spawn_stress(&run, &args);
+    let link = connect_with(&run, state);
     const COMMANDS: u64 = 60_000;
     let (mut k, mut reads, mut passed, mut gaps) = (0u64, 0u64, 0u64, 0u64);
     let mut last_seq: Option<u64> = None;
@@ -106,15 +124,40 @@ fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() 
     assert_eq!(fin.seq + 1, counted["states"].as_u64().unwrap());
     assert!(last_seq.unwrap() < fin.seq);
     // Latest-value: the plant wrote faster than this side read, so states
-    // were passed over (the seq gaps); the link counts only those it
-    // drained itself, never more (the subscriber buffer is one deep, so a
-    // state overwritten there is not seen: a blackboard cell's count
-    // would say how many, see docs/BENCHMARKS.md).
+    // were passed over (the seq gaps).
     assert!(reads > 100, "{reads} reads");
     assert!(gaps > 0, "no state passed over in {reads} reads");
+    Stressed {
+        reads,
+        passed,
+        gaps,
+    }
+}
+
+#[test]
+fn the_link_keeps_latest_whole_states_and_every_command_in_order_under_stress() {
+    let s = stress(StateLink::PublishSubscribe);
+    // Publish-subscribe counts only the states it drained itself, never
+    // more (the subscriber buffer is one deep, so a state overwritten there
+    // is not seen).
     assert!(
-        passed <= gaps,
-        "passed-over count {passed} vs the seq gaps {gaps}"
+        s.passed <= s.gaps,
+        "passed-over count {} vs the seq gaps {} in {} reads",
+        s.passed,
+        s.gaps,
+        s.reads
+    );
+}
+
+#[test]
+fn the_blackboard_state_link_keeps_latest_whole_states_and_counts_every_one_passed_over() {
+    let s = stress(StateLink::Blackboard);
+    // The board's cell carries the publication count: every state passed
+    // over is counted, exactly.
+    assert_eq!(
+        s.passed, s.gaps,
+        "passed-over count vs the seq gaps in {} reads",
+        s.reads
     );
 }
 

@@ -74,56 +74,82 @@ fn every_shipped_scenario_is_bit_identical_to_the_engine() {
         sim(&a, name);
         let out = lockstep(&b, &scenario(name));
         assert_code(&out, 0);
-        let sa = std::fs::read(a.join("samples.csv")).unwrap();
-        let sb = std::fs::read(b.join("samples.csv")).unwrap();
-        assert!(sa.len() > 100, "{name}: samples.csv too short");
-        assert!(
-            sa == sb,
-            "{name}: lockstep samples.csv differs from the in-process engine's"
-        );
-        let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
-        let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
-        assert!(ta == tb, "{name}: trajectory.csv differs");
-        let ja = json(&a.join("summary.json"));
-        let jb = json(&b.join("summary.json"));
-        assert_eq!(
-            loop_fields(&ja),
-            loop_fields(&jb),
-            "{name}: summaries disagree"
-        );
-        assert_eq!(jb["mode"], "lockstep");
-        assert_eq!(jb["complete"], true);
-        // the controller answered every sample the plant published
-        assert_eq!(jb["controller"]["samples"], jb["samples"], "{name}");
-        let rows = std::fs::read_to_string(b.join("controller.csv"))
-            .unwrap()
-            .lines()
-            .count() as u64
-            - 1;
-        assert_eq!(
-            Some(rows),
-            jb["samples"].as_u64(),
-            "{name}: controller.csv rows"
-        );
-        // tauguard's observer, from the wire alone (the plant's feed and
-        // the commands), judged the run as the plant loop did.
-        let o = &jb["observer"];
-        assert_eq!(o["agrees"], true, "{name}: observer {o}");
-        assert_eq!(o["verdict"], jb["verdict"]["kind"], "{name}");
-        assert_eq!(o["judged"], false, "{name}");
-        assert_eq!(o["feed"]["gaps"], 0, "{name}");
-        assert_eq!(o["feed"]["foreign"], 0, "{name}");
-        assert_eq!(o["feed"]["foreign_commands"], 0, "{name}");
-        // The safe command's interval from step 0, then one per command.
-        assert_eq!(
-            o["feed"]["reports"].as_u64(),
-            jb["samples"].as_u64().map(|n| n + 1),
-            "{name}: one report per interval"
-        );
-        assert_eq!(
-            o["feed"]["commands"], jb["samples"],
-            "{name}: every command seen"
-        );
+        assert_matches_engine(name, &a, &b);
+    }
+}
+
+/// The lockstep run in `b` against the engine's in `a`: the same records
+/// byte for byte, the same summary, and the observer agreeing.
+fn assert_matches_engine(name: &str, a: &Path, b: &Path) {
+    let sa = std::fs::read(a.join("samples.csv")).unwrap();
+    let sb = std::fs::read(b.join("samples.csv")).unwrap();
+    assert!(sa.len() > 100, "{name}: samples.csv too short");
+    assert!(
+        sa == sb,
+        "{name}: lockstep samples.csv differs from the in-process engine's"
+    );
+    let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
+    let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
+    assert!(ta == tb, "{name}: trajectory.csv differs");
+    let ja = json(&a.join("summary.json"));
+    let jb = json(&b.join("summary.json"));
+    assert_eq!(
+        loop_fields(&ja),
+        loop_fields(&jb),
+        "{name}: summaries disagree"
+    );
+    assert_eq!(jb["mode"], "lockstep");
+    assert_eq!(jb["complete"], true);
+    // the controller answered every sample the plant published
+    assert_eq!(jb["controller"]["samples"], jb["samples"], "{name}");
+    let rows = std::fs::read_to_string(b.join("controller.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(
+        Some(rows),
+        jb["samples"].as_u64(),
+        "{name}: controller.csv rows"
+    );
+    // tauguard's observer, from the wire alone (the plant's feed and
+    // the commands), judged the run as the plant loop did.
+    let o = &jb["observer"];
+    assert_eq!(o["agrees"], true, "{name}: observer {o}");
+    assert_eq!(o["verdict"], jb["verdict"]["kind"], "{name}");
+    assert_eq!(o["judged"], false, "{name}");
+    assert_eq!(o["feed"]["gaps"], 0, "{name}");
+    assert_eq!(o["feed"]["foreign"], 0, "{name}");
+    assert_eq!(o["feed"]["foreign_commands"], 0, "{name}");
+    // The safe command's interval from step 0, then one per command.
+    assert_eq!(
+        o["feed"]["reports"].as_u64(),
+        jb["samples"].as_u64().map(|n| n + 1),
+        "{name}: one report per interval"
+    );
+    assert_eq!(
+        o["feed"]["commands"], jb["samples"],
+        "{name}: every command seen"
+    );
+}
+
+#[test]
+fn the_state_on_a_blackboard_is_bit_identical_to_the_engine_too() {
+    let _g = process_lock();
+    let base = fresh_dir("bit-identical-board");
+    for name in ["samg1", "pert"] {
+        let a = base.join(format!("{name}-sim"));
+        let b = base.join(format!("{name}-lockstep"));
+        sim(&a, name);
+        let mut text = std::fs::read_to_string(scenario(name)).unwrap();
+        text.push_str("\n[link]\nstate = \"blackboard\"\n");
+        let scn = base.join(format!("{name}-board.toml"));
+        std::fs::write(&scn, text).unwrap();
+        let out = lockstep(&b, &scn);
+        assert_code(&out, 0);
+        let written = std::fs::read_to_string(b.join("scenario.toml")).unwrap();
+        assert!(written.contains("blackboard"), "{name}: {written}");
+        assert_matches_engine(name, &a, &b);
     }
 }
 

@@ -366,3 +366,49 @@ fn tau_of_seven_tau_star_is_flagged_and_the_excursion_blamed_on_timing() {
     assert!(v.contains("assumption broken"), "{v}");
     assert_realtime_verdict_agrees(&run, &s);
 }
+
+#[test]
+fn realtime_with_the_state_on_a_blackboard_accounts_for_every_sample_and_command() {
+    let _g = process_lock();
+    let dir = fresh_dir("rt-board");
+    let scn = rt_scenario(&dir, "rt-board", "1.38e-4", "0.5");
+    let mut text = std::fs::read_to_string(&scn).unwrap();
+    text.push_str("\n[link]\nstate = \"blackboard\"\n");
+    std::fs::write(&scn, text).unwrap();
+    let run = dir.join("run");
+    realtime(&run, &scn);
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["complete"], true);
+    assert_eq!(s["plant_steps"].as_u64(), Some(500_000));
+    // Every tick's row, in order: the controller read a state each tick.
+    let k_end = (0.5f64 / 1.38e-4).ceil() as u64;
+    let c = Csv::read(&run.join("controller.csv"));
+    let ks: Vec<u64> = c.rows.iter().map(|r| c.get(r, "k")).collect();
+    assert_eq!(ks, (0..k_end).collect::<Vec<_>>());
+    let sent: BTreeSet<u64> = c
+        .rows_where("status", "sent")
+        .iter()
+        .map(|r| c.get(r, "k"))
+        .collect();
+    assert!(
+        sent.len() as u64 > k_end / 2,
+        "{} of {k_end} sent",
+        sent.len()
+    );
+    // The plant saw only commands the controller sent, all but the last few.
+    let t = Csv::read(&run.join("timing.csv"));
+    let seen: BTreeSet<u64> = t.rows.iter().map(|r| t.get(r, "k")).collect();
+    assert!(seen.is_subset(&sent));
+    let unseen: Vec<_> = sent.difference(&seen).collect();
+    assert!(
+        unseen.len() <= 3 && unseen.iter().all(|k| **k + 3 >= k_end),
+        "commands lost in transit: {unseen:?}"
+    );
+    // The state the controller sampled is the plant's own, whole: each
+    // sample's state step is one the plant stepped through, at or before
+    // the command's effect.
+    for r in t.rows_where("status", "applied") {
+        assert!(t.get::<u64>(r, "state_step") <= t.get::<u64>(r, "effect_step"));
+    }
+    assert_realtime_verdict_agrees(&run, &s);
+}

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Result};
 use tauguard::transport::msg::{CMD_FINAL, STATE_FINAL};
-use tauguard::transport::{quiet_logs, ControlCommand, PlantLink, PlantState, RunId};
+use tauguard::transport::{quiet_logs, ControlCommand, PlantLink, PlantState, RunId, StateLink};
 
 /// `tauguard bench link-stress`.
 #[derive(Debug, clap::Args)]
@@ -31,6 +31,10 @@ pub struct LinkStressArgs {
     /// Give up after this many seconds.
     #[arg(long, default_value_t = 60)]
     pub max_seconds: u64,
+    /// Write the states on a blackboard (`[link] state = "blackboard"`)
+    /// instead of publishing them.
+    #[arg(long)]
+    pub state_on_blackboard: bool,
 }
 
 /// State `i` as the stress writes it: every field a function of `i`.
@@ -92,7 +96,12 @@ pub fn run(a: LinkStressArgs) -> Result<u8> {
     });
     quiet_logs();
     let run = RunId::new(&a.id)?;
-    let mut link = PlantLink::open_plant(&run)?;
+    let state_link = if a.state_on_blackboard {
+        StateLink::Blackboard
+    } else {
+        StateLink::PublishSubscribe
+    };
+    let mut link = PlantLink::open_plant_with(&run, state_link)?;
     link.wait_for_peer(Duration::from_secs(10))?;
     if a.stall_ms > 0 {
         std::thread::sleep(Duration::from_millis(a.stall_ms));

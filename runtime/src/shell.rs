@@ -98,7 +98,7 @@ fn require_core(field: &str, core: Option<usize>) -> Result<(), Failure> {
 pub fn open_plant(args: &ProcessArgs) -> Result<Shell<PlantLink>, Failure> {
     require_core("plant.core", args.scenario.plant_core)?;
     let (run, stop, stale) = preamble(args)?;
-    let link = PlantLink::open_plant(&run)?;
+    let link = PlantLink::open_plant_with(&run, args.scenario.state_link)?;
     connect(link, stop, stale, args)
 }
 
@@ -106,7 +106,7 @@ pub fn open_plant(args: &ProcessArgs) -> Result<Shell<PlantLink>, Failure> {
 pub fn open_controller(args: &ProcessArgs) -> Result<Shell<ControllerLink>, Failure> {
     require_core("controller.core", args.scenario.controller_core)?;
     let (run, stop, stale) = preamble(args)?;
-    let link = ControllerLink::open_controller(&run)?;
+    let link = ControllerLink::open_controller_with(&run, args.scenario.state_link)?;
     connect(link, stop, stale, args)
 }
 

@@ -33,6 +33,9 @@ pub struct ScenarioFile {
     /// Injected timing faults (lockstep), seeded.
     #[serde(default)]
     pub faults: crate::faults::FaultsSection,
+    /// How the two processes' samples travel.
+    #[serde(default, skip_serializing_if = "LinkSection::is_default")]
+    pub link: LinkSection,
     /// An external plant-side process (a hardware driver) and its own
     /// settings: `command` (program) and `args`, the rest is the driver's
     /// to read and validate.
@@ -189,6 +192,24 @@ pub struct BoundsSection {
     pub g2: Option<f64>,
     /// Disturbance bound.
     pub dbar: Option<f64>,
+}
+
+/// `[link]`: the transport of the run's samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    /// How the state travels (default `publish-subscribe`; `blackboard`:
+    /// one blackboard entry, for tauguard's own two processes on one
+    /// machine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<crate::transport::StateLink>,
+}
+
+impl LinkSection {
+    /// Whether nothing is set (the section is then not written back).
+    pub fn is_default(&self) -> bool {
+        *self == LinkSection::default()
+    }
 }
 
 /// `[output]`.

@@ -13,8 +13,8 @@ mod validate;
 
 pub use error::{FieldError, ScenarioError};
 pub use file::{
-    ActuationSpec, BoundsSection, ControllerSection, LawKind, OutputSection, OverrunPolicy,
-    PlantSection, ScenarioFile,
+    ActuationSpec, BoundsSection, ControllerSection, LawKind, LinkSection, OutputSection,
+    OverrunPolicy, PlantSection, ScenarioFile,
 };
 
 use serde::Serialize;
@@ -146,6 +146,8 @@ pub struct Scenario {
     pub faults: crate::faults::FaultsSection,
     /// The external driver's command line, when the scenario names one.
     pub driver_command: Option<Vec<String>>,
+    /// How the state travels between the processes (`[link] state`).
+    pub state_link: crate::transport::StateLink,
     /// The external controller's command line, when the scenario names one.
     pub controller_command: Option<Vec<String>>,
     /// Warnings: the run is allowed but a guarantee is void.
@@ -329,6 +331,33 @@ disturbance = { kind = "paper", dbar = 4.4 }
         let e = invalid(&SAMG1.replace("dbar = 4.4", "dbar = 5.5"));
         assert!(e[0].to_string().contains("Assumption 3"), "{}", e[0]);
         assert!(e[0].to_string().contains("5.5"));
+    }
+
+    #[test]
+    fn the_state_link_is_publish_subscribe_unless_asked_and_round_trips() {
+        let s = Scenario::parse(SAMG1, "t").unwrap();
+        assert_eq!(s.state_link, crate::transport::StateLink::PublishSubscribe);
+        assert!(!s.to_toml().contains("[link]"), "{}", s.to_toml());
+        let board = format!("{SAMG1}[link]\nstate = \"blackboard\"\n");
+        let s = Scenario::parse(&board, "t").unwrap();
+        assert_eq!(s.state_link, crate::transport::StateLink::Blackboard);
+        let again = Scenario::parse(&s.to_toml(), "t").unwrap();
+        assert_eq!(again.state_link, crate::transport::StateLink::Blackboard);
+        let r = Scenario::parse(&format!("{SAMG1}[link]\nstate = \"mailbox\"\n"), "t");
+        assert!(matches!(r, Err(ScenarioError::Parse { .. })), "{r:?}");
+    }
+
+    #[test]
+    fn a_blackboard_state_link_is_refused_with_a_foreign_process() {
+        let board = "[link]\nstate = \"blackboard\"\n";
+        let driver = format!("{SAMG1}{board}[driver]\ncommand = \"my-driver\"\n");
+        let e = invalid(&driver);
+        assert_eq!(e[0].field, "link.state", "{e:?}");
+        assert!(e[0].rule.contains("[driver]"), "{}", e[0]);
+        let ctl = SAMG1.replace("law = \"bfa\"", "law = \"bfa\"\ncommand = \"python3\"");
+        let e = invalid(&format!("{ctl}{board}"));
+        assert_eq!(e[0].field, "link.state", "{e:?}");
+        assert!(e[0].rule.contains("controller.command"), "{}", e[0]);
     }
 
     #[test]

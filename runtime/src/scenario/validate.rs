@@ -9,6 +9,7 @@ use super::{Bounds, ControllerSection, FieldError, LawKind, Scenario, ScenarioFi
 use crate::control::LawConfig;
 use crate::plant::PaperModel;
 use crate::theory;
+use crate::transport::StateLink;
 
 impl ScenarioFile {
     /// Check every rule; return the validated scenario or every broken rule.
@@ -43,6 +44,7 @@ impl ScenarioFile {
         safe_command_within_c1(ctl, &p, &mut j);
         publish_every(pl.publish_every, steps_per_sample, &mut j);
         tau_star_in_steps(ctl, &c, &p, bounds.g2, &mut j);
+        let state_link = state_link(self, driver_command.is_some(), &mut j);
         errors.extend(j.errors);
         if !errors.is_empty() {
             return Err(errors);
@@ -86,6 +88,7 @@ impl ScenarioFile {
             actuation: p.actuation,
             faults: self.faults,
             driver_command,
+            state_link,
             controller_command: ctl.command.as_ref().map(|c| {
                 std::iter::once(c.clone())
                     .chain(ctl.args.iter().cloned())
@@ -96,6 +99,31 @@ impl ScenarioFile {
             file: self.clone(),
         })
     }
+}
+
+/// `[link] state`: a blackboard only between tauguard's own processes
+/// (a driver, a controller of the user's, the Python wire and the bridge
+/// speak publish-subscribe, and would never meet the board).
+fn state_link(f: &ScenarioFile, driver: bool, j: &mut Checker) -> StateLink {
+    let state = f.link.state.unwrap_or_default();
+    if state == StateLink::Blackboard {
+        let foreign = if driver {
+            Some("[driver]")
+        } else if f.controller.command.is_some() {
+            Some("controller.command")
+        } else {
+            None
+        };
+        if let Some(who) = foreign {
+            j.fail(
+                "link.state",
+                "\"blackboard\"",
+                &format!("needs tauguard's own plant and controller processes: {who} starts a process that speaks publish-subscribe (the default)"),
+                None,
+            );
+        }
+    }
+    state
 }
 
 /// `tau` and `duration` on the plant's grid `h`: `(tau/h, duration/h)`, 0

@@ -6,6 +6,7 @@
 //! runs and tests never collide. Stale resources of dead processes are
 //! removed when a side starts. Nothing here waits without a timeout.
 
+pub mod board;
 pub mod feed;
 pub mod msg;
 
@@ -279,18 +280,63 @@ pub fn service<T: Versioned>(
         })
 }
 
+/// How the state travels (`[link] state`): publish-subscribe (the
+/// default, what foreign processes, the Python wire and `tauguard-bridge`
+/// speak) or one blackboard entry (tauguard's own processes on one machine).
+/// Commands always go by publish-subscribe: every one delivered, in order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StateLink {
+    /// A publish-subscribe service with a one-deep subscriber buffer.
+    #[default]
+    PublishSubscribe,
+    /// One entry of a blackboard, its cell counting the publications.
+    Blackboard,
+}
+
+impl StateLink {
+    /// Its name as scenarios write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            StateLink::PublishSubscribe => "publish-subscribe",
+            StateLink::Blackboard => "blackboard",
+        }
+    }
+}
+
+/// A link's sending end.
+// One per link, made once: boxing the large variant would put a pointer
+// chase on every send for no memory worth saving.
+#[allow(clippy::large_enum_variant)]
+enum Outlet<T: Versioned> {
+    Pub {
+        port: Publisher<ipc::Service, T, ()>,
+        svc: PortFactory<ipc::Service, T, ()>,
+    },
+    Board(board::Tx<T>),
+}
+
+/// A link's receiving end.
+// As for `Outlet`: one per link, no pointer chase on every receive.
+#[allow(clippy::large_enum_variant)]
+enum Inlet<T: Versioned> {
+    Sub {
+        port: Subscriber<ipc::Service, T, ()>,
+        svc: PortFactory<ipc::Service, T, ()>,
+    },
+    Board(board::Rx<T>),
+}
+
 /// One side's ends of the two services: it publishes `Out` and receives `In`.
 pub struct Link<Out: Versioned, In: Versioned> {
-    out_svc: PortFactory<ipc::Service, Out, ()>,
-    in_svc: PortFactory<ipc::Service, In, ()>,
-    publisher: Publisher<ipc::Service, Out, ()>,
-    subscriber: Subscriber<ipc::Service, In, ()>,
+    out: Outlet<Out>,
+    inlet: Inlet<In>,
     out_name: &'static str,
     in_name: &'static str,
     was_connected: bool,
     stop: crate::stop::StopFlag,
     // Dropped last: ports must go before their node.
-    _node: Node<ipc::Service>,
+    node: Node<ipc::Service>,
 }
 
 /// The plant side: publishes [`PlantState`], receives [`ControlCommand`].
@@ -311,47 +357,77 @@ pub fn node(role: &str) -> Result<Node<ipc::Service>, ChannelError> {
         .map_err(|_| ChannelError::Node)
 }
 
-fn open_link<Out: Versioned, In: Versioned>(
+fn outlet<T: Versioned>(
+    node: &Node<ipc::Service>,
     run: &RunId,
-    role: &str,
-    out_name: &'static str,
-    in_name: &'static str,
-) -> Result<Link<Out, In>, ChannelError> {
-    let node = node(role)?;
-    let out_svc = service::<Out>(&node, run, out_name)?;
-    let in_svc = service::<In>(&node, run, in_name)?;
-    let publisher = out_svc
+    name: &'static str,
+    board: Option<T>,
+) -> Result<Outlet<T>, ChannelError> {
+    if let Some(m0) = board {
+        return Ok(Outlet::Board(board::Tx::create(node, run, name, m0)?));
+    }
+    let svc = service::<T>(node, run, name)?;
+    let port = svc
         .publisher_builder()
         .create()
-        .map_err(|_| ChannelError::Port(out_name))?;
-    let subscriber = in_svc
+        .map_err(|_| ChannelError::Port(name))?;
+    Ok(Outlet::Pub { port, svc })
+}
+
+fn inlet<T: Versioned>(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+    name: &'static str,
+    board: bool,
+) -> Result<Inlet<T>, ChannelError> {
+    if board {
+        return Ok(Inlet::Board(board::Rx::new(run, name)?));
+    }
+    let svc = service::<T>(node, run, name)?;
+    let port = svc
         .subscriber_builder()
         .create()
-        .map_err(|_| ChannelError::Port(in_name))?;
-    Ok(Link {
-        out_svc,
-        in_svc,
-        publisher,
-        subscriber,
-        out_name,
-        in_name,
-        was_connected: false,
-        stop: crate::stop::StopFlag::never(),
-        _node: node,
-    })
+        .map_err(|_| ChannelError::Port(name))?;
+    Ok(Inlet::Sub { port, svc })
 }
 
 impl PlantLink {
-    /// Open the plant side of run `run`.
+    /// Open the plant side of run `run`, the state by publish-subscribe.
     pub fn open_plant(run: &RunId) -> Result<PlantLink, ChannelError> {
-        open_link(run, "plant", "state", "command")
+        Self::open_plant_with(run, StateLink::PublishSubscribe)
+    }
+
+    /// Open the plant side of run `run`, the state on `state`.
+    pub fn open_plant_with(run: &RunId, state: StateLink) -> Result<PlantLink, ChannelError> {
+        let node = node("plant")?;
+        let board = (state == StateLink::Blackboard).then(PlantState::default);
+        Ok(Link::new(
+            outlet(&node, run, "state", board)?,
+            inlet(&node, run, "command", false)?,
+            ("state", "command"),
+            node,
+        ))
     }
 }
 
 impl ControllerLink {
-    /// Open the controller side of run `run`.
+    /// Open the controller side of run `run`, the state by publish-subscribe.
     pub fn open_controller(run: &RunId) -> Result<ControllerLink, ChannelError> {
-        open_link(run, "controller", "command", "state")
+        Self::open_controller_with(run, StateLink::PublishSubscribe)
+    }
+
+    /// Open the controller side of run `run`, the state on `state`.
+    pub fn open_controller_with(
+        run: &RunId,
+        state: StateLink,
+    ) -> Result<ControllerLink, ChannelError> {
+        let node = node("controller")?;
+        Ok(Link::new(
+            outlet(&node, run, "command", None)?,
+            inlet(&node, run, "state", state == StateLink::Blackboard)?,
+            ("command", "state"),
+            node,
+        ))
     }
 }
 
@@ -360,6 +436,23 @@ impl ControllerLink {
 pub const PEER_POLL: Duration = Duration::from_millis(20);
 
 impl<Out: Versioned, In: Versioned> Link<Out, In> {
+    fn new(
+        out: Outlet<Out>,
+        inlet: Inlet<In>,
+        (out_name, in_name): (&'static str, &'static str),
+        node: Node<ipc::Service>,
+    ) -> Self {
+        Link {
+            out,
+            inlet,
+            out_name,
+            in_name,
+            was_connected: false,
+            stop: crate::stop::StopFlag::never(),
+            node,
+        }
+    }
+
     /// Make the waits of this link end with [`WaitError::Stopped`] when
     /// `stop` is requested.
     pub fn set_stop(&mut self, stop: crate::stop::StopFlag) {
@@ -369,33 +462,46 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
     /// Publish one message (zero-copy loan, write, send).
     #[inline]
     pub fn send(&self, m: Out) -> Result<(), ChannelError> {
-        let s = self
-            .publisher
-            .loan_uninit()
-            .map_err(|_| ChannelError::Send(self.out_name))?;
-        s.write_payload(m)
-            .send()
-            .map_err(|_| ChannelError::Send(self.out_name))?;
+        match &self.out {
+            Outlet::Pub { port, .. } => {
+                let s = port
+                    .loan_uninit()
+                    .map_err(|_| ChannelError::Send(self.out_name))?;
+                s.write_payload(m)
+                    .send()
+                    .map_err(|_| ChannelError::Send(self.out_name))?;
+            }
+            Outlet::Board(tx) => tx.send(m),
+        }
         Ok(())
     }
 
     /// The next unread message, if any (checked for the layout version).
     #[inline]
     pub fn try_recv(&self) -> Result<Option<In>, ChannelError> {
-        match self.subscriber.receive() {
-            Ok(Some(s)) => {
-                let m = *s;
-                drop(s);
-                if m.layout_version() != LAYOUT_VERSION {
-                    return Err(ChannelError::LayoutVersion {
-                        got: m.layout_version(),
-                        expected: LAYOUT_VERSION,
-                    });
-                }
-                Ok(Some(m))
+        Ok(self.try_recv_counted()?.map(|(m, _)| m))
+    }
+
+    /// The next unread message, if any, with the count of older ones a
+    /// latest-value channel passed over (always 0 on a queue).
+    #[inline]
+    fn try_recv_counted(&self) -> Result<Option<(In, u64)>, ChannelError> {
+        let got = match &self.inlet {
+            Inlet::Sub { port, .. } => match port.receive() {
+                Ok(Some(s)) => Some((*s, 0)),
+                Ok(None) => None,
+                Err(_) => return Err(ChannelError::Receive(self.in_name)),
+            },
+            Inlet::Board(rx) => rx.try_recv(),
+        };
+        match got {
+            Some((m, _)) if m.layout_version() != LAYOUT_VERSION => {
+                Err(ChannelError::LayoutVersion {
+                    got: m.layout_version(),
+                    expected: LAYOUT_VERSION,
+                })
             }
-            Ok(None) => Ok(None),
-            Err(_) => Err(ChannelError::Receive(self.in_name)),
+            got => Ok(got),
         }
     }
 
@@ -405,34 +511,75 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
     pub fn recv_latest(&self) -> Result<Option<(In, u64)>, ChannelError> {
         let mut last = None;
         let mut n = 0u64;
-        while let Some(m) = self.try_recv()? {
+        while let Some((m, passed)) = self.try_recv_counted()? {
             last = Some(m);
-            n += 1;
+            n += 1 + passed;
         }
         Ok(last.map(|m| (m, n - 1)))
     }
 
     /// Whether the peer's ports are connected to both services.
     pub fn peer_connected(&self) -> bool {
-        self.out_svc.dynamic_config().number_of_subscribers() >= 1
-            && self.in_svc.dynamic_config().number_of_publishers() >= 1
+        let out = match &self.out {
+            Outlet::Pub { svc, .. } => svc.dynamic_config().number_of_subscribers() >= 1,
+            Outlet::Board(tx) => tx.service().dynamic_config().number_of_readers() >= 1,
+        };
+        let inn = match &self.inlet {
+            Inlet::Sub { svc, .. } => svc.dynamic_config().number_of_publishers() >= 1,
+            Inlet::Board(rx) => rx
+                .with_service(|b| b.dynamic_config().number_of_writers() >= 1)
+                .unwrap_or(false),
+        };
+        out && inn
     }
 
     /// Whether a node attached to the run's services is dead (its process
     /// was killed); cleans its resources up when so. Costs ~150 us.
     pub fn peer_dead(&self) -> bool {
         let mut dead = false;
-        let _ = self.in_svc.nodes(|st| {
+        let mut look = |st: NodeState<ipc::Service>| {
             if matches!(st, NodeState::Dead(_)) {
                 dead = true;
             }
             CallbackProgression::Continue
-        });
+        };
+        // The peer's node is on the service it writes (on a board not yet
+        // open, on the one this side writes).
+        match &self.inlet {
+            Inlet::Sub { svc, .. } => {
+                let _ = svc.nodes(&mut look);
+            }
+            Inlet::Board(rx) => {
+                if rx.with_service(|b| b.nodes(&mut look)).is_none() {
+                    let _ = self.out_nodes(&mut look);
+                }
+            }
+        }
         if dead {
-            self.in_svc.try_cleanup_dead_nodes();
-            self.out_svc.try_cleanup_dead_nodes();
+            match &self.inlet {
+                Inlet::Sub { svc, .. } => {
+                    svc.try_cleanup_dead_nodes();
+                }
+                Inlet::Board(rx) => {
+                    rx.with_service(|b| b.try_cleanup_dead_nodes());
+                }
+            }
+            match &self.out {
+                Outlet::Pub { svc, .. } => svc.try_cleanup_dead_nodes(),
+                Outlet::Board(tx) => tx.service().try_cleanup_dead_nodes(),
+            };
         }
         dead
+    }
+
+    fn out_nodes(
+        &self,
+        look: &mut impl FnMut(NodeState<ipc::Service>) -> CallbackProgression,
+    ) -> Result<(), ()> {
+        match &self.out {
+            Outlet::Pub { svc, .. } => svc.nodes(look).map_err(|_| ()),
+            Outlet::Board(tx) => tx.service().nodes(look).map_err(|_| ()),
+        }
     }
 
     /// Check the peer: `Err` when it died or disconnected after having
@@ -454,7 +601,15 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
     pub fn wait_for_peer(&mut self, timeout: Duration) -> Result<(), WaitError> {
         let start = Instant::now();
         loop {
-            let _ = self.publisher.update_connections();
+            match &self.out {
+                Outlet::Pub { port, .. } => {
+                    let _ = port.update_connections();
+                }
+                Outlet::Board(_) => {}
+            }
+            if let Inlet::Board(rx) = &self.inlet {
+                rx.try_open(&self.node)?;
+            }
             if self.peer_connected() {
                 self.was_connected = true;
                 return Ok(());

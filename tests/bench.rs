@@ -43,10 +43,19 @@ fn bench_engine_runs_and_writes_its_table() {
         "lockstep_steps_per_s",
         "lockstep_vs_engine",
         "engine_vs_naive",
+        "board_lockstep_steps_per_s",
+        "board_lockstep_vs_engine",
+        "board_vs_pubsub_lockstep",
     ] {
         assert!(t[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {}", t[k]);
     }
     assert!(t["lockstep_handshake_rtt_ns"]["count"].as_u64().unwrap() > 0);
+    assert!(
+        t["board_lockstep_handshake_rtt_ns"]["count"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
     // The floor was measured in the same run, and the handshake is stated
     // against it.
     assert!(t["floor_round_trip_ns"]["count"].as_u64().unwrap() > 0);
@@ -65,16 +74,25 @@ fn bench_engine_runs_and_writes_its_table() {
         f("lockstep_vs_engine"),
         f("lockstep_steps_per_s") / f("engine_steps_per_s")
     );
+    // The state link on a blackboard, measured in the same rounds.
+    assert_eq!(
+        f("board_vs_pubsub_lockstep"),
+        f("board_lockstep_steps_per_s") / f("lockstep_steps_per_s")
+    );
     assert_eq!(
         hlog_tags(&dir.join("engine.hlog")),
-        vec!["lockstep_handshake_rtt_ns".to_string()]
+        vec![
+            "lockstep_handshake_rtt_ns".to_string(),
+            "board_lockstep_handshake_rtt_ns".to_string()
+        ]
     );
     assert!(std::fs::read_to_string(dir.join("engine-percentiles.svg"))
         .unwrap()
         .contains("<text"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("lockstep / in-process")
+        text.contains("lockstep (publish-subscribe) / in-process")
+            && text.contains("lockstep (blackboard) / in-process")
             && text.contains("goal >= 0.80x")
             && text.contains("handshake round trip p50 / floor round trip p50"),
         "{text}"
@@ -155,6 +173,7 @@ fn bench_transport_runs_every_transport_and_writes_its_table() {
     for t in [
         "floor",
         "tauguard",
+        "tauguard_board",
         "raw_iceoryx2",
         "raw_blackboard",
         "raw_blackboard_16",
@@ -172,7 +191,8 @@ fn bench_transport_runs_every_transport_and_writes_its_table() {
         text.contains("one-way p50 / floor")
             && text.contains("goal <= 2.5x")
             && text.contains("goal <= 1.1x")
-            && text.contains("goal >= 5x"),
+            && text.contains("goal >= 5x")
+            && text.contains("tauguard link, state on a blackboard"),
         "{text}"
     );
     assert!(
@@ -266,6 +286,14 @@ fn bench_transport_ratios_are_computed_from_its_own_percentiles() {
     assert_eq!(
         g["tauguard_vs_raw_pubsub_p99"].as_f64().unwrap(),
         ratio(p("tauguard", "p99"), p("raw_iceoryx2", "p99"))
+    );
+    assert_eq!(
+        g["tauguard_board_vs_floor_p50"].as_f64().unwrap(),
+        ratio(p("tauguard_board", "p50"), p("floor", "p50"))
+    );
+    assert_eq!(
+        g["tauguard_board_vs_tauguard_p50"].as_f64().unwrap(),
+        ratio(p("tauguard_board", "p50"), p("tauguard", "p50"))
     );
     assert_eq!(
         g["blackboard_vs_pubsub_p50"].as_f64().unwrap(),

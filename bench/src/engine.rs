@@ -13,6 +13,7 @@ use tauguard::engine;
 use tauguard::histo::NsHistogram;
 use tauguard::launch::{self, LaunchSpec};
 use tauguard::theory::sign;
+use tauguard::transport::StateLink;
 use tauguard::{Mode, Scenario};
 
 use crate::BenchEngineArgs;
@@ -86,18 +87,62 @@ impl Best {
     }
 }
 
+/// The best lockstep run of one state link.
+struct Lockstep {
+    best: Best,
+    rtt: Option<serde_json::Value>,
+    best_run: Option<std::path::PathBuf>,
+}
+
+/// One lockstep run of `scn` into `run_dir`, kept in `l` when it is the best.
+fn lockstep_run(scn: &Scenario, run_dir: std::path::PathBuf, l: &mut Lockstep) -> Result<()> {
+    let spec = LaunchSpec {
+        dir: run_dir.clone(),
+        mode: Mode::Lockstep,
+        plant: self_role("plant")?,
+        controller: self_role("controller")?,
+        peer_timeout: 5.0,
+    };
+    let out = launch::launch(scn, &spec)?;
+    anyhow::ensure!(
+        out.ok(),
+        "lockstep run failed: {} / {}",
+        out.plant.how,
+        out.controller.how
+    );
+    let s = launch::gather(scn, &run_dir, Mode::Lockstep, &out)?;
+    let wall = s.summary.wall_seconds;
+    if wall < l.best.wall {
+        l.rtt = s
+            .plant
+            .as_ref()
+            .and_then(|p| p.handshake_rtt_ns)
+            .map(|p| serde_json::to_value(p).unwrap_or_default());
+        l.best_run = Some(run_dir);
+    }
+    l.best.add(wall, s.summary.plant_steps);
+    Ok(())
+}
+
 /// Run the bench.
 pub fn run(a: BenchEngineArgs) -> Result<()> {
     let scn = tauguard::Scenario::from_arg(&a.scenario)?;
     let dir = super::out_dir("engine", a.out)?;
-    let (mut b_naive, mut b_engine, mut b_lock) = (Best::new(), Best::new(), Best::new());
+    let (mut b_naive, mut b_engine) = (Best::new(), Best::new());
+    let new_lockstep = || Lockstep {
+        best: Best::new(),
+        rtt: None,
+        best_run: None,
+    };
+    let (mut pubsub, mut board) = (new_lockstep(), new_lockstep());
+    // The same run with the state on a blackboard, where the scenario's
+    // processes are tauguard's own (a driver speaks publish-subscribe).
+    let board_scn = scn.with_state_link(StateLink::Blackboard).ok();
     let (core_plant, core_ctl) = (
         scn.plant_core.unwrap_or(0),
         scn.controller_core.unwrap_or(1),
     );
     let mut floor = NsHistogram::new();
-    let mut rtt = None;
-    let mut best_run = None;
     for rep in 0..a.reps {
         let t = Instant::now();
         let (n, _) = naive(&scn);
@@ -108,33 +153,10 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
 
         if !a.no_lockstep {
             floor.add(&floor_round_trips(core_plant, core_ctl)?);
-            let run_dir = dir.join(format!("lockstep-{rep}"));
-            let spec = LaunchSpec {
-                dir: run_dir.clone(),
-                mode: Mode::Lockstep,
-                plant: self_role("plant")?,
-                controller: self_role("controller")?,
-                peer_timeout: 5.0,
-            };
-            let out = launch::launch(&scn, &spec)?;
-            anyhow::ensure!(
-                out.ok(),
-                "lockstep run failed: {} / {}",
-                out.plant.how,
-                out.controller.how
-            );
-            let s = launch::gather(&scn, &run_dir, Mode::Lockstep, &out)?;
-            let wall = s.summary.wall_seconds;
-            let steps = s.summary.plant_steps;
-            if wall < b_lock.wall {
-                rtt = s
-                    .plant
-                    .as_ref()
-                    .and_then(|p| p.handshake_rtt_ns)
-                    .map(|p| serde_json::to_value(p).unwrap_or_default());
-                best_run = Some(run_dir.clone());
+            lockstep_run(&scn, dir.join(format!("lockstep-{rep}")), &mut pubsub)?;
+            if let Some(b) = &board_scn {
+                lockstep_run(b, dir.join(format!("lockstep-board-{rep}")), &mut board)?;
             }
-            b_lock.add(wall, steps);
         }
     }
     let h = scn.plant.h;
@@ -166,74 +188,118 @@ pub fn run(a: BenchEngineArgs) -> Result<()> {
         "engine_realtime_factor": b_engine.rate() * h,
     });
     if !a.no_lockstep {
-        row("two-process lockstep (iceoryx2)", &b_lock);
-        let ratio = b_lock.rate() / b_engine.rate();
-        println!(
-            "lockstep / in-process: {ratio:.2}x (goal >= 0.80x: {})",
-            if ratio >= 0.8 { "met" } else { "NOT met" }
-        );
-        println!(
-            "lockstep vs {:.0} M steps/s (0.8x the in-process engine before issue 16): {:.2}x",
-            ENGINE_BEFORE_GOAL / 1e6,
-            b_lock.rate() / ENGINE_BEFORE_GOAL
-        );
+        row("two-process lockstep (iceoryx2)", &pubsub.best);
+        if board_scn.is_some() {
+            row("  the state on a blackboard", &board.best);
+        }
         let f = floor.percentiles();
         println!(
             "floor: cache-line round trip between cores {core_plant} and {core_ctl} (same run): \
              p50 {} ns  p99 {} ns",
             f.p50, f.p99
         );
-        let mut hs_vs_floor = None;
-        if let Some(r) = &rtt {
-            let g = |k: &str| r.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
-            println!(
-                "lockstep handshake round trip per sample: p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
-                g("p50"),
-                g("p99"),
-                g("p999"),
-                g("max")
-            );
-            let x = g("p50") as f64 / f.p50.max(1) as f64;
-            println!(
-                "handshake round trip p50 / floor round trip p50: {x:.2}x (goal <= 2.5x: {})",
-                if x <= 2.5 { "met" } else { "NOT met" }
-            );
-            hs_vs_floor = Some(x);
-        }
         let o = table.as_object_mut().expect("object");
         o.insert("floor_round_trip_ns".into(), json!(f));
-        o.insert("handshake_vs_floor_p50".into(), json!(hs_vs_floor));
-        o.insert(
-            "lockstep_vs_engine_before_goal".into(),
-            json!(b_lock.rate() / ENGINE_BEFORE_GOAL),
-        );
-        o.insert("lockstep_steps_per_s".into(), json!(b_lock.rate()));
-        o.insert("lockstep_vs_engine".into(), json!(ratio));
-        o.insert("lockstep_realtime_factor".into(), json!(b_lock.rate() * h));
-        o.insert(
-            "lockstep_handshake_rtt_ns".into(),
-            rtt.unwrap_or(json!(null)),
-        );
+        report_lockstep("", "publish-subscribe", &pubsub, &b_engine, f.p50, h, o);
+        if board_scn.is_some() {
+            report_lockstep("board_", "blackboard", &board, &b_engine, f.p50, h, o);
+            let x = board.best.rate() / pubsub.best.rate();
+            println!("lockstep, state on a blackboard / on publish-subscribe: {x:.2}x");
+            o.insert("board_vs_pubsub_lockstep".into(), json!(x));
+        }
     }
     super::write_table(&dir, "engine", &table)?;
-    // The best lockstep run's handshake histogram, as a log and a plot.
-    if let Some(run) = best_run {
+    // The best lockstep run's handshake histograms, as a log and a plot.
+    let mut logs = Vec::new();
+    for (tag, l) in [
+        ("lockstep_handshake_rtt_ns", &pubsub),
+        ("board_lockstep_handshake_rtt_ns", &board),
+    ] {
+        let Some(run) = &l.best_run else { continue };
         let log = tauguard::histo::read_interval_log(&run.join("plant.hlog"))?;
-        if let Some((_, h)) = log.iter().find(|(t, _)| t == "handshake_rtt_ns") {
-            let span = std::time::Duration::from_secs_f64(b_lock.wall);
-            tauguard::histo::write_interval_log(
-                &dir.join("engine.hlog"),
-                std::time::SystemTime::now() - span,
-                span,
-                &[("lockstep_handshake_rtt_ns", h)],
-            )?;
-            tauguard_plot::percentiles(
-                &dir.join("engine-percentiles.svg"),
-                &format!("{}: lockstep handshake round trip", scn.name),
-                &[("handshake round trip", h)],
-            )?;
+        if let Some((_, h)) = log.into_iter().find(|(t, _)| t == "handshake_rtt_ns") {
+            logs.push((tag, h));
         }
+    }
+    if !logs.is_empty() {
+        let span = std::time::Duration::from_secs_f64(pubsub.best.wall);
+        let tagged: Vec<(&str, &NsHistogram)> = logs.iter().map(|(t, h)| (*t, h)).collect();
+        tauguard::histo::write_interval_log(
+            &dir.join("engine.hlog"),
+            std::time::SystemTime::now() - span,
+            span,
+            &tagged,
+        )?;
+        let named: Vec<(&str, &NsHistogram)> = logs
+            .iter()
+            .map(|(t, h)| {
+                let name = if t.starts_with("board_") {
+                    "handshake round trip, state on a blackboard"
+                } else {
+                    "handshake round trip"
+                };
+                (name, h)
+            })
+            .collect();
+        tauguard_plot::percentiles(
+            &dir.join("engine-percentiles.svg"),
+            &format!("{}: lockstep handshake round trip", scn.name),
+            &named,
+        )?;
     }
     println!("bench folder  {}", dir.display());
     Ok(())
+}
+
+/// Print one state link's lockstep lines (ratios, handshake against the
+/// floor, the goals) and put them in the table under keys prefixed `key`.
+fn report_lockstep(
+    key: &str,
+    name: &str,
+    l: &Lockstep,
+    engine: &Best,
+    floor_p50: u64,
+    h: f64,
+    o: &mut serde_json::Map<String, serde_json::Value>,
+) {
+    let ratio = l.best.rate() / engine.rate();
+    println!(
+        "lockstep ({name}) / in-process: {ratio:.2}x (goal >= 0.80x: {})",
+        if ratio >= 0.8 { "met" } else { "NOT met" }
+    );
+    println!(
+        "lockstep ({name}) vs {:.0} M steps/s (0.8x the in-process engine before issue 16): {:.2}x",
+        ENGINE_BEFORE_GOAL / 1e6,
+        l.best.rate() / ENGINE_BEFORE_GOAL
+    );
+    let mut hs_vs_floor = None;
+    if let Some(r) = &l.rtt {
+        let g = |k: &str| r.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+        println!(
+            "lockstep ({name}) handshake round trip per sample: p50 {} ns  p99 {} ns  p99.9 {} ns  max {} ns",
+            g("p50"),
+            g("p99"),
+            g("p999"),
+            g("max")
+        );
+        let x = g("p50") as f64 / floor_p50.max(1) as f64;
+        println!(
+            "lockstep ({name}) handshake round trip p50 / floor round trip p50: {x:.2}x (goal <= 2.5x: {})",
+            if x <= 2.5 { "met" } else { "NOT met" }
+        );
+        hs_vs_floor = Some(x);
+    }
+    let k = |s: &str| format!("{key}{s}");
+    o.insert(k("handshake_vs_floor_p50"), json!(hs_vs_floor));
+    o.insert(
+        k("lockstep_vs_engine_before_goal"),
+        json!(l.best.rate() / ENGINE_BEFORE_GOAL),
+    );
+    o.insert(k("lockstep_steps_per_s"), json!(l.best.rate()));
+    o.insert(k("lockstep_vs_engine"), json!(ratio));
+    o.insert(k("lockstep_realtime_factor"), json!(l.best.rate() * h));
+    o.insert(
+        k("lockstep_handshake_rtt_ns"),
+        l.rtt.clone().unwrap_or(json!(null)),
+    );
 }

@@ -25,7 +25,7 @@ use tauguard::timing::{available_cores, pin_to_core};
 use tauguard::transport::msg::STATE_FINAL;
 use tauguard::transport::{
     cleanup_dead_nodes, quiet_logs, ChannelError, ControlCommand, ControllerLink, PlantLink,
-    PlantState, RunId,
+    PlantState, RunId, StateLink,
 };
 
 /// `tauguard bench transport`.
@@ -83,6 +83,9 @@ pub enum PeerKind {
     Floor,
     /// tauguard's own link (PlantLink / ControllerLink over iceoryx2).
     Iox,
+    /// tauguard's own link with the state on a blackboard (`[link] state =
+    /// "blackboard"`).
+    IoxBoard,
     /// Raw iceoryx2 publish-subscribe, same payload size.
     Raw,
     /// Raw iceoryx2 blackboard, the plant state's payload.
@@ -109,9 +112,10 @@ pub enum PeerKind {
 }
 
 /// Every transport, in table order.
-pub const KINDS: [PeerKind; 13] = [
+pub const KINDS: [PeerKind; 14] = [
     PeerKind::Floor,
     PeerKind::Iox,
+    PeerKind::IoxBoard,
     PeerKind::Raw,
     PeerKind::Board,
     PeerKind::BoardLine,
@@ -131,6 +135,7 @@ impl PeerKind {
         match self {
             PeerKind::Floor => "floor (cache line)",
             PeerKind::Iox => "tauguard link",
+            PeerKind::IoxBoard => "tauguard, state bb",
             PeerKind::Raw => "raw pub/sub",
             PeerKind::Board => "raw blackboard",
             PeerKind::BoardLine => "raw bb, line start",
@@ -150,6 +155,7 @@ impl PeerKind {
         match self {
             PeerKind::Floor => "floor",
             PeerKind::Iox => "tauguard",
+            PeerKind::IoxBoard => "tauguard_board",
             PeerKind::Raw => "raw_iceoryx2",
             PeerKind::Board => "raw_blackboard",
             PeerKind::BoardLine => "raw_blackboard_line",
@@ -183,6 +189,7 @@ impl PeerKind {
         match self {
             PeerKind::Floor => "floor",
             PeerKind::Iox => "iox",
+            PeerKind::IoxBoard => "iox-board",
             PeerKind::Raw => "raw",
             PeerKind::Board => "board",
             PeerKind::BoardLine => "board-line",
@@ -550,15 +557,14 @@ fn stream_pings(
     Ok(rec.h)
 }
 
-fn seg_iox(seg: &Seg) -> Result<NsHistogram> {
+fn seg_iox(seg: &Seg, state: StateLink) -> Result<NsHistogram> {
     let run = RunId::fresh("tgbench-iox");
-    let mut link = PlantLink::open_plant(&run)?;
-    let (peer, _) = Peer::spawn(
-        PeerKind::Iox,
-        &["--id".into(), run.as_str().into()],
-        seg,
-        false,
-    )?;
+    let mut link = PlantLink::open_plant_with(&run, state)?;
+    let kind = match state {
+        StateLink::PublishSubscribe => PeerKind::Iox,
+        StateLink::Blackboard => PeerKind::IoxBoard,
+    };
+    let (peer, _) = Peer::spawn(kind, &["--id".into(), run.as_str().into()], seg, false)?;
     wait_connected(&peer, || {
         link.wait_for_peer(Duration::from_millis(20)).is_ok()
     })?;
@@ -832,7 +838,8 @@ fn seg_pipe(seg: &Seg) -> Result<NsHistogram> {
 fn segment(kind: PeerKind, seg: &Seg) -> Result<NsHistogram> {
     match kind {
         PeerKind::Floor => seg_floor(seg),
-        PeerKind::Iox => seg_iox(seg),
+        PeerKind::Iox => seg_iox(seg, StateLink::PublishSubscribe),
+        PeerKind::IoxBoard => seg_iox(seg, StateLink::Blackboard),
         PeerKind::Raw => seg_raw(seg),
         PeerKind::Board => seg_board::<RawPayload>(kind, seg),
         PeerKind::BoardLine => seg_board::<RawPayload>(kind, seg),
@@ -960,6 +967,22 @@ pub fn run(a: BenchTransportArgs) -> Result<()> {
         goals.insert("tauguard_vs_floor_p50".into(), json!(g));
         goals.insert("tauguard_vs_floor_met".into(), json!(g <= 2.5));
     }
+    // The link with the state on a blackboard (the commands still on
+    // publish-subscribe: a round trip is one of each, halved).
+    if let (Some(tb), Some(f)) = (at(PeerKind::IoxBoard), floor) {
+        let g = ratio(tb.p50, f.p50);
+        print!(
+            "tauguard link, state on a blackboard: one-way p50 / floor: {g:.2}x (goal <= 2.5x: {})",
+            met(g <= 2.5)
+        );
+        goals.insert("tauguard_board_vs_floor_p50".into(), json!(g));
+        if let Some(tg) = at(PeerKind::Iox) {
+            let b = ratio(tb.p50, tg.p50);
+            print!("; / the publish-subscribe link at p50: {b:.2}x");
+            goals.insert("tauguard_board_vs_tauguard_p50".into(), json!(b));
+        }
+        println!();
+    }
     if let (Some(tg), Some(ps)) = (at(PeerKind::Iox), at(PeerKind::Raw)) {
         let (g50, g99) = (ratio(tg.p50, ps.p50), ratio(tg.p99, ps.p99));
         let ok = g50 <= 1.1 && g99 <= 1.1;
@@ -1066,9 +1089,14 @@ pub fn peer(a: TransportPeerArgs) -> Result<u8> {
         eprintln!("tauguard bench transport-peer: warning: not pinned: {r}");
     }
     match a.kind {
-        PeerKind::Iox => {
+        PeerKind::Iox | PeerKind::IoxBoard => {
             let run = RunId::new(need(&a.id, "--id", a.kind)?)?;
-            let mut link = ControllerLink::open_controller(&run)?;
+            let state = if a.kind == PeerKind::IoxBoard {
+                StateLink::Blackboard
+            } else {
+                StateLink::PublishSubscribe
+            };
+            let mut link = ControllerLink::open_controller_with(&run, state)?;
             link.wait_for_peer(CONNECT)?;
             loop {
                 let s = link.recv_until(PEER_IDLE, |_| true)?;

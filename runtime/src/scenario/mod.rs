@@ -228,6 +228,19 @@ impl Scenario {
         toml::to_string_pretty(&self.file).unwrap_or_default()
     }
 
+    /// The same scenario with the state on `state`, revalidated (a
+    /// blackboard is refused where a foreign process takes part).
+    pub fn with_state_link(
+        &self,
+        state: crate::transport::StateLink,
+    ) -> Result<Scenario, Vec<FieldError>> {
+        let mut f = self.file.clone();
+        f.link.state = Some(state);
+        let mut s = f.validate()?;
+        s.declared_tau_star = self.declared_tau_star;
+        Ok(s)
+    }
+
     /// The seeded fault plan (sizes relative to `tau*`).
     pub fn fault_plan(&self) -> crate::faults::FaultPlan {
         match self.tau_star() {

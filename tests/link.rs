@@ -212,3 +212,50 @@ fn a_command_pushed_out_of_a_full_buffer_is_lost_silently_and_caught_by_its_k() 
     // The observer's buffer overflowed the same way: it kept the newest.
     assert!(seen.foreign_commands < 4096 + 100, "{seen:?}");
 }
+
+/// A real `tauguard ROLE` on a scenario whose state is on a blackboard,
+/// against a peer (played here) that opens the publish-subscribe services:
+/// it must stop with the protocol exit code and say why, not wait out its
+/// connect timeout.
+fn mismatched(role: &str) {
+    let _g = process_lock();
+    let dir = fresh_dir(&format!("link-mismatch-{role}"));
+    let mut text = std::fs::read_to_string(scenario("samg1")).unwrap();
+    text.push_str("\n[link]\nstate = \"blackboard\"\n");
+    let scn = dir.join("board.toml");
+    std::fs::write(&scn, text).unwrap();
+    let run = RunId::fresh("mismatch");
+    let mut side = crate::fake::spawn_side(role, &scn, &run, &dir.join("run"), "lockstep");
+    tauguard::transport::quiet_logs();
+    // The other side, on publish-subscribe; kept open until the process ends.
+    let (_plant, _controller) = if role == "plant" {
+        (None, Some(ControllerLink::open_controller(&run).unwrap()))
+    } else {
+        let l = tauguard::transport::PlantLink::open_plant(&run).unwrap();
+        (Some(l), None)
+    };
+    let start = Instant::now();
+    let status = wait_with_watchdog(&mut side, Duration::from_secs(30), role);
+    let err = stderr_text(&mut side);
+    assert_eq!(status.code(), Some(6), "{role}: {status}: {err}");
+    assert!(
+        err.contains("[link] state") && err.contains("publish-subscribe"),
+        "{role}: {err}"
+    );
+    // Well inside the 10 s connect timeout it would otherwise wait out.
+    assert!(
+        start.elapsed() < Duration::from_secs(8),
+        "{:?}",
+        start.elapsed()
+    );
+}
+
+#[test]
+fn a_blackboard_plant_refuses_a_publish_subscribe_controller_naming_the_setting() {
+    mismatched("plant");
+}
+
+#[test]
+fn a_blackboard_controller_refuses_a_publish_subscribe_plant_naming_the_setting() {
+    mismatched("controller");
+}

@@ -169,7 +169,9 @@ impl From<crate::transport::ChannelError> for Failure {
         use crate::transport::ChannelError as C;
         let code = match e {
             C::BadRunId => BAD_INPUT,
-            C::LayoutVersion { .. } | C::IncompatibleLayout(_) => PROTOCOL,
+            C::LayoutVersion { .. } | C::IncompatibleLayout(_) | C::StateLinkMismatch { .. } => {
+                PROTOCOL
+            }
             _ => TRANSPORT,
         };
         Failure::new(code, e)

@@ -124,6 +124,15 @@ pub enum ChannelError {
     /// Receiving failed.
     #[error("receiving on the {0} service failed")]
     Receive(&'static str),
+    /// The peer moves the state another way than this side (`[link]
+    /// state`): the two never meet.
+    #[error("the peer takes the state by {peer}, this side by {this}: give both sides the same [link] state (a driver, a controller of your own, tauguard-bridge and the Python wire speak publish-subscribe)")]
+    StateLinkMismatch {
+        /// This side's.
+        this: &'static str,
+        /// The peer's.
+        peer: &'static str,
+    },
     /// A message carried another layout version.
     #[error("peer sent layout version {got}, this side speaks {expected}: refusing")]
     LayoutVersion {
@@ -331,6 +340,9 @@ enum Inlet<T: Versioned> {
 pub struct Link<Out: Versioned, In: Versioned> {
     out: Outlet<Out>,
     inlet: Inlet<In>,
+    /// On a board: whether a peer came to the publish-subscribe state
+    /// service instead (it would wait for this side forever).
+    other_way: Option<Box<dyn Fn() -> bool>>,
     out_name: &'static str,
     in_name: &'static str,
     was_connected: bool,
@@ -401,12 +413,19 @@ impl PlantLink {
     pub fn open_plant_with(run: &RunId, state: StateLink) -> Result<PlantLink, ChannelError> {
         let node = node("plant")?;
         let board = (state == StateLink::Blackboard).then(PlantState::default);
-        Ok(Link::new(
+        let mut link = Link::new(
             outlet(&node, run, "state", board)?,
             inlet(&node, run, "command", false)?,
             ("state", "command"),
             node,
-        ))
+        );
+        if board.is_some() {
+            let pubsub = service::<PlantState>(&link.node, run, "state")?;
+            link.other_way = Some(Box::new(move || {
+                pubsub.dynamic_config().number_of_subscribers() >= 1
+            }));
+        }
+        Ok(link)
     }
 }
 
@@ -422,12 +441,20 @@ impl ControllerLink {
         state: StateLink,
     ) -> Result<ControllerLink, ChannelError> {
         let node = node("controller")?;
-        Ok(Link::new(
+        let board = state == StateLink::Blackboard;
+        let mut link = Link::new(
             outlet(&node, run, "command", None)?,
-            inlet(&node, run, "state", state == StateLink::Blackboard)?,
+            inlet(&node, run, "state", board)?,
             ("command", "state"),
             node,
-        ))
+        );
+        if board {
+            let pubsub = service::<PlantState>(&link.node, run, "state")?;
+            link.other_way = Some(Box::new(move || {
+                pubsub.dynamic_config().number_of_publishers() >= 1
+            }));
+        }
+        Ok(link)
     }
 }
 
@@ -445,6 +472,7 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
         Link {
             out,
             inlet,
+            other_way: None,
             out_name,
             in_name,
             was_connected: false,
@@ -613,6 +641,13 @@ impl<Out: Versioned, In: Versioned> Link<Out, In> {
             if self.peer_connected() {
                 self.was_connected = true;
                 return Ok(());
+            }
+            if self.other_way.as_ref().is_some_and(|f| f()) {
+                return Err(ChannelError::StateLinkMismatch {
+                    this: StateLink::Blackboard.name(),
+                    peer: StateLink::PublishSubscribe.name(),
+                }
+                .into());
             }
             if start.elapsed() > timeout {
                 return Err(WaitError::Timeout(timeout));

@@ -5,6 +5,7 @@ mod util;
 
 mod abuse;
 mod access;
+mod architecture;
 mod bench;
 mod cli;
 mod conformance;

@@ -196,15 +196,18 @@ fn two_lockstep_runs_at_once_do_not_interfere() {
 /// Start a long lockstep run, wait until it is well under way, `kill -9`
 /// one side, and check the survivor's exit, the launcher's report and the
 /// data left behind.
-fn kill_mid_run(victim: &str) {
+/// `extra` is appended to the scenario.
+fn kill_mid_run(victim: &str, extra: &str) {
     let _g = process_lock();
-    let dir = fresh_dir(&format!("kill-{victim}"));
+    let tag = if extra.is_empty() { "" } else { "-variant" };
+    let dir = fresh_dir(&format!("kill-{victim}{tag}"));
     let scn = scenario_variant(
         &dir,
         "samg1",
         "long",
         &[("duration = 5.0", "duration = 600.0")],
     );
+    std::fs::write(&scn, std::fs::read_to_string(&scn).unwrap() + extra).unwrap();
     let run_dir = dir.join("run");
     let mut launcher = Command::new(tauguard())
         .args([
@@ -291,15 +294,29 @@ fn kill_mid_run(victim: &str) {
     // A run on the very run id of the crash starts cleanly: the victim's
     // ports (one publisher per service) are gone.
     let run_id = procs["run_id"].as_str().unwrap().to_string();
-    rerun_on_run_id(&dir, &run_id);
+    rerun_on_run_id_with(&dir, &run_id, extra);
+}
+
+const ON_A_BLACKBOARD: &str = "\n[link]\nstate = \"blackboard\"\n";
+
+#[test]
+fn controller_killed_mid_run_on_a_blackboard() {
+    kill_mid_run("controller", ON_A_BLACKBOARD);
+}
+
+#[test]
+fn plant_killed_mid_run_on_a_blackboard() {
+    // The killed plant created the board: the next run on its run id must
+    // find the stale board removed, not "already exists".
+    kill_mid_run("plant", ON_A_BLACKBOARD);
 }
 
 #[test]
 fn controller_killed_mid_run() {
-    kill_mid_run("controller");
+    kill_mid_run("controller", "");
 }
 
 #[test]
 fn plant_killed_mid_run() {
-    kill_mid_run("plant");
+    kill_mid_run("plant", "");
 }

@@ -278,12 +278,19 @@ pub fn iceoryx2_nodes() -> Vec<(PathBuf, u32)> {
 /// plant's node is up (so the plant is the one that finds any stale
 /// resources). Both must exit 0; returns the plant's `plant.json`.
 pub fn rerun_on_run_id(dir: &Path, run_id: &str) -> serde_json::Value {
+    rerun_on_run_id_with(dir, run_id, "")
+}
+
+/// [`rerun_on_run_id`] with `extra` appended to the scenario.
+pub fn rerun_on_run_id_with(dir: &Path, run_id: &str, extra: &str) -> serde_json::Value {
     let scn = scenario_variant(
         dir,
         "samg1",
         "rerun",
         &[("duration = 5.0", "duration = 0.2")],
     );
+    let text = std::fs::read_to_string(&scn).unwrap() + extra;
+    std::fs::write(&scn, text).unwrap();
     let out = dir.join("rerun");
     let side = |role: &str| {
         spawn_tauguard(&[

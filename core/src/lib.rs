@@ -19,3 +19,7 @@ pub mod observe;
 pub mod plant;
 pub mod state;
 pub mod theory;
+
+/// Plant time: steps of `h` since the run's step 0 (the plant's own clock,
+/// which every module that counts steps shares).
+pub type Tick = u64;

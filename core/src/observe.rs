@@ -5,7 +5,7 @@
 //! (a trajectory point is ready, or a set was left).
 
 use crate::invariance::InvarianceWatch;
-use crate::plant::Tick;
+use crate::Tick;
 
 /// One point of the decimated trajectory: the state at the end of a stride
 /// of plant steps, with the stride's extremes so no peak is lost.

@@ -110,7 +110,7 @@ pub fn write_run(
     std::fs::create_dir_all(dir)?;
     crate::records::write_atomic(&dir.join("scenario.toml"), scn.to_toml().as_bytes())?;
     r.result.rec.write(dir, &r.result.excursions)?;
-    let report = crate::report::RunReport::from_loop(scn, &r.result, &r.end, None);
+    let report = r.result.report(&r.end, None);
     crate::records::write_json(&dir.join("summary.json"), &report)?;
     Ok(report)
 }

@@ -267,7 +267,7 @@ pub fn write_intervals(
                 .map_err(|e| std::io::Error::other(format!("encoding {}: {e:?}", i.tag)))?;
         }
     }
-    crate::records::write_atomic(path, &out)
+    crate::files::write_atomic(path, &out)
 }
 
 /// Read every tagged histogram of an interval log written by

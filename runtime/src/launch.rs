@@ -2,6 +2,7 @@
 //! both, stop the survivor when one fails, and gather what they recorded
 //! into the run's `summary.json`.
 
+pub use crate::report::{ProcessOutcome, Role};
 use std::ffi::OsString;
 use std::fs;
 use std::io;
@@ -16,26 +17,6 @@ use crate::report::{ControllerSide, Processes, Recorded, RunReport};
 
 use crate::transport::RunId;
 use crate::{exit, Mode, Scenario};
-
-/// Which process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// The plant side (or the hardware driver that replaces it).
-    Plant,
-    /// The controller side.
-    Controller,
-}
-
-impl Role {
-    /// Its name in file names and messages.
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Plant => "plant",
-            Role::Controller => "controller",
-        }
-    }
-}
 
 /// How to start one side: a program and the arguments before tauguard's own
 /// (`--scenario F --run-id ID --out DIR --mode M --peer-timeout S`).
@@ -70,33 +51,6 @@ pub struct LaunchSpec {
     pub controller: ProcessCommand,
     /// Seconds of silence after which a side declares its peer hung.
     pub peer_timeout: f64,
-}
-
-/// How a process ended.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct ProcessOutcome {
-    /// Its role.
-    pub role: Role,
-    /// Process id.
-    pub pid: u32,
-    /// Exit code, when it exited.
-    pub code: Option<i32>,
-    /// Signal that ended it, when one did.
-    pub signal: Option<i32>,
-    /// Whether the launcher had to kill it (it outlived its peer's failure
-    /// by more than the bound).
-    pub killed_by_launcher: bool,
-    /// Wall seconds from start to end.
-    pub wall_seconds: f64,
-    /// One line: how it ended.
-    pub how: String,
-}
-
-impl ProcessOutcome {
-    /// Exited with code 0.
-    pub fn ok(&self) -> bool {
-        self.code == Some(0)
-    }
 }
 
 /// The outcome of a launch.
@@ -798,7 +752,7 @@ pub fn gather_report(
                     "the plant side's feed stopped before the run's end",
                 ))
             };
-            crate::report::RunReport::from_loop(scn, &o.result, &end, None)
+            o.result.report(&end, None)
         }
         (None, _) => partial_report(scn, dir, mode),
     };

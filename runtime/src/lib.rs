@@ -14,6 +14,7 @@ pub mod decimal;
 pub mod engine;
 pub mod exit;
 pub mod faults;
+pub mod files;
 pub mod histo;
 pub mod judge;
 pub mod launch;

@@ -16,36 +16,14 @@ use crate::monitor::TimingHistograms;
 use crate::plant_loop::LoopResult;
 use crate::premise::Premise;
 use crate::records::{MemoryRecords, Records};
+pub use crate::report::FeedCounts;
 use crate::report::{Counters, RunMode, SampleStats, Watchdog};
 use crate::rows::{SampleRecord, SampleRow, TimingRow, ViolationRow};
 use crate::transport::feed::ObserverPorts;
 use crate::transport::msg::{self, IntervalReport, NO_COMMAND};
 use crate::Scenario;
-use serde::{Deserialize, Serialize};
-use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
 
-/// What the observer counted of the wire itself.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct FeedCounts {
-    /// Interval reports of this run taken.
-    pub reports: u64,
-    /// Reports that did not start where the previous one ended (reports
-    /// lost on the feed, or a plant side that does not report every
-    /// command's interval).
-    pub gaps: u64,
-    /// Reports of another run, refused.
-    pub foreign: u64,
-    /// Reports after the last one (the plant side said the run ended).
-    pub after_end: u64,
-    /// Commands of this run seen on the command service.
-    pub commands: u64,
-    /// Commands of another run seen there.
-    pub foreign_commands: u64,
-    /// Commands that were not finite.
-    pub non_finite_commands: u64,
-    /// Intervals in which the watchdog's safe command took over.
-    pub watchdog_intervals: u64,
-}
+use tauguard_core::monitor::{Closed, Limits, TimingBox, TimingMonitor};
 
 /// The observer of one run.
 pub struct Observer<'s> {

@@ -14,7 +14,7 @@ use crate::plant_loop::sampled::run_periodic;
 use crate::plant_loop::{LoopResult, PlantLoop};
 use crate::records::writer::Overflow;
 use crate::records::{write_json, FileRecords};
-use crate::report::{PlantSide, RunMode, RunReport};
+use crate::report::{PlantSide, RunMode};
 use crate::shell::{self, io, ProcessArgs};
 use crate::timing::Monotonic;
 use crate::transport::PlantLink;
@@ -205,6 +205,6 @@ fn write_report(
         &logs,
     )
     .map_err(io)?;
-    let report = RunReport::from_loop(&args.scenario, &result, end, Some(side));
+    let report = result.report(end, Some(side));
     write_json(&out.join("plant.json"), &report).map_err(io)
 }

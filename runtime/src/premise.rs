@@ -76,22 +76,7 @@ pub fn theorem_sufficient(scn: &Scenario) -> Option<bool> {
     }
 }
 
-/// The warning `check`, `tune` and every run print when `tau*` does not
-/// keep Div 4 for these bounds.
-pub fn tau_star_warning(
-    law: crate::control::LawConfig,
-    eps: f64,
-    c1: f64,
-    g1: f64,
-    g2: f64,
-    dbar: f64,
-) -> Option<String> {
-    let p = Problem::new(law, eps, c1, g1, g2, dbar, 0.0).ok()?;
-    tauguard_verify::tau_star_check(&p)
-        .ok()?
-        .warning
-        .map(|w| format!("{w}: every tau < tau* is NOT a guarantee for these bounds"))
-}
+pub use crate::scenario::tau_star_warning;
 
 /// Whether every set (Div 4, Div 3 u Div 4, the barrier) is verified for
 /// every timing in `b` (seconds), for every admissible plant of `p`.

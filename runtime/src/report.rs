@@ -719,11 +719,11 @@ pub struct ControllerSide {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Processes {
     /// The plant side.
-    pub plant: crate::launch::ProcessOutcome,
+    pub plant: ProcessOutcome,
     /// The controller side.
-    pub controller: crate::launch::ProcessOutcome,
+    pub controller: ProcessOutcome,
     /// The process that failed first, if one did.
-    pub first_failure: Option<crate::launch::Role>,
+    pub first_failure: Option<Role>,
 }
 
 /// What the records of a run hold when its plant died before reporting.
@@ -902,6 +902,76 @@ impl Provenance {
     }
 }
 
+/// Which process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The plant side (or the hardware driver that replaces it).
+    Plant,
+    /// The controller side.
+    Controller,
+}
+
+impl Role {
+    /// Its name in file names and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+        }
+    }
+}
+
+/// How a process ended.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ProcessOutcome {
+    /// Its role.
+    pub role: Role,
+    /// Process id.
+    pub pid: u32,
+    /// Exit code, when it exited.
+    pub code: Option<i32>,
+    /// Signal that ended it, when one did.
+    pub signal: Option<i32>,
+    /// Whether the launcher had to kill it (it outlived its peer's failure
+    /// by more than the bound).
+    pub killed_by_launcher: bool,
+    /// Wall seconds from start to end.
+    pub wall_seconds: f64,
+    /// One line: how it ended.
+    pub how: String,
+}
+
+impl ProcessOutcome {
+    /// Exited with code 0.
+    pub fn ok(&self) -> bool {
+        self.code == Some(0)
+    }
+}
+
+/// What the observer counted of the wire itself.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FeedCounts {
+    /// Interval reports of this run taken.
+    pub reports: u64,
+    /// Reports that did not start where the previous one ended (reports
+    /// lost on the feed, or a plant side that does not report every
+    /// command's interval).
+    pub gaps: u64,
+    /// Reports of another run, refused.
+    pub foreign: u64,
+    /// Reports after the last one (the plant side said the run ended).
+    pub after_end: u64,
+    /// Commands of this run seen on the command service.
+    pub commands: u64,
+    /// Commands of another run seen there.
+    pub foreign_commands: u64,
+    /// Commands that were not finite.
+    pub non_finite_commands: u64,
+    /// Intervals in which the watchdog's safe command took over.
+    pub watchdog_intervals: u64,
+}
+
 /// What tauguard's observer judged from the plant side's feed and the
 /// commands, whoever wrote the plant side.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -915,42 +985,10 @@ pub struct ObserverSide {
     /// exit, premise breaks and timing box); none when there was none.
     pub agrees: Option<bool>,
     /// What it counted of the wire.
-    pub feed: crate::observer::FeedCounts,
+    pub feed: FeedCounts,
 }
 
 impl RunReport {
-    /// The report of a finished loop.
-    pub fn from_loop<R>(
-        _scn: &Scenario,
-        r: &crate::plant_loop::LoopResult<R>,
-        end: &crate::outcome::End,
-        plant: Option<PlantSide>,
-    ) -> RunReport {
-        let ending = end.ending();
-        let mut report = RunReport {
-            schema: crate::rows::RECORDS_SCHEMA,
-            summary: r.summary.clone(),
-            verdict: r.verdict.clone(),
-            verdict_line: String::new(),
-            complete: ending.ended == crate::outcome::Ended::Completed,
-            interrupted: ending.ended == crate::outcome::Ended::Interrupted,
-            ending,
-            timing: r.timing,
-            commands: r.counters,
-            excursion_classes: r.excursion_counts,
-            watchdog: r.watchdog,
-            run_id: None,
-            processes: None,
-            plant,
-            controller: None,
-            recorded: None,
-            provenance: None,
-            observer: None,
-        };
-        report.compose_line();
-        report
-    }
-
     /// The verdict line as printed.
     pub fn verdict_line(&self) -> &str {
         &self.verdict_line

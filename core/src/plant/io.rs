@@ -19,8 +19,7 @@
 use crate::observe::StepObserver;
 use crate::state::StateVec;
 
-/// Plant time: steps of `h` since step 0.
-pub type Tick = u64;
+pub use crate::Tick;
 
 /// A state reading.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -126,6 +126,38 @@ pub struct LoopResult<R> {
 }
 
 impl<R> LoopResult<R> {
+    /// The run's report of this finished loop.
+    pub fn report(
+        &self,
+        end: &crate::outcome::End,
+        plant: Option<crate::report::PlantSide>,
+    ) -> crate::report::RunReport {
+        let r = self;
+        let ending = end.ending();
+        let mut report = crate::report::RunReport {
+            schema: crate::rows::RECORDS_SCHEMA,
+            summary: r.summary.clone(),
+            verdict: r.verdict.clone(),
+            verdict_line: String::new(),
+            complete: ending.ended == crate::outcome::Ended::Completed,
+            interrupted: ending.ended == crate::outcome::Ended::Interrupted,
+            ending,
+            timing: r.timing,
+            commands: r.counters,
+            excursion_classes: r.excursion_counts,
+            watchdog: r.watchdog,
+            run_id: None,
+            processes: None,
+            plant,
+            controller: None,
+            recorded: None,
+            provenance: None,
+            observer: None,
+        };
+        report.compose_line();
+        report
+    }
+
     /// The records sink, and the result without it.
     pub fn split(self) -> (R, LoopResult<()>) {
         let LoopResult {

@@ -3,7 +3,6 @@
 //! replay); [`FileRecords`] streams them into the run folder through writer
 //! threads (the plant processes).
 
-pub mod files;
 pub mod intervals;
 pub mod writer;
 
@@ -17,7 +16,7 @@ use crate::rows::{
 };
 use writer::{Overflow, Recorder, RecorderStats};
 
-pub use files::{default_run_dir, write_atomic, write_json, CsvStream};
+pub use crate::files::{default_run_dir, write_atomic, write_json, CsvStream};
 pub use intervals::{Intervals, INTERVAL_SECONDS};
 
 /// A sink for the rows of one run.

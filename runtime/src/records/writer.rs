@@ -99,7 +99,7 @@ fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<Msg<T>>) -> io::Resul
                         }
                     }
                     if buf.len() >= 1 << 16 {
-                        super::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
+                        crate::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
                         written += pending;
                         pending = 0;
                         buf.clear();
@@ -113,7 +113,7 @@ fn writer<T: CsvRow>(mut file: std::fs::File, rx: Receiver<Msg<T>>) -> io::Resul
             }
         }
         if !buf.is_empty() {
-            super::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
+            crate::files::append_whole(&mut file, &mut len, buf.as_bytes())?;
             written += pending;
             pending = 0;
             buf.clear();

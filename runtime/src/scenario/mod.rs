@@ -16,6 +16,7 @@ pub use file::{
     ActuationSpec, BoundsSection, ControllerSection, LawKind, LinkSection, OutputSection,
     OverrunPolicy, PlantSection, ScenarioFile,
 };
+pub use validate::tau_star_warning;
 
 use serde::Serialize;
 

@@ -311,7 +311,7 @@ fn guarantee_warnings(ctl: &ControllerSection, law: LawConfig, b: &Bounds) -> Ve
                 ctl.tau / ts
             ));
         }
-        if let Some(w) = crate::premise::tau_star_warning(law, ctl.eps, c1, b.g1, b.g2, b.dbar) {
+        if let Some(w) = tau_star_warning(law, ctl.eps, c1, b.g1, b.g2, b.dbar) {
             warnings.push(w);
         }
     } else {
@@ -320,4 +320,21 @@ fn guarantee_warnings(ctl: &ControllerSection, law: LawConfig, b: &Bounds) -> Ve
         );
     }
     warnings
+}
+
+/// The warning `check`, `tune` and every run print when `tau*` does not
+/// keep Div 4 for these bounds.
+pub fn tau_star_warning(
+    law: crate::control::LawConfig,
+    eps: f64,
+    c1: f64,
+    g1: f64,
+    g2: f64,
+    dbar: f64,
+) -> Option<String> {
+    let p = tauguard_verify::Problem::new(law, eps, c1, g1, g2, dbar, 0.0).ok()?;
+    tauguard_verify::tau_star_check(&p)
+        .ok()?
+        .warning
+        .map(|w| format!("{w}: every tau < tau* is NOT a guarantee for these bounds"))
 }

@@ -484,7 +484,8 @@ fn soak_reports_memory_anomalies_and_lost_samples() {
     assert_eq!(r["samples_sent"].as_u64(), Some(sent));
     assert!(
         r["memory"]["plant"]["growth_kib"].is_i64()
-            && r["memory"]["controller"]["end_kib"].as_u64().unwrap() > 0,
+            && r["memory"]["controller"]["end_kib"].as_u64().unwrap() > 0
+            && r["memory"]["launcher"]["end_kib"].as_u64().unwrap() > 0,
         "{}",
         r["memory"]
     );

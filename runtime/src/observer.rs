@@ -33,6 +33,9 @@ pub struct Observer<'s> {
     watch: InvarianceWatch,
     stats: SampleStats,
     rec: MemoryRecords,
+    /// Whether it keeps the run's rows (for a plant side that records
+    /// nothing) or only judges.
+    rows: bool,
     hist: TimingHistograms,
     seen: Vec<Seen>,
     box_history: Vec<(u64, TimingBox)>,
@@ -58,6 +61,7 @@ impl<'s> Observer<'s> {
             stats: SampleStats::new(scn),
             // Room for every row of the run: no copies while it grows.
             rec: MemoryRecords::for_samples(scn.samples).with_trajectory_room(),
+            rows: true,
             hist: TimingHistograms::default(),
             seen: Vec::new(),
             box_history: Vec::new(),
@@ -66,6 +70,16 @@ impl<'s> Observer<'s> {
             ended: false,
             divisions: scn.divisions(),
         }
+    }
+
+    /// The same observer keeping no rows: it still judges the run (the
+    /// monitor, the watch, the statistics, the histograms, the verdict) but
+    /// its records stay empty. For a plant side that writes its own rows
+    /// (tauguard's plant process), whose rows `launch::gather` keeps.
+    pub fn without_rows(mut self) -> Self {
+        self.rows = false;
+        self.rec = MemoryRecords::default();
+        self
     }
 
     /// Whether the plant side said the run ended (its last report came).
@@ -154,14 +168,16 @@ impl<'s> Observer<'s> {
         self.watch
             .take_account(max_abs, r.exits, r.first_exit, r.non_finite);
         // The trajectory: one envelope point per interval.
-        self.rec
-            .trajectory(tauguard_core::observe::TrajectoryPoint {
-                t: r.end_step as f64 * h,
-                x: r.sigma_end,
-                x_min: r.sigma_min.min(r.sigma_end),
-                x_max: r.sigma_max.max(r.sigma_end),
-                u: r.u,
-            });
+        if self.rows {
+            self.rec
+                .trajectory(tauguard_core::observe::TrajectoryPoint {
+                    t: r.end_step as f64 * h,
+                    x: r.sigma_end,
+                    x_min: r.sigma_min.min(r.sigma_end),
+                    x_max: r.sigma_max.max(r.sigma_end),
+                    u: r.u,
+                });
+        }
         if r.flags & msg::FEED_CUT != 0 {
             self.mon.check_open(r.end_step);
             let c = self.mon.on_end(r.end_step);
@@ -228,14 +244,16 @@ impl<'s> Observer<'s> {
                 steps: i.hold(),
             };
             self.stats.add(&r);
-            self.rec.sample(SampleRow(
-                r,
-                self.divisions.map(|d| d.classify(r.x).number()),
-            ));
-            self.rec.timing(TimingRow::of(&i, h, 0, 0));
+            if self.rows {
+                self.rec.sample(SampleRow(
+                    r,
+                    self.divisions.map(|d| d.classify(r.x).number()),
+                ));
+                self.rec.timing(TimingRow::of(&i, h, 0, 0));
+            }
         }
         self.hist.record(&c, h, 0);
-        if c.over_tau_star {
+        if c.over_tau_star && self.rows {
             self.rec.violation(ViolationRow::of(&c, h, prev.sigma_end));
         }
         if let (Some(b), Some(k)) = (c.box_grew, i.cmd.k) {
@@ -372,6 +390,12 @@ pub fn spawn(
                 }
             };
             let mut obs = Observer::new(&scn, run.as_str());
+            // tauguard's own plant writes every row itself, and
+            // `launch::gather` keeps those: the observer's would be thrown
+            // away, at ~40 % of its work per report on the controller's core.
+            if scn.driver_command.is_none() {
+                obs = obs.without_rows();
+            }
             watch(&mut obs, &ports, &done, every);
             let ended = obs.ended();
             let premise = Premise::of(&scn);
@@ -496,6 +520,34 @@ mod tests {
                 v.iter().find(|e| e.level == level).map(|e| e.step)
             };
             assert_eq!(first(&obs.excursions), first(&plant.excursions), "{what}");
+        }
+        // Without rows it judges the same run the same way, and keeps none.
+        let mut bare = Observer::new(scn, "obs").without_rows();
+        for r in &feed {
+            bare.report(r);
+        }
+        let (b, bare_counts) = bare.finish(RunMode::Sim, 0.0, &premise);
+        assert_eq!(bare_counts, counts_of_own(&feed, &counts), "{what}");
+        assert_eq!(
+            without_wall(&b.summary),
+            without_wall(&obs.summary),
+            "{what}"
+        );
+        assert_eq!(b.verdict, obs.verdict, "{what}: verdict without rows");
+        assert_eq!(b.excursions, obs.excursions, "{what}");
+        assert_eq!(b.timing, obs.timing, "{what}: timing tables");
+        assert!(
+            b.rec.samples.is_empty() && b.rec.timing.is_empty() && b.rec.trajectory.is_empty(),
+            "{what}: rows kept"
+        );
+    }
+
+    /// `counts` without the one foreign report `agree` adds.
+    fn counts_of_own(feed: &[IntervalReport], counts: &FeedCounts) -> FeedCounts {
+        FeedCounts {
+            reports: feed.len() as u64,
+            foreign: 0,
+            ..*counts
         }
     }
 

@@ -15,7 +15,9 @@ use crate::cli::SoakArgs;
 use crate::command::run::self_role;
 
 /// One memory sample: seconds since start, plant RSS, controller RSS (KiB).
-type MemSample = (f64, Option<u64>, Option<u64>);
+/// Seconds into the run, and the RSS of the plant, the controller and the
+/// launcher (this process: its observer judges the wire as the run goes).
+type MemSample = (f64, Option<u64>, Option<u64>, Option<u64>);
 
 /// Resident set size of a process, KiB (None once it is gone).
 fn rss_kib(pid: u64) -> Option<u64> {
@@ -78,7 +80,7 @@ pub fn run(a: SoakArgs) -> Result<u8> {
     let (scn_t, spec_t, stop_t) = (scn.clone(), spec.clone(), stop.clone());
     let handle = std::thread::spawn(move || launch::launch_with_stop(&scn_t, &spec_t, &stop_t));
 
-    // Memory: sample both processes' RSS every few seconds.
+    // Memory: sample both processes' RSS, and this one's, every few seconds.
     let start = Instant::now();
     let mut pids = None;
     let mut mem: Vec<MemSample> = Vec::new();
@@ -93,7 +95,12 @@ pub fn run(a: SoakArgs) -> Result<u8> {
         if let Some((p, c)) = pids {
             let t = start.elapsed().as_secs_f64();
             if mem.last().is_none_or(|m| t - m.0 >= a.sample_seconds) {
-                mem.push((t, rss_kib(p), rss_kib(c)));
+                mem.push((
+                    t,
+                    rss_kib(p),
+                    rss_kib(c),
+                    rss_kib(u64::from(std::process::id())),
+                ));
             }
         }
     }
@@ -138,8 +145,12 @@ pub fn run(a: SoakArgs) -> Result<u8> {
             _ => Value::Null,
         }
     };
-    let memory =
-        json!({"plant": growth(|m| m.1), "controller": growth(|m| m.2), "samples": mem.len()});
+    let memory = json!({
+        "plant": growth(|m| m.1),
+        "controller": growth(|m| m.2),
+        "launcher": growth(|m| m.3),
+        "samples": mem.len()
+    });
 
     // Samples lost: sent by the controller, never seen by the plant (the
     // last three may be published after the plant's last step).

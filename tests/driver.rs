@@ -36,6 +36,9 @@ fn the_example_driver_runs_in_lockstep_against_the_unchanged_controller() {
     let (s, out) = run("lockstep");
     assert_eq!(s["complete"], true);
     assert_eq!(s["mode"], "lockstep");
+    // The driver wrote its own rows: the observer's streamed copy is gone.
+    assert_eq!(s["observer"]["judged"], false);
+    assert!(!out.join(tauguard::launch::OBSERVED_ROWS).exists());
     // It is the driver that ran, not the built-in plant.
     let log = std::fs::read_to_string(out.join("plant.log")).unwrap_or_default();
     assert!(!log.contains("tauguard-plant"), "{log}");

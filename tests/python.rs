@@ -193,9 +193,16 @@ fn judged_by_tauguard(s: &serde_json::Value, out: &Path) {
         "timing.csv",
         "violations.csv",
         "excursions.csv",
+        "trajectory.csv",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The rows the observer streamed during the run were moved into place.
+    assert!(!out.join(tauguard::launch::OBSERVED_ROWS).exists());
+    // One row per command, every one whole.
+    let rows = read_samples(&out.join("samples.csv")).unwrap();
+    assert_eq!(Some(rows.len() as u64), s["samples"].as_u64());
+    assert_csvs_end_at_a_row_boundary(out);
     let log = std::fs::read_to_string(out.join("plant.log")).unwrap_or_default();
     assert!(!log.contains("tauguard-plant"), "{log}");
 }

@@ -352,7 +352,7 @@ pub fn launch_with_stop(
     // The observer's ports open before the processes start, so that
     // nothing they publish is missed.
     let observer_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let observer = start_observer(scn, &run, spec.mode, observer_done.clone());
+    let observer = start_observer(scn, spec, &run, observer_done.clone());
     let _observer_stops = SetOnDrop(observer_done.clone());
     let start = Instant::now();
     let (p, c) = spawn_both(spec, &scenario, &run)?;
@@ -400,10 +400,11 @@ type ObserverHandle = Result<
 /// there is a late step of the plant), until `done`.
 fn start_observer(
     scn: &Scenario,
+    spec: &LaunchSpec,
     run: &RunId,
-    mode: Mode,
     done: std::sync::Arc<std::sync::atomic::AtomicBool>,
 ) -> ObserverHandle {
+    let mode = spec.mode;
     crate::observer::spawn(
         scn.clone(),
         run.clone(),
@@ -419,7 +420,28 @@ fn start_observer(
             Mode::Lockstep => Duration::from_millis(2),
             Mode::Realtime => Duration::from_millis(50),
         },
+        // A driver may record nothing: the observer's rows are then the
+        // run's, streamed into a folder of their own meanwhile.
+        scn.driver_command
+            .is_some()
+            .then(|| spec.dir.join(OBSERVED_ROWS)),
     )
+}
+
+/// The run folder's sub-folder where the observer streams its rows (with a
+/// `[driver]`); moved into the run folder when the run is judged by the
+/// observer alone, removed otherwise.
+pub const OBSERVED_ROWS: &str = ".observed";
+
+/// The observer's streamed rows become the run's: each file moved from
+/// `from` into `dir`, then `from` removed.
+fn adopt_rows(from: &Path, dir: &Path) -> io::Result<()> {
+    for e in fs::read_dir(from).map_err(|e| named(from, "reading the observer's rows", e))? {
+        let e = e?;
+        let to = dir.join(e.file_name());
+        fs::rename(e.path(), &to).map_err(|err| named(&to, "moving the observer's rows", err))?;
+    }
+    fs::remove_dir(from).map_err(|e| named(from, "removing", e))
 }
 
 /// What the observer saw, or why there is nothing.
@@ -743,7 +765,11 @@ pub fn gather_report(
     let mut r = match (plant, observed) {
         (Some(p), _) => p,
         (None, Some(o)) if judged => {
-            records_error = o.result.rec.write(dir, &o.result.excursions).err();
+            records_error = match &o.streamed {
+                Some(Ok(from)) => adopt_rows(from, dir).err(),
+                Some(Err(e)) => Some(io::Error::other(format!("the observer's rows: {e}"))),
+                None => o.result.rec.write(dir, &o.result.excursions).err(),
+            };
             let end = if o.ended {
                 crate::outcome::End::Completed
             } else {
@@ -756,6 +782,12 @@ pub fn gather_report(
         }
         (None, _) => partial_report(scn, dir, mode),
     };
+    // The plant side wrote its own rows: the observer's copy goes.
+    if !judged {
+        if let Some(Some(Ok(from))) = outcome.observed.as_deref().map(|o| &o.streamed) {
+            let _ = fs::remove_dir_all(from);
+        }
+    }
     r.observer = observed.map(|o| crate::report::ObserverSide {
         verdict: o.result.verdict.kind,
         judged,

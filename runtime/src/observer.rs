@@ -36,6 +36,8 @@ pub struct Observer<'s> {
     /// Whether it keeps the run's rows (for a plant side that records
     /// nothing) or only judges.
     rows: bool,
+    /// Where the kept rows go as the run goes, instead of `rec`.
+    stream: Option<(std::path::PathBuf, crate::records::FileRecords)>,
     hist: TimingHistograms,
     seen: Vec<Seen>,
     box_history: Vec<(u64, TimingBox)>,
@@ -62,6 +64,7 @@ impl<'s> Observer<'s> {
             // Room for every row of the run: no copies while it grows.
             rec: MemoryRecords::for_samples(scn.samples).with_trajectory_room(),
             rows: true,
+            stream: None,
             hist: TimingHistograms::default(),
             seen: Vec::new(),
             box_history: Vec::new(),
@@ -80,6 +83,43 @@ impl<'s> Observer<'s> {
         self.rows = false;
         self.rec = MemoryRecords::default();
         self
+    }
+
+    /// The same observer writing its rows into the folder `dir` as the run
+    /// goes (writer threads on `core`, every row kept), so that its memory
+    /// stays flat however long the run; [`Observer::take_stream`] gives the
+    /// writers back to be finished.
+    pub fn streaming_rows(
+        mut self,
+        dir: &std::path::Path,
+        core: Option<usize>,
+    ) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        let files = crate::records::FileRecords::create(
+            dir,
+            core,
+            crate::records::writer::Overflow::Block,
+            false,
+        )?;
+        self.stream = Some((dir.to_path_buf(), files));
+        self.rec = MemoryRecords::default();
+        Ok(self)
+    }
+
+    /// The folder and the writers of [`Observer::streaming_rows`].
+    pub fn take_stream(&mut self) -> Option<(std::path::PathBuf, crate::records::FileRecords)> {
+        self.stream.take()
+    }
+
+    /// Where the rows go: nowhere, the writers, or memory.
+    fn sink(&mut self) -> Option<&mut dyn Records> {
+        if !self.rows {
+            return None;
+        }
+        Some(match &mut self.stream {
+            Some((_, f)) => f,
+            None => &mut self.rec,
+        })
     }
 
     /// Whether the plant side said the run ended (its last report came).
@@ -244,17 +284,17 @@ impl<'s> Observer<'s> {
                 steps: i.hold(),
             };
             self.stats.add(&r);
-            if self.rows {
-                self.rec.sample(SampleRow(
-                    r,
-                    self.divisions.map(|d| d.classify(r.x).number()),
-                ));
-                self.rec.timing(TimingRow::of(&i, h, 0, 0));
+            let division = self.divisions.map(|d| d.classify(r.x).number());
+            if let Some(rec) = self.sink() {
+                rec.sample(SampleRow(r, division));
+                rec.timing(TimingRow::of(&i, h, 0, 0));
             }
         }
         self.hist.record(&c, h, 0);
-        if c.over_tau_star && self.rows {
-            self.rec.violation(ViolationRow::of(&c, h, prev.sigma_end));
+        if c.over_tau_star {
+            if let Some(rec) = self.sink() {
+                rec.violation(ViolationRow::of(&c, h, prev.sigma_end));
+            }
         }
         if let (Some(b), Some(k)) = (c.box_grew, i.cmd.k) {
             self.box_history.push((k, b));
@@ -317,8 +357,11 @@ impl<'s> Observer<'s> {
 
 /// A run as the observer judged it.
 pub struct Observed {
-    /// Its result, as a plant loop's.
+    /// Its result, as a plant loop's (its rows in memory, unless streamed).
     pub result: LoopResult<MemoryRecords>,
+    /// The folder its rows were streamed into, complete (with a
+    /// `[driver]`), or why they could not be.
+    pub streamed: Option<Result<std::path::PathBuf, String>>,
     /// What it counted of the wire.
     pub feed: FeedCounts,
     /// Whether the plant side said the run ended.
@@ -361,7 +404,9 @@ pub fn watch(
 /// Start the observer of `run` on a thread of its own (pinned to `core`):
 /// its ports are open when this returns, so that nothing the processes
 /// publish is missed. It takes the wire every `every` until `done` is set,
-/// then judges the run against `scn`'s premise.
+/// then judges the run against `scn`'s premise. With `stream_to` it writes
+/// the run's rows into that folder as it goes ([`Observed::streamed`]);
+/// without, it keeps none (the plant side writes its own).
 pub fn spawn(
     scn: Scenario,
     run: crate::transport::RunId,
@@ -369,6 +414,7 @@ pub fn spawn(
     core: Option<usize>,
     done: std::sync::Arc<std::sync::atomic::AtomicBool>,
     every: std::time::Duration,
+    stream_to: Option<std::path::PathBuf>,
 ) -> Result<std::thread::JoinHandle<Option<Observed>>, crate::transport::ChannelError> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let handle = std::thread::Builder::new()
@@ -390,18 +436,35 @@ pub fn spawn(
                 }
             };
             let mut obs = Observer::new(&scn, run.as_str());
-            // tauguard's own plant writes every row itself, and
-            // `launch::gather` keeps those: the observer's would be thrown
-            // away, at ~40 % of its work per report on the controller's core.
-            if scn.driver_command.is_none() {
-                obs = obs.without_rows();
+            let mut streamed = None;
+            match &stream_to {
+                // tauguard's own plant writes every row itself, and
+                // `launch::gather` keeps those: the observer's would be
+                // thrown away, at ~40 % of its work per report.
+                None => obs = obs.without_rows(),
+                // A driver may record nothing: the rows go to files as the
+                // run goes (in memory they would grow ~2 MB/s in realtime).
+                Some(dir) => match Observer::new(&scn, run.as_str()).streaming_rows(dir, core) {
+                    Ok(o) => obs = o,
+                    Err(e) => streamed = Some(Err(format!("{}: {e}", dir.display()))),
+                },
             }
             watch(&mut obs, &ports, &done, every);
             let ended = obs.ended();
             let premise = Premise::of(&scn);
+            let stream = obs.take_stream();
             let (result, feed) = obs.finish(mode, start.elapsed().as_secs_f64(), &premise);
+            if let Some((dir, files)) = stream {
+                streamed = Some(
+                    files
+                        .finish(&dir, &result.excursions)
+                        .map(|_| dir.clone())
+                        .map_err(|e| e.to_string()),
+                );
+            }
             Some(Observed {
                 result,
+                streamed,
                 feed,
                 ended,
             })

@@ -1,7 +1,7 @@
 //! The architecture's rules, read from the sources (docs/ARCHITECTURE.md):
 //! no crate's top-level modules depend on each other in a cycle, and no
-//! function of the loops runs over 80 lines unless a comment above it says
-//! why.
+//! function of the loops runs over 80 lines unless a `// long: <why>`
+//! comment above it says why.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -56,16 +56,33 @@ fn code_of(text: &str) -> Vec<String> {
         .collect()
 }
 
-/// The modules `line` names through `crate::` (`crate::a::b`, `crate::{a, B}`;
-/// the names the root re-exports map to their module through `exports`).
-fn named(line: &str, exports: &BTreeMap<String, String>) -> Vec<String> {
+/// The modules `code` names through `crate::` (`crate::a::b`,
+/// `crate::{a, b::{C}, D}` over any number of lines; the names the root
+/// re-exports map to their module through `exports`).
+fn named(code: &str, exports: &BTreeMap<String, String>) -> Vec<String> {
     let mut out = Vec::new();
-    let mut rest = line;
+    let mut rest = code;
     while let Some(i) = rest.find("crate::") {
         rest = &rest[i + "crate::".len()..];
         let names: Vec<&str> = if let Some(group) = rest.strip_prefix('{') {
-            let end = group.find('}').unwrap_or(group.len());
-            group[..end].split(',').map(|s| s.trim()).collect()
+            // The group's top-level items, up to its closing brace.
+            let (mut depth, mut start, mut items) = (0usize, 0usize, Vec::new());
+            for (j, ch) in group.char_indices() {
+                match ch {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => {
+                        items.push(&group[start..j]);
+                        break;
+                    }
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        items.push(&group[start..j]);
+                        start = j + 1;
+                    }
+                    _ => {}
+                }
+            }
+            items.into_iter().map(str::trim).collect()
         } else {
             vec![rest]
         };
@@ -125,9 +142,9 @@ fn module_graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
         }
         let text = std::fs::read_to_string(&f).unwrap();
         let deps = g.entry(top.clone()).or_default();
-        for l in code_of(&text) {
-            deps.extend(named(&l, &exports).into_iter().filter(|m| *m != top));
-        }
+        // One string: a grouped import may span lines.
+        let code = code_of(&text).join("\n");
+        deps.extend(named(&code, &exports).into_iter().filter(|m| *m != top));
     }
     let modules: BTreeSet<String> = g.keys().cloned().collect();
     for deps in g.values_mut() {
@@ -219,6 +236,8 @@ fn functions(text: &str) -> Vec<(String, usize, usize)> {
             None => t.strip_prefix("pub ").unwrap_or(t),
         };
         let t = t.strip_prefix("const ").unwrap_or(t);
+        let t = t.strip_prefix("async ").unwrap_or(t);
+        let t = t.strip_prefix("unsafe ").unwrap_or(t);
         let Some(rest) = t.strip_prefix("fn ") else {
             i += 1;
             continue;
@@ -271,11 +290,11 @@ fn no_function_of_the_loops_runs_over_80_lines_without_saying_why() {
                 if len <= 80 {
                     continue;
                 }
-                // A comment just above says why it is long.
-                let above = raw[line.saturating_sub(6)..line - 1].join("\n");
+                // A comment just above says why: `// long: <why>`.
+                let above = &raw[line.saturating_sub(6)..line - 1];
                 assert!(
-                    above.contains("//") && above.contains("long"),
-                    "{}:{line}: fn {name} is {len} lines, with no comment saying why",
+                    above.iter().any(|l| l.trim_start().starts_with("// long:")),
+                    "{}:{line}: fn {name} is {len} lines, with no `// long: <why>` above it",
                     file.display()
                 );
             }

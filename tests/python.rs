@@ -202,6 +202,12 @@ fn judged_by_tauguard(s: &serde_json::Value, out: &Path) {
     // One row per command, every one whole.
     let rows = read_samples(&out.join("samples.csv")).unwrap();
     assert_eq!(Some(rows.len() as u64), s["samples"].as_u64());
+    // One trajectory point per interval the feed reported.
+    let points = read_trajectory(&out.join("trajectory.csv")).unwrap();
+    assert_eq!(
+        Some(points.len() as u64),
+        s["observer"]["feed"]["reports"].as_u64()
+    );
     assert_csvs_end_at_a_row_boundary(out);
     let log = std::fs::read_to_string(out.join("plant.log")).unwrap_or_default();
     assert!(!log.contains("tauguard-plant"), "{log}");

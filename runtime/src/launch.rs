@@ -38,6 +38,15 @@ pub fn this_executable(role: &str) -> io::Result<ProcessCommand> {
     })
 }
 
+impl ProcessCommand {
+    /// Whether it is this executable in `role` ([`this_executable`]):
+    /// tauguard's own process, which writes its own records.
+    pub fn is_this_executable_as(&self, role: &str) -> bool {
+        std::env::current_exe().is_ok_and(|p| p == self.program)
+            && self.args.first().is_some_and(|a| a == role)
+    }
+}
+
 /// What to launch.
 #[derive(Debug, Clone)]
 pub struct LaunchSpec {
@@ -420,17 +429,16 @@ fn start_observer(
             Mode::Lockstep => Duration::from_millis(2),
             Mode::Realtime => Duration::from_millis(50),
         },
-        // A driver may record nothing: the observer's rows are then the
-        // run's, streamed into a folder of their own meanwhile.
-        scn.driver_command
-            .is_some()
-            .then(|| spec.dir.join(OBSERVED_ROWS)),
+        // Another plant side (a `[driver]`, `--plant-command`) may record
+        // nothing: the observer's rows are then the run's, streamed into a
+        // folder of their own meanwhile.
+        (!spec.plant.is_this_executable_as("plant")).then(|| spec.dir.join(OBSERVED_ROWS)),
     )
 }
 
-/// The run folder's sub-folder where the observer streams its rows (with a
-/// `[driver]`); moved into the run folder when the run is judged by the
-/// observer alone, removed otherwise.
+/// The run folder's sub-folder where the observer streams its rows (for a
+/// plant side other than tauguard's own); moved into the run folder when
+/// the run is judged by the observer alone, removed otherwise.
 pub const OBSERVED_ROWS: &str = ".observed";
 
 /// The observer's streamed rows become the run's: each file moved from
@@ -766,9 +774,17 @@ pub fn gather_report(
         (Some(p), _) => p,
         (None, Some(o)) if judged => {
             records_error = match &o.streamed {
-                Some(Ok(from)) => adopt_rows(from, dir).err(),
-                Some(Err(e)) => Some(io::Error::other(format!("the observer's rows: {e}"))),
-                None => o.result.rec.write(dir, &o.result.excursions).err(),
+                // Whatever was written is moved, a failure named after it.
+                Some(st) => adopt_rows(&st.dir, dir).err().or_else(|| {
+                    st.error.as_ref().map(|e| {
+                        io::Error::other(format!("the observer's rows ({}): {e}", st.dir.display()))
+                    })
+                }),
+                None if o.kept_rows => o.result.rec.write(dir, &o.result.excursions).err(),
+                // Never header-only files for rows nobody kept.
+                None => Some(io::Error::other(
+                    "the plant side recorded nothing and the observer kept no rows (it expected tauguard's own plant)",
+                )),
             };
             let end = if o.ended {
                 crate::outcome::End::Completed
@@ -784,9 +800,12 @@ pub fn gather_report(
     };
     // The plant side wrote its own rows: the observer's copy goes.
     if !judged {
-        if let Some(Some(Ok(from))) = outcome.observed.as_deref().map(|o| &o.streamed) {
-            let _ = fs::remove_dir_all(from);
+        if let Some(Some(st)) = outcome.observed.as_deref().map(|o| &o.streamed) {
+            let _ = fs::remove_dir_all(&st.dir);
         }
+    }
+    if let Some(o) = outcome.observed.as_deref() {
+        r.summary.warnings.extend(o.warnings.iter().cloned());
     }
     r.observer = observed.map(|o| crate::report::ObserverSide {
         verdict: o.result.verdict.kind,

@@ -208,15 +208,14 @@ impl<'s> Observer<'s> {
         self.watch
             .take_account(max_abs, r.exits, r.first_exit, r.non_finite);
         // The trajectory: one envelope point per interval.
-        if self.rows {
-            self.rec
-                .trajectory(tauguard_core::observe::TrajectoryPoint {
-                    t: r.end_step as f64 * h,
-                    x: r.sigma_end,
-                    x_min: r.sigma_min.min(r.sigma_end),
-                    x_max: r.sigma_max.max(r.sigma_end),
-                    u: r.u,
-                });
+        if let Some(rec) = self.sink() {
+            rec.trajectory(tauguard_core::observe::TrajectoryPoint {
+                t: r.end_step as f64 * h,
+                x: r.sigma_end,
+                x_min: r.sigma_min.min(r.sigma_end),
+                x_max: r.sigma_max.max(r.sigma_end),
+                u: r.u,
+            });
         }
         if r.flags & msg::FEED_CUT != 0 {
             self.mon.check_open(r.end_step);
@@ -355,13 +354,26 @@ impl<'s> Observer<'s> {
     }
 }
 
+/// Where the observer streamed its rows.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StreamedRows {
+    /// The folder.
+    pub dir: std::path::PathBuf,
+    /// Why finishing them failed (some files may be short), if it did.
+    pub error: Option<String>,
+}
+
 /// A run as the observer judged it.
 pub struct Observed {
     /// Its result, as a plant loop's (its rows in memory, unless streamed).
     pub result: LoopResult<MemoryRecords>,
-    /// The folder its rows were streamed into, complete (with a
-    /// `[driver]`), or why they could not be.
-    pub streamed: Option<Result<std::path::PathBuf, String>>,
+    /// The folder its rows were streamed into (a plant side other than
+    /// tauguard's own), and whether writing them failed.
+    pub streamed: Option<StreamedRows>,
+    /// Whether it kept the run's rows (streamed or in `result.rec`).
+    pub kept_rows: bool,
+    /// What went wrong with its rows that the run's summary must say.
+    pub warnings: Vec<String>,
     /// What it counted of the wire.
     pub feed: FeedCounts,
     /// Whether the plant side said the run ended.
@@ -404,9 +416,10 @@ pub fn watch(
 /// Start the observer of `run` on a thread of its own (pinned to `core`):
 /// its ports are open when this returns, so that nothing the processes
 /// publish is missed. It takes the wire every `every` until `done` is set,
-/// then judges the run against `scn`'s premise. With `stream_to` it writes
-/// the run's rows into that folder as it goes ([`Observed::streamed`]);
-/// without, it keeps none (the plant side writes its own).
+/// then judges the run against `scn`'s premise. With `stream_to` (a plant
+/// side other than tauguard's own, which may record nothing) it writes the
+/// run's rows into that folder as it goes ([`Observed::streamed`]);
+/// without, it keeps none (tauguard's plant writes its own).
 pub fn spawn(
     scn: Scenario,
     run: crate::transport::RunId,
@@ -436,17 +449,22 @@ pub fn spawn(
                 }
             };
             let mut obs = Observer::new(&scn, run.as_str());
-            let mut streamed = None;
+            let mut warnings = Vec::new();
+            let kept_rows = stream_to.is_some();
             match &stream_to {
                 // tauguard's own plant writes every row itself, and
                 // `launch::gather` keeps those: the observer's would be
                 // thrown away, at ~40 % of its work per report.
                 None => obs = obs.without_rows(),
-                // A driver may record nothing: the rows go to files as the
-                // run goes (in memory they would grow ~2 MB/s in realtime).
+                // Another plant side may record nothing: the rows go to
+                // files as the run goes (in memory they would grow ~2 MB/s
+                // in realtime), or stay in memory if the files cannot open.
                 Some(dir) => match Observer::new(&scn, run.as_str()).streaming_rows(dir, core) {
                     Ok(o) => obs = o,
-                    Err(e) => streamed = Some(Err(format!("{}: {e}", dir.display()))),
+                    Err(e) => warnings.push(format!(
+                        "the observer could not write its rows into {} ({e}): it kept them in memory",
+                        dir.display()
+                    )),
                 },
             }
             watch(&mut obs, &ports, &done, every);
@@ -454,17 +472,18 @@ pub fn spawn(
             let premise = Premise::of(&scn);
             let stream = obs.take_stream();
             let (result, feed) = obs.finish(mode, start.elapsed().as_secs_f64(), &premise);
-            if let Some((dir, files)) = stream {
-                streamed = Some(
-                    files
-                        .finish(&dir, &result.excursions)
-                        .map(|_| dir.clone())
-                        .map_err(|e| e.to_string()),
-                );
-            }
+            let streamed = stream.map(|(dir, files)| StreamedRows {
+                error: files
+                    .finish(&dir, &result.excursions)
+                    .err()
+                    .map(|e| e.to_string()),
+                dir,
+            });
             Some(Observed {
                 result,
                 streamed,
+                kept_rows,
+                warnings,
                 feed,
                 ended,
             })

@@ -48,13 +48,19 @@ fn start_run(scn: &Path, dir: &Path, mode: &str) -> (Child, serde_json::Value) {
     (child, json(&dir.join("processes.json")))
 }
 
-fn long_samg1(dir: &Path) -> std::path::PathBuf {
-    scenario_variant(
-        dir,
-        "samg1",
-        "long",
-        &[("duration = 5.0", "duration = 60.0")],
-    )
+/// A samg1 run that the test ends early: a day in realtime (nothing of a
+/// run may size itself by its length: the launcher's observer once
+/// reserved room for every row of the run at its start, 30 GB for a day of
+/// samg1, an abort before the first sample), a minute in lockstep (whose
+/// trajectory, decimated over the whole duration, must have points by the
+/// time the test ends it).
+fn long_samg1(dir: &Path, mode: &str) -> std::path::PathBuf {
+    let duration = if mode == "realtime" {
+        "duration = 86400.0"
+    } else {
+        "duration = 60.0"
+    };
+    scenario_variant(dir, "samg1", "long", &[("duration = 5.0", duration)])
 }
 
 fn stderr_of(child: &mut Child) -> String {
@@ -68,7 +74,7 @@ fn realtime_kill_9_of_the_controller_leaves_the_plant_in_its_safe_state() {
     let _g = process_lock();
     let dir = fresh_dir("rt-kill-controller");
     let run = dir.join("run");
-    let (mut child, procs) = start_run(&long_samg1(&dir), &run, "realtime");
+    let (mut child, procs) = start_run(&long_samg1(&dir, "realtime"), &run, "realtime");
     let ctl = procs["controller_pid"].as_u64().unwrap();
     signal(ctl, Signal::SIGKILL);
     // When the controller is gone, on the plant's clock: every thread
@@ -150,7 +156,7 @@ fn realtime_kill_9_of_the_plant_makes_the_controller_stop_publishing() {
     let _g = process_lock();
     let dir = fresh_dir("rt-kill-plant");
     let run = dir.join("run");
-    let (mut child, procs) = start_run(&long_samg1(&dir), &run, "realtime");
+    let (mut child, procs) = start_run(&long_samg1(&dir, "realtime"), &run, "realtime");
     signal(procs["plant_pid"].as_u64().unwrap(), Signal::SIGKILL);
     let st = wait_with_watchdog(&mut child, Duration::from_secs(30), "launcher");
     assert_eq!(st.code(), Some(3), "{}", stderr_of(&mut child));
@@ -183,7 +189,7 @@ fn a_run_id_reused_after_kill_9_of_both_sides_starts_over_their_stale_resources(
     let _g = process_lock();
     let dir = fresh_dir("stale");
     let run = dir.join("run");
-    let (mut child, procs) = start_run(&long_samg1(&dir), &run, "lockstep");
+    let (mut child, procs) = start_run(&long_samg1(&dir, "lockstep"), &run, "lockstep");
     let pids = [
         procs["plant_pid"].as_u64().unwrap(),
         procs["controller_pid"].as_u64().unwrap(),
@@ -226,7 +232,7 @@ fn interrupt_run(mode: &str, target: &str, sig: Signal) {
     let _g = process_lock();
     let dir = fresh_dir(&format!("int-{mode}-{target}"));
     let run = dir.join("run");
-    let (mut child, procs) = start_run(&long_samg1(&dir), &run, mode);
+    let (mut child, procs) = start_run(&long_samg1(&dir, mode), &run, mode);
     let pid = match target {
         "launcher" => child.id() as u64,
         other => procs[format!("{other}_pid")].as_u64().unwrap(),

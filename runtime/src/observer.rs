@@ -61,8 +61,9 @@ impl<'s> Observer<'s> {
             }),
             watch: InvarianceWatch::new(scn.eps, scn.divisions()),
             stats: SampleStats::new(scn),
-            // Room for every row of the run: no copies while it grows.
-            rec: MemoryRecords::for_samples(scn.samples).with_trajectory_room(),
+            // Not sized by the run: a day of samg1 would be 30 GB reserved
+            // at the start (the launcher streams or drops its rows anyway).
+            rec: MemoryRecords::default(),
             rows: true,
             stream: None,
             hist: TimingHistograms::default(),

@@ -86,15 +86,15 @@ impl<'s> Observer<'s> {
         self
     }
 
-    /// The same observer writing its rows into the folder `dir` as the run
-    /// goes (writer threads on `core`, every row kept), so that its memory
-    /// stays flat however long the run; [`Observer::take_stream`] gives the
-    /// writers back to be finished.
-    pub fn streaming_rows(
-        mut self,
+    /// Write its rows into the folder `dir` as the run goes (writer
+    /// threads on `core`, every row kept), so that its memory stays flat
+    /// however long the run; on an error it keeps them in memory.
+    /// [`Observer::take_stream`] gives the writers back to be finished.
+    pub fn stream_rows(
+        &mut self,
         dir: &std::path::Path,
         core: Option<usize>,
-    ) -> std::io::Result<Self> {
+    ) -> std::io::Result<()> {
         std::fs::create_dir_all(dir)?;
         let files = crate::records::FileRecords::create(
             dir,
@@ -103,11 +103,10 @@ impl<'s> Observer<'s> {
             false,
         )?;
         self.stream = Some((dir.to_path_buf(), files));
-        self.rec = MemoryRecords::default();
-        Ok(self)
+        Ok(())
     }
 
-    /// The folder and the writers of [`Observer::streaming_rows`].
+    /// The folder and the writers of [`Observer::stream_rows`].
     pub fn take_stream(&mut self) -> Option<(std::path::PathBuf, crate::records::FileRecords)> {
         self.stream.take()
     }
@@ -460,13 +459,14 @@ pub fn spawn(
                 // Another plant side may record nothing: the rows go to
                 // files as the run goes (in memory they would grow ~2 MB/s
                 // in realtime), or stay in memory if the files cannot open.
-                Some(dir) => match Observer::new(&scn, run.as_str()).streaming_rows(dir, core) {
-                    Ok(o) => obs = o,
-                    Err(e) => warnings.push(format!(
-                        "the observer could not write its rows into {} ({e}): it kept them in memory",
-                        dir.display()
-                    )),
-                },
+                Some(dir) => {
+                    if let Err(e) = obs.stream_rows(dir, core) {
+                        warnings.push(format!(
+                            "the observer could not write its rows into {} ({e}): it kept them in memory",
+                            dir.display()
+                        ));
+                    }
+                }
             }
             watch(&mut obs, &ports, &done, every);
             let ended = obs.ended();

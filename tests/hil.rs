@@ -26,6 +26,7 @@ mod lockstep;
 mod map;
 mod own_law;
 mod python;
+mod qualify;
 mod realtime;
 mod records;
 mod reliability;

@@ -54,6 +54,37 @@ pub enum Command {
     /// eps, dbar, x0), each cell a run in process, on every core; which
     /// sets each cell keeps, as CSV, JSON and a heatmap with tau*.
     Map(MapArgs),
+    /// Can this machine hold this scenario? A realtime run of its own
+    /// processes and knobs, every command judged against the verified
+    /// region: the slack, the episodes outside, the chance a run stays
+    /// inside, and advice (--plan: the contract this machine holds best).
+    Qualify(QualifyArgs),
+    /// `qualify --plan`: search the period and deadline offset this
+    /// machine holds best inside the verified region, and measure it.
+    Plan(QualifyArgs),
+}
+
+/// `tauguard qualify` and `tauguard plan`.
+#[derive(Debug, clap::Args)]
+pub struct QualifyArgs {
+    /// Scenario file or built-in name.
+    #[arg(default_value = "samg1-rt")]
+    pub scenario: PathBuf,
+    /// Override one field of the scenario (as `sim --set`).
+    #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_set)]
+    pub set: Vec<(String, String)>,
+    /// Seconds of realtime measurement (each, with --plan).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_duration)]
+    pub seconds: f64,
+    /// Also search the contract this machine holds best, and measure it.
+    #[arg(long)]
+    pub plan: bool,
+    /// The folder of the measurements.
+    #[command(flatten)]
+    pub out: OutArgs,
+    /// Print one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `tauguard map`.

@@ -29,6 +29,8 @@ fn main() -> ExitCode {
         cli::Command::Diff(a) => command::diff::run(a),
         cli::Command::Verify(a) => command::verify::run(a),
         cli::Command::Map(a) => command::map::run(a),
+        cli::Command::Qualify(a) => command::qualify::run(a),
+        cli::Command::Plan(a) => command::qualify::run(cli::QualifyArgs { plan: true, ..a }),
         cli::Command::Bench(b) => tauguard_bench::run(b),
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),

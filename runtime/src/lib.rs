@@ -25,6 +25,7 @@ pub mod outcome;
 pub mod plant_loop;
 pub mod plant_process;
 pub mod premise;
+pub mod qualify;
 pub mod records;
 pub mod replay;
 pub mod report;

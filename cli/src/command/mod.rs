@@ -6,6 +6,7 @@
 pub mod check;
 pub mod diff;
 pub mod map;
+pub mod qualify;
 pub mod replay;
 pub mod report;
 pub mod run;

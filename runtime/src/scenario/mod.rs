@@ -27,9 +27,10 @@ use crate::timing::rt::RtKnobs;
 use crate::timing::wait::WaitKind;
 
 /// The shipped scenarios (`scenarios/*.toml`), built in.
-pub const BUILTIN: [(&str, &str); 8] = [
+pub const BUILTIN: [(&str, &str); 9] = [
     ("samg1", include_str!("../../../scenarios/samg1.toml")),
     ("samg1-rt", include_str!("../../../scenarios/samg1-rt.toml")),
+    ("lvb-rt", include_str!("../../../scenarios/lvb-rt.toml")),
     (
         "tau-star-insufficient",
         include_str!("../../../scenarios/tau-star-insufficient.toml"),

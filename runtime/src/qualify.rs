@@ -247,6 +247,8 @@ pub struct Qualification {
     pub outside: u64,
     /// Commands later than the contract's delay.
     pub late: u64,
+    /// The sample the first command answered (0: the start cost none).
+    pub first_k: Option<u64>,
     /// Watchdog engagements (the safe command put in force).
     pub watchdog: u64,
     /// Periods, steps (applied commands).
@@ -368,6 +370,10 @@ pub fn qualify(
         commands,
         outside,
         late,
+        first_k: rows
+            .iter()
+            .find(|r| matches!(r.status, Status::Applied | Status::Final))
+            .map(|r| r.k),
         watchdog,
         period: Tail::of(periods),
         delay: Tail::of(delays),

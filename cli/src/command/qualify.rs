@@ -279,6 +279,14 @@ fn print_qualification(scn: &Scenario, m: &Measurement, adv: &[Advice]) {
             .map(|e| format!(", the first at sample {}", e.first_k))
             .unwrap_or_default()
     );
+    println!(
+        "first command at sample 0: {}",
+        match q.first_k {
+            Some(0) => "met".to_string(),
+            Some(k) => format!("NOT met (the first answered sample {k})"),
+            None => "NOT met (no command)".to_string(),
+        }
+    );
     println!("{}", estimate_line(&q.estimate));
     println!("this measurement's run: {}", m.verdict);
     println!("advice:");

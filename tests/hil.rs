@@ -30,6 +30,7 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod run_folder;
 mod ux;
 mod vector;
 mod verify;

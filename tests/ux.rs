@@ -457,63 +457,6 @@ fn set_and_duration_override_the_scenario_and_are_validated_like_the_file() {
 }
 
 #[test]
-fn out_refuses_a_folder_in_use_unless_force_clears_a_run_folder() {
-    let _g = process_lock();
-    let dir = fresh_dir("ux-force");
-    let run = dir.join("run");
-    std::fs::create_dir_all(&run).unwrap();
-    std::fs::write(run.join("notes.txt"), "mine").unwrap();
-    let args = |force: bool| {
-        let mut v = vec![
-            "sim",
-            "samg1",
-            "--duration",
-            "0.05",
-            "--no-plot",
-            "--out",
-            run.to_str().unwrap(),
-        ];
-        if force {
-            v.push("--force");
-        }
-        v
-    };
-    let r = run_tauguard(&args(false), T);
-    assert_code(&r, 2);
-    assert!(
-        output_text(&r).contains("is not empty"),
-        "{}",
-        output_text(&r)
-    );
-    let r = run_tauguard(&args(true), T);
-    assert_code(&r, 2);
-    assert!(
-        output_text(&r).contains("not a tauguard run folder"),
-        "{}",
-        output_text(&r)
-    );
-    assert!(run.join("notes.txt").exists());
-    // A realtime run's leftovers beside a new lockstep run: cleared.
-    std::fs::remove_file(run.join("notes.txt")).unwrap();
-    for f in [
-        "scenario.toml",
-        "plant.hlog",
-        "controller.csv",
-        "timing.csv",
-    ] {
-        std::fs::write(run.join(f), "old").unwrap();
-    }
-    assert_code(&run_tauguard(&args(false), T), 2);
-    let r = run_tauguard(&args(true), T);
-    assert_code(&r, 0);
-    assert!(!run.join("plant.hlog").exists() && !run.join("controller.csv").exists());
-    assert_ne!(
-        std::fs::read_to_string(run.join("timing.csv")).unwrap(),
-        "old"
-    );
-}
-
-#[test]
 fn json_on_check_tune_sim_run_report_sweep() {
     let _g = process_lock();
     let dir = fresh_dir("ux-json");

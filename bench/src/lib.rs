@@ -87,8 +87,10 @@ pub fn run(b: BenchCommand) -> anyhow::Result<u8> {
     Ok(tauguard::exit::OK)
 }
 
-/// A fresh bench folder: `bench-out/<name>-<unix seconds>` unless given.
-pub fn out_dir(name: &str, given: Option<PathBuf>) -> std::io::Result<PathBuf> {
+/// A fresh bench folder: `bench-out/<name>-<unix seconds>` unless given;
+/// claimed by the run folder rule (tauguard::run_folder: new or empty, held
+/// until this process exits), so a bench never writes into your folder.
+pub fn out_dir(name: &str, given: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     let d = given.unwrap_or_else(|| {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -96,7 +98,9 @@ pub fn out_dir(name: &str, given: Option<PathBuf>) -> std::io::Result<PathBuf> {
             .unwrap_or(0);
         PathBuf::from("bench-out").join(format!("{name}-{secs}"))
     });
-    std::fs::create_dir_all(&d)?;
+    tauguard::run_folder::claim(&d, false)
+        .map_err(|e| anyhow::anyhow!("--out {e}"))?
+        .hold_until_exit();
     Ok(d)
 }
 

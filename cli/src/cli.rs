@@ -77,9 +77,14 @@ pub struct MapArgs {
     /// Threads (default: every core).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Folder for map.csv, map.json and map.svg.
-    #[arg(long, default_value = "runs/map")]
-    pub out: PathBuf,
+    /// Folder for map.csv, map.json and map.svg (default: a fresh folder
+    /// under runs/). It must not exist or be empty, unless --force.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Clear a non-empty --out folder first: only what tauguard wrote there
+    /// (anything else in it is refused, and nothing removed).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A scenario and its overrides (sim, run, soak, sweep, check).
@@ -147,8 +152,9 @@ pub struct OutArgs {
     /// or be empty, unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Clear a non-empty --out folder first (only a tauguard run folder:
-    /// one with a scenario.toml, summary.json, sweep.json or soak.json).
+    /// Clear a non-empty --out folder first: only what tauguard wrote there,
+    /// as its .tauguard-run lists (anything else in it is refused, and
+    /// nothing removed).
     #[arg(long)]
     pub force: bool,
 }
@@ -173,9 +179,13 @@ pub struct VerifyArgs {
     /// scenario's own x0.
     #[arg(long)]
     pub every_x0: bool,
-    /// Draw the verified region (region.svg) into this folder.
+    /// Draw the verified region (region.svg) into this folder. It must not
+    /// exist or be empty, unless --force.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// Clear a non-empty --plot folder first: only what tauguard wrote there.
+    #[arg(long, requires = "plot")]
+    pub force: bool,
     /// Periods of the region's grid.
     #[arg(long, default_value_t = 12)]
     pub grid: usize,
@@ -280,9 +290,12 @@ pub struct SweepArgs {
     /// Simulated seconds per probe (default: the scenario's duration).
     #[arg(long, value_parser = parse_duration)]
     pub duration: Option<f64>,
-    /// Folder for sweep.json.
+    /// Folder for sweep.json. It must not exist or be empty, unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Clear a non-empty --out folder first: only what tauguard wrote there.
+    #[arg(long, requires = "out")]
+    pub force: bool,
     /// Print the sweep's table as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -297,7 +310,7 @@ pub struct ReplayArgs {
     /// time). It must not exist or be empty, unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Clear a non-empty --out run folder first.
+    /// Clear a non-empty --out folder first: only what tauguard wrote there.
     #[arg(long)]
     pub force: bool,
     /// Do not draw the plots.

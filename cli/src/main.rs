@@ -16,6 +16,11 @@ use clap::Parser;
 use tauguard::exit;
 
 fn main() -> ExitCode {
+    // Who may read the records it writes: refused first when unreadable.
+    if let Err(e) = tauguard::files::Sharing::from_env() {
+        eprintln!("tauguard: error: {e}");
+        return exit::exit_code(exit::BAD_INPUT);
+    }
     let cli = cli::Cli::parse();
     let result = match cli.command {
         cli::Command::Sim(a) => command::sim::run(a),

@@ -30,18 +30,22 @@ fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> Skipped + '_ {
 }
 
 /// Where a plot is drawn before [`into_place`] renames it to `path`, so a
-/// crash never leaves half a plot under the final name.
+/// crash never leaves half a plot under the final name; `path` is noted in
+/// its run folder's manifest first (what `--force` may remove).
 fn partial(path: &Path) -> std::path::PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".tmp");
-    path.with_file_name(name)
+    tauguard::files::note(path);
+    tauguard::files::partial(path)
 }
 
 /// Sync the drawn plot and rename it into place.
 fn into_place(path: &Path) -> Result<(), Skipped> {
-    let tmp = partial(path);
+    let tmp = tauguard::files::partial(path);
     std::fs::File::open(&tmp)
-        .and_then(|f| f.sync_all())
+        .and_then(|f| {
+            // plotters created it under the umask: the records' mode instead.
+            f.set_permissions(tauguard::files::Sharing::current().permissions())?;
+            f.sync_all()
+        })
         .and_then(|()| std::fs::rename(&tmp, path))
         .map_err(|e| {
             let _ = std::fs::remove_file(&tmp);
@@ -52,6 +56,13 @@ fn into_place(path: &Path) -> Result<(), Skipped> {
 /// Draw with `f` into `path`'s temporary file and rename it into place; on
 /// failure nothing is left behind.
 fn drawn(path: &Path, f: impl FnOnce(&Path) -> Result<(), Skipped>) -> Result<(), Skipped> {
+    // Never over a file tauguard did not write (tauguard::run_folder).
+    if !tauguard::run_folder::may_overwrite(path) {
+        return Err(format!(
+            "{} not drawn: a file tauguard did not write is there (not overwritten)",
+            path.display()
+        ));
+    }
     let tmp = partial(path);
     match f(&tmp) {
         Ok(()) => into_place(path),

@@ -200,7 +200,7 @@ fn spawn(
     spec: &LaunchSpec,
 ) -> io::Result<Started> {
     let log_path = spec.dir.join(format!("{}.log", role.name()));
-    let log = fs::File::create(&log_path).map_err(|e| named(&log_path, "creating", e))?;
+    let log = crate::files::create(&log_path).map_err(|e| named(&log_path, "creating", e))?;
     // One pipe for stdout and stderr: the launcher writes what comes to the
     // log and keeps the tail, which survives a log that cannot be written.
     let (rx, tx) = io::pipe()?;
@@ -394,7 +394,8 @@ pub fn launch_with_stop(
 /// Create the run folder with the scenario the processes read; returns
 /// that file's path.
 fn prepare_folder(scn: &Scenario, spec: &LaunchSpec) -> io::Result<PathBuf> {
-    fs::create_dir_all(&spec.dir).map_err(|e| named(&spec.dir, "creating the run folder", e))?;
+    crate::files::create_dir(&spec.dir)
+        .map_err(|e| named(&spec.dir, "creating the run folder", e))?;
     let scenario = spec.dir.join("scenario.toml");
     crate::records::write_atomic(&scenario, scn.to_toml().as_bytes())?;
     Ok(scenario)
@@ -447,6 +448,7 @@ fn adopt_rows(from: &Path, dir: &Path) -> io::Result<()> {
     for e in fs::read_dir(from).map_err(|e| named(from, "reading the observer's rows", e))? {
         let e = e?;
         let to = dir.join(e.file_name());
+        crate::files::note(&to);
         fs::rename(e.path(), &to).map_err(|err| named(&to, "moving the observer's rows", err))?;
     }
     fs::remove_dir(from).map_err(|e| named(from, "removing", e))

@@ -29,6 +29,7 @@ pub mod records;
 pub mod replay;
 pub mod report;
 pub mod rows;
+pub mod run_folder;
 pub mod scenario;
 pub mod shell;
 pub mod stop;

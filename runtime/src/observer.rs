@@ -95,7 +95,7 @@ impl<'s> Observer<'s> {
         dir: &std::path::Path,
         core: Option<usize>,
     ) -> std::io::Result<()> {
-        std::fs::create_dir_all(dir)?;
+        crate::files::create_dir(dir)?;
         let files = crate::records::FileRecords::create(
             dir,
             core,

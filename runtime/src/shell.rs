@@ -49,7 +49,9 @@ pub struct Shell<L> {
 
 fn preamble(args: &ProcessArgs) -> Result<(RunId, StopFlag, usize), Failure> {
     let run = RunId::new(&args.run_id)?;
-    std::fs::create_dir_all(&args.out).map_err(io)?;
+    // Who may read its records (files.rs), refused when unreadable.
+    crate::files::Sharing::from_env().map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
+    crate::files::create_dir(&args.out).map_err(io)?;
     let stop = StopFlag::install().map_err(io)?;
     // After the handler: the launcher's death then stops this run in order.
     crate::launch::die_with_launcher();

@@ -39,6 +39,11 @@ pub fn run(a: MapArgs) -> Result<u8> {
     if threads == 0 {
         anyhow::bail!("--threads 0: must be 1 or more");
     }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| tauguard::records::default_run_dir("map"));
+    crate::command::prepare_out("--out", &out, a.force)?;
     let total = a.x.n * a.y.n;
     eprintln!(
         "map of {}: {} x {} = {total} cells of {} s simulated, on {threads} thread(s)",
@@ -59,7 +64,6 @@ pub fn run(a: MapArgs) -> Result<u8> {
     // The scaling: a few of the same cells again on one thread.
     let sample = total.min(2 * threads).max(1);
     let one_rate = one_core_rate(&scn, &a.x, &a.y, sample)?;
-    std::fs::create_dir_all(&a.out)?;
     let mut csv = String::from("x,y,tau,tau_star,barrier,div34,div4,max_abs_over_eps\n");
     for c in &cells {
         csv += &format!(
@@ -74,7 +78,7 @@ pub fn run(a: MapArgs) -> Result<u8> {
             c.max_abs_over_eps
         );
     }
-    tauguard::records::write_atomic(&a.out.join("map.csv"), csv.as_bytes())?;
+    tauguard::records::write_atomic(&out.join("map.csv"), csv.as_bytes())?;
     let doc = json!({
         "scenario": scn.name,
         "duration": scn.duration,
@@ -89,8 +93,8 @@ pub fn run(a: MapArgs) -> Result<u8> {
             "speedup": all_rate / one_rate,
         },
     });
-    tauguard::records::write_json(&a.out.join("map.json"), &doc)?;
-    let svg = a.out.join("map.svg");
+    tauguard::records::write_json(&out.join("map.json"), &doc)?;
+    let svg = out.join("map.svg");
     let title = format!(
         "{}: the set kept at every plant step, {} x {}",
         scn.name,
@@ -109,8 +113,8 @@ pub fn run(a: MapArgs) -> Result<u8> {
         "scaling       {one_rate:.2} cells/s on 1 core, {all_rate:.2} cells/s on {threads} ({:.2}x)",
         all_rate / one_rate
     );
-    println!("map           {}", a.out.join("map.csv").display());
-    println!("              {}", a.out.join("map.json").display());
+    println!("map           {}", out.join("map.csv").display());
+    println!("              {}", out.join("map.json").display());
     println!("              {}", svg.display());
     Ok(tauguard::exit::OK)
 }

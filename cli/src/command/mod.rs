@@ -89,70 +89,25 @@ pub fn load_with(a: &ScenarioArgs) -> Result<Scenario> {
     Ok(Scenario::from_arg_with(&a.scenario, &a.overrides())?)
 }
 
-/// Files that make a folder a tauguard run folder (which `--force` may clear).
-const RUN_FOLDER_MARKS: [&str; 5] = [
-    "scenario.toml",
-    "summary.json",
-    "sweep.json",
-    "soak.json",
-    "plant.json",
-];
+/// Make `dir` ready for a new run of this command, by the one rule of
+/// `tauguard::run_folder` (README, "A run folder"): created when missing;
+/// refused when it holds anything, unless `force`, which removes only what
+/// tauguard wrote there; refused when a live command holds it. Its lock is
+/// held until this process exits. `flag` names the option in the message.
+pub fn prepare_out(flag: &str, dir: &Path, force: bool) -> Result<()> {
+    tauguard::run_folder::claim(dir, force)
+        .map_err(|e| coded(tauguard::exit::BAD_INPUT, format!("{flag} {e}")))?
+        .hold_until_exit();
+    Ok(())
+}
 
-/// Make `dir` ready for a new run: created when missing; refused when it
-/// holds anything, unless `force`, which clears it (a tauguard run folder
-/// only). A run never mixes its files with another's.
-pub fn prepare_out(dir: &Path, force: bool) -> Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(coded(
-            2,
-            format!("--out {}: exists and is not a folder", dir.display()),
-        ));
-    }
-    if dir.is_dir() {
-        let entries: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| coded(2, format!("--out {}: {e}", dir.display())))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .collect();
-        if !entries.is_empty() {
-            if !force {
-                let names: Vec<String> = entries
-                    .iter()
-                    .take(3)
-                    .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                    .collect();
-                return Err(coded(
-                    2,
-                    format!(
-                        "--out {} is not empty ({} entries: {}{}): give a new folder, or --force to clear it",
-                        dir.display(),
-                        entries.len(),
-                        names.join(", "),
-                        if entries.len() > 3 { ", ..." } else { "" }
-                    ),
-                ));
-            }
-            if !RUN_FOLDER_MARKS.iter().any(|m| dir.join(m).exists()) {
-                return Err(coded(
-                    2,
-                    format!(
-                        "--out {} is not a tauguard run folder (it has none of {}): --force clears only run folders",
-                        dir.display(),
-                        RUN_FOLDER_MARKS.join(", ")
-                    ),
-                ));
-            }
-            for p in entries {
-                let r = if p.is_dir() && !p.is_symlink() {
-                    std::fs::remove_dir_all(&p)
-                } else {
-                    std::fs::remove_file(&p)
-                };
-                r.map_err(|e| coded(2, format!("--force: removing {}: {e}", p.display())))?;
-            }
-        }
-    }
-    std::fs::create_dir_all(dir)
-        .map_err(|e| coded(2, format!("--out {}: cannot create it: {e}", dir.display())))
+/// Hold a folder tauguard wrote to add to it (`report --plot`), until this
+/// process exits: refused when it has no marker or a live command holds it.
+pub fn reopen(flag: &str, dir: &Path) -> Result<()> {
+    tauguard::run_folder::reopen(dir)
+        .map_err(|e| coded(tauguard::exit::BAD_INPUT, format!("{flag} {e}")))?
+        .hold_until_exit();
+    Ok(())
 }
 
 /// The run folder of a command: `--out` prepared, or a fresh default.
@@ -161,7 +116,7 @@ pub fn out_dir(out: &crate::cli::OutArgs, name: &str) -> Result<PathBuf> {
         .out
         .clone()
         .unwrap_or_else(|| tauguard::records::default_run_dir(name));
-    prepare_out(&dir, out.force || out.out.is_none())?;
+    prepare_out("--out", &dir, out.force)?;
     Ok(dir)
 }
 

@@ -47,20 +47,21 @@ pub fn run(a: ReplayArgs) -> Result<u8> {
     let samples_path = src.join("samples.csv");
     let recorded = rows::read_samples(&samples_path)
         .with_context(|| format!("reading {}", samples_path.display()))?;
-    let start = std::time::SystemTime::now();
-    let result = replay::replay(&scn, &timing, steps);
     let dir = match &a.out {
         Some(d) => {
-            crate::command::prepare_out(d, a.force)?;
+            crate::command::prepare_out("--out", d, a.force)?;
             d.clone()
         }
-        // The default folder is the replay's own: each replay rewrites it.
+        // The default folder is the replay's own: each replay rewrites what
+        // the last one wrote there (and nothing else).
         None => {
             let d = src.join("replay");
-            crate::command::prepare_out(&d, true)?;
+            crate::command::prepare_out("the replay folder", &d, true)?;
             d
         }
     };
+    let start = std::time::SystemTime::now();
+    let result = replay::replay(&scn, &timing, steps);
     let mut report = engine::write_run(&dir, &scn, &result)
         .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     report.provenance = Some(crate::command::provenance(&scn, start));

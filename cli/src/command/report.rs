@@ -18,6 +18,10 @@ fn tag(log: &[(String, NsHistogram)], name: &str) -> Option<NsHistogram> {
 /// Print (and plot) a run.
 pub fn run(a: ReportArgs) -> Result<u8> {
     let dir = &a.run_dir;
+    // The plots go into the run folder: one tauguard wrote, not in use.
+    if a.plot && dir.is_dir() {
+        super::reopen("report --plot", dir)?;
+    }
     let (r, note) = super::load_report(dir)?;
     if let Some(n) = &note {
         eprintln!("NOTE: {n}");

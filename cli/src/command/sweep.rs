@@ -72,6 +72,9 @@ pub fn run(a: SweepArgs) -> Result<u8> {
         overrides.push(("duration".into(), format!("{d:e}")));
     }
     let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
+    if let Some(dir) = &a.out {
+        crate::command::prepare_out("--out", dir, a.force)?;
+    }
     let tau_star = scn
         .tau_star()
         .ok_or_else(|| anyhow::anyhow!("the sweep needs tau*: give controller.c1"))?;
@@ -199,8 +202,6 @@ pub fn run(a: SweepArgs) -> Result<u8> {
     out.insert("tau".into(), json!(scn.tau));
     let out = serde_json::Value::Object(out);
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| crate::command::coded(2, format!("--out {}: {e}", dir.display())))?;
         tauguard::records::write_json(&dir.join("sweep.json"), &out)
             .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
         say(format!(

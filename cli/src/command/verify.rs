@@ -75,6 +75,9 @@ fn verdict_text(v: &Verdict) -> String {
 /// Verify and print.
 pub fn run(a: VerifyArgs) -> Result<u8> {
     let scn = crate::command::load_scenario(&a.scenario)?;
+    if let Some(dir) = &a.plot {
+        crate::command::prepare_out("--plot", dir, a.force)?;
+    }
     let p = problem(&scn, a.every_x0)?;
     let res = Resolution::default();
     let ts = scn.tau_star().context("no tau* without c1")?;
@@ -94,7 +97,6 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
     let report = verify_box(&p, &asked, res)?;
     let all = Set::ALL.iter().all(|s| report.verdict(*s).is_verified());
     if let Some(dir) = &a.plot {
-        std::fs::create_dir_all(dir)?;
         let t_hi = (4.0 * ts).max(period * 1.2).max(asked.period_max * 1.2);
         let periods: Vec<f64> = (1..=a.grid.max(2))
             .map(|i| t_hi * i as f64 / a.grid.max(2) as f64)

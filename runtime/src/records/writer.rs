@@ -143,7 +143,7 @@ impl<T: CsvRow> Recorder<T> {
         core: Option<usize>,
         overflow: Overflow,
     ) -> io::Result<Self> {
-        let file = std::fs::File::create(path).map_err(|e| named(path, "creating", e))?;
+        let file = crate::files::create(path).map_err(|e| named(path, "creating", e))?;
         let (tx, rx) = bounded::<Msg<T>>(capacity.max(16));
         let handle = std::thread::Builder::new()
             .name("tauguard-recorder".into())

@@ -343,7 +343,7 @@ fn force_clears_a_folder_tauguard_wrote_and_the_new_run_succeeds() {
     assert_code(&r, 0);
     assert!(!rt.join("replay").exists() && !rt.join("hold-histogram.svg").exists());
     assert!(
-        !rt.join("timing.csv").exists(),
+        !rt.join("controller.hlog").exists(),
         "a realtime record beside a lockstep run"
     );
     // Sweep, map and verify's folders too.
@@ -440,7 +440,8 @@ fn a_folder_a_live_run_writes_is_refused_with_force_and_the_run_keeps_it() {
         .spawn()
         .unwrap();
     let start = std::time::Instant::now();
-    while !d.join("processes.json").exists() {
+    // Live: samples recorded.
+    while std::fs::metadata(d.join("samples.csv")).map_or(true, |m| m.len() < 1000) {
         assert!(start.elapsed() < T, "the live run never started");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -465,7 +466,8 @@ fn a_folder_a_live_run_writes_is_refused_with_force_and_the_run_keeps_it() {
     let st = wait_with_watchdog(&mut live, T, "the live run");
     assert_eq!(st.code(), Some(130));
     let s = json(&d.join("summary.json"));
-    assert_eq!(s["summary"]["mode"], "realtime", "{s}");
+    assert_eq!(s["mode"], "realtime");
+    assert!(s["samples"].as_u64().unwrap() > 0, "{}", s["verdict_line"]);
     let scn = std::fs::read_to_string(d.join("scenario.toml")).unwrap();
     assert!(scn.contains("samg1-rt"), "{scn}");
     // Ended: the folder is free again for --force.

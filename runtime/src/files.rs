@@ -96,6 +96,11 @@ fn note_as(path: &Path, suffix: &str) -> io::Result<()> {
     let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
         return Ok(());
     };
+    // Noted when it was first written (or not tauguard's): a file written
+    // again and again adds no line.
+    if fs::symlink_metadata(path).is_ok() {
+        return Ok(());
+    }
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
     let parent = parent.unwrap_or(Path::new("."));
     let (folder, line) = if parent.join(MARKER).is_file() {

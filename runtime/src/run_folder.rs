@@ -77,6 +77,24 @@ pub enum ClaimError {
     },
 }
 
+impl ClaimError {
+    /// The exit code (README's table): a full disk is an i/o error (7),
+    /// anything else bad input (2).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ClaimError::Io { cause, .. }
+                if matches!(
+                    cause.kind(),
+                    io::ErrorKind::StorageFull | io::ErrorKind::QuotaExceeded
+                ) =>
+            {
+                crate::exit::IO
+            }
+            _ => crate::exit::BAD_INPUT,
+        }
+    }
+}
+
 fn io_at(path: &Path) -> impl Fn(io::Error) -> ClaimError + '_ {
     move |cause| ClaimError::Io {
         path: path.to_path_buf(),
@@ -256,10 +274,14 @@ fn take_empty(dir: &Path) -> Result<Claim, ClaimError> {
     {
         Ok(mut f) => {
             use io::Write;
-            f.write_all(format!("{MANIFEST_HEADER}\n").as_bytes())
-                .map_err(io_at(&path))?;
-            f.set_permissions(crate::files::Sharing::current().permissions())
-                .map_err(io_at(&path))?;
+            let written = f
+                .write_all(format!("{MANIFEST_HEADER}\n").as_bytes())
+                .and_then(|()| f.set_permissions(crate::files::Sharing::current().permissions()));
+            if let Err(e) = written {
+                // A full disk: no marker without its header is left.
+                let _ = fs::remove_file(&path);
+                return Err(io_at(&path)(e));
+            }
         }
         // Another command wrote it first: whoever locks it has the folder.
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}

@@ -96,7 +96,7 @@ pub fn load_with(a: &ScenarioArgs) -> Result<Scenario> {
 /// held until this process exits. `flag` names the option in the message.
 pub fn prepare_out(flag: &str, dir: &Path, force: bool) -> Result<()> {
     tauguard::run_folder::claim(dir, force)
-        .map_err(|e| coded(tauguard::exit::BAD_INPUT, format!("{flag} {e}")))?
+        .map_err(|e| coded(e.exit_code(), format!("{flag} {e}")))?
         .hold_until_exit();
     Ok(())
 }
@@ -105,7 +105,7 @@ pub fn prepare_out(flag: &str, dir: &Path, force: bool) -> Result<()> {
 /// process exits: refused when it has no marker or a live command holds it.
 pub fn reopen(flag: &str, dir: &Path) -> Result<()> {
     tauguard::run_folder::reopen(dir)
-        .map_err(|e| coded(tauguard::exit::BAD_INPUT, format!("{flag} {e}")))?
+        .map_err(|e| coded(e.exit_code(), format!("{flag} {e}")))?
         .hold_until_exit();
     Ok(())
 }

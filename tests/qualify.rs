@@ -104,6 +104,47 @@ fn qualify_counts_the_commands_the_run_recorded_against_the_verified_region() {
         "{advice:?}"
     );
     assert!(out.join("qualify.json").exists());
+    // Everything in the folder is tauguard's own: --force may clear it
+    // (a short run; the plan test below measures for longer).
+    let o = run_tauguard(
+        &[
+            "qualify",
+            "lvb-rt",
+            "--seconds",
+            "0.5",
+            "--force",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_code(&o, 0);
+}
+
+/// Why: qualify writes a folder like every other command, so it follows
+/// the one rule: a folder holding a user's file is refused, the file kept.
+#[test]
+fn qualify_refuses_a_folder_holding_a_users_file_and_keeps_it() {
+    let dir = fresh_dir("qualify-user");
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    for force in [false, true] {
+        let mut args = vec!["qualify", "lvb-rt", "--seconds", "0.5", "--out"];
+        args.push(dir.to_str().unwrap());
+        if force {
+            args.push("--force");
+        }
+        let o = run_tauguard(&args, Duration::from_secs(30));
+        assert_code(&o, 2);
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("notes.txt"),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
 }
 
 /// Why: a plan is only useful if the contract it prints is inside the

@@ -35,7 +35,8 @@ fn measure(
     let mut overrides = overrides.to_vec();
     overrides.push(("duration".into(), format!("{seconds:e}")));
     let scn = Scenario::from_arg_with(arg, &overrides)?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // Noted in the qualify folder's manifest, so --force may clear it.
+    tauguard::files::create_dir(dir).with_context(|| format!("creating {}", dir.display()))?;
     let spec = LaunchSpec {
         dir: dir.to_path_buf(),
         mode: Mode::Realtime,

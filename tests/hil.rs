@@ -25,6 +25,7 @@ mod link;
 mod lockstep;
 mod map;
 mod own_law;
+mod plots;
 mod python;
 mod qualify;
 mod realtime;

@@ -1,8 +1,11 @@
 //! The live view of `run` and `soak` on a terminal: a line on stderr,
 //! redrawn four times a second, read from the run folder's CSV files as the
 //! writer threads append to them (no protocol of its own): elapsed time,
-//! samples, holds at or above tau*, late commands, watchdog engagements and
-//! the largest |x| so far.
+//! samples, holds at or above tau*, late commands (deadline actuation:
+//! after their deadline; else delayed: any input delay, the summary's two
+//! words), watchdog engagements and the largest |x| so far, with an alarm
+//! (`!!`, red) once a set the state had entered is left or the watchdog
+//! engaged; the last frame stays, and the run's verdict follows it.
 
 use std::io::{IsTerminal, Read, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -70,6 +73,33 @@ struct Counts {
     watchdog: u64,
     max_abs_x: f64,
     t: f64,
+    /// The highest division a sample was in (4: the final set).
+    best_division: u8,
+    /// A sample's division fell below one entered before (left a set).
+    left_division: Option<u8>,
+}
+
+impl Counts {
+    /// The alarm to raise, if any.
+    fn alarm(&self, eps: f64) -> Option<String> {
+        let mut a = Vec::new();
+        if self.max_abs_x >= eps {
+            a.push(format!(
+                "LEFT THE BARRIER (|x| {:.3e} >= eps {eps})",
+                self.max_abs_x
+            ));
+        }
+        if let Some(d) = self.left_division {
+            a.push(match d {
+                4 => "LEFT Div 4".to_string(),
+                _ => "LEFT Div 3 u Div 4".to_string(),
+            });
+        }
+        if self.watchdog > 0 {
+            a.push(format!("WATCHDOG x{}", self.watchdog));
+        }
+        (!a.is_empty()).then(|| a.join(", "))
+    }
 }
 
 /// The live view while it runs.
@@ -92,7 +122,9 @@ impl Live {
         // A hold counts from tau* up (the theorem needs every hold below it).
         let over = scn.tau_star().map(|ts| (ts / h).ceil() as u64);
         let offset = scn.actuation.offset_steps();
+        let late_word = if offset > 0 { "late" } else { "delayed" };
         let duration = scn.duration;
+        let eps = scn.eps;
         // Off the plant's core, as the launcher's supervisor: a wake-up there
         // is a late step of the spinning plant.
         let core = scn.housekeeping_core();
@@ -117,6 +149,14 @@ impl Live {
                         c.samples += 1;
                         if let Some(t) = col("t_k").and_then(|i| f.get(i)?.parse().ok()) {
                             c.t = t;
+                        }
+                        if let Some(d) = col("division").and_then(|i| f.get(i)?.parse::<u8>().ok()) {
+                            // Div 3 and 4 are the sets (Div 3 u Div 4, Div 4).
+                            let entered = c.best_division;
+                            if entered >= 3 && d < entered && c.left_division.is_none() {
+                                c.left_division = Some(if entered == 4 && d == 3 { 4 } else { 3 });
+                            }
+                            c.best_division = c.best_division.max(d);
                         }
                     });
                     timing.rows(|col, f| {
@@ -144,9 +184,15 @@ impl Live {
                             }
                         }
                     });
+                    // The alarm as text ("!!") and colour: it survives a
+                    // copy of the terminal, a pipe of the last frame.
+                    let alarm = c
+                        .alarm(eps)
+                        .map(|a| format!("  \x1b[1;31m!! {a}\x1b[0m"))
+                        .unwrap_or_default();
                     let _ = write!(
                         err,
-                        "\r\x1b[2K{label}  {:.1} s  t {:.3}/{duration} s  samples {}  holds>=tau* {}  late {}  watchdog {}  max|x| {:.4e}",
+                        "\r\x1b[2K{label}  {:.1} s  t {:.3}/{duration} s  samples {}  holds>=tau* {}  {late_word} {}  watchdog {}  max|x| {:.4e}{alarm}",
                         start.elapsed().as_secs_f64(),
                         c.t,
                         c.samples,
@@ -161,7 +207,8 @@ impl Live {
                     }
                     std::thread::sleep(Duration::from_millis(250));
                 }
-                let _ = write!(err, "\r\x1b[2K");
+                // The last frame stays: the run's verdict follows it.
+                let _ = writeln!(err);
                 let _ = err.flush();
             })
             .ok()?;
@@ -186,5 +233,23 @@ impl Drop for Live {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_alarm_names_the_set_left_and_the_watchdog() {
+        let mut c = Counts::default();
+        assert_eq!(c.alarm(0.01), None);
+        c.max_abs_x = 0.02;
+        c.left_division = Some(4);
+        c.watchdog = 2;
+        let a = c.alarm(0.01).unwrap();
+        assert!(a.contains("LEFT THE BARRIER"), "{a}");
+        assert!(a.contains("LEFT Div 4"), "{a}");
+        assert!(a.contains("WATCHDOG x2"), "{a}");
     }
 }

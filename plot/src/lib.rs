@@ -499,7 +499,44 @@ pub fn state(
     })
 }
 
-/// `u.svg`: the held command with `+-c1`.
+/// The input the plant applied, as `(from, to, u)` seconds: each sample's
+/// `u_k` over its hold, split where the watchdog's safe command was in
+/// force (`safe`, sorted intervals).
+pub fn applied_input(
+    samples: &[SampleRecord],
+    safe: &[(f64, f64)],
+    safe_u: f64,
+    h: f64,
+) -> Vec<(f64, f64, f64)> {
+    let mut out = Vec::with_capacity(samples.len() + 2 * safe.len());
+    let mut w = 0;
+    for s in samples {
+        let (mut a, b) = (s.t, s.t + s.steps as f64 * h);
+        while a < b {
+            // The safe intervals that end after a.
+            while w < safe.len() && safe[w].1 <= a {
+                w += 1;
+            }
+            match safe.get(w) {
+                Some(&(sa, sb)) if sa < b => {
+                    if sa > a {
+                        out.push((a, sa, s.u));
+                    }
+                    let e = sb.min(b);
+                    out.push((sa.max(a), e, safe_u));
+                    a = e;
+                }
+                _ => {
+                    out.push((a, b, s.u));
+                    a = b;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// `u.svg`: the input the plant applied, with `+-c1`.
 pub fn command(
     path: &Path,
     scn: &Scenario,
@@ -571,27 +608,31 @@ pub fn command(
                 filled: false,
             });
         }
-        // Staircase of the held signal, thinned to ~4000 stairs so the SVG stays small.
-        let stride = (samples.len() / 4000).max(1);
-        let mut pts = Vec::with_capacity(2 * samples.len() / stride + 2);
+        // The input the plant applied: u_k over its hold, the watchdog's
+        // safe command where it was in force; thinned to ~4000 stairs so
+        // the SVG stays small.
+        let applied = applied_input(samples, &ctx.safe, scn.safe_command, scn.plant.h);
+        let stride = (applied.len() / 4000).max(1);
+        let mut pts = Vec::with_capacity(2 * applied.len() / stride + 2);
         let mut clipped = Vec::new();
-        for s in samples.iter().step_by(stride) {
-            let u = if s.u.is_finite() {
-                s.u.clamp(-lim, lim)
+        for (i, &(t0, _, uv)) in applied.iter().enumerate().step_by(stride) {
+            let t1 = applied[(i + stride - 1).min(applied.len() - 1)].1;
+            let u = if uv.is_finite() {
+                uv.clamp(-lim, lim)
             } else {
                 lim
             };
-            if u != s.u {
-                clipped.push((s.t, if s.u > 0.0 || s.u.is_nan() { yhi } else { ylo }));
+            if u != uv {
+                clipped.push((t0, if uv > 0.0 || uv.is_nan() { yhi } else { ylo }));
             }
-            pts.push((s.t, u));
-            pts.push((s.t + (stride as f64) * s.steps as f64 * scn.plant.h, u));
+            pts.push((t0, u));
+            pts.push((t1, u));
         }
         chart
             .draw_series(LineSeries::new(pts, BLUE.stroke_width(1)))
             .map_err(err(path))?;
         entries.push(Entry {
-            label: "u_k held".into(),
+            label: "u applied (u_k held; safe u under the watchdog)".into(),
             color: BLUE,
             filled: false,
         });
@@ -669,13 +710,28 @@ pub fn histogram(
             (lo.max(0.0), hi, step)
         }
         _ => {
-            // Frame the body (up to p99.9, or 2.5x the markers): the tail
-            // beyond is counted in the legend ("above the axis").
+            // Frame the body (up to p99.9) and the markers: the tail beyond
+            // is counted in the legend ("above the axis"). Markers closer
+            // than 2% of the frame (tau = 0.997 tau*) would draw as one
+            // line: the frame then narrows around them, as the zoom.
             let mut lo = p.min as f64;
             let mut hi = (p.p999 as f64).max(p.p50 as f64 * 1.2);
             for m in markers {
                 lo = lo.min(m.ns);
-                hi = hi.max(2.5 * m.ns);
+                hi = hi.max(1.1 * m.ns);
+            }
+            let ns: Vec<f64> = markers.iter().map(|m| m.ns).collect();
+            let closest = ns
+                .iter()
+                .enumerate()
+                .flat_map(|(i, a)| ns[i + 1..].iter().map(move |b| (a - b).abs()))
+                .fold(f64::INFINITY, f64::min);
+            if closest.is_finite() && closest > 0.0 && closest < 0.02 * (hi - lo) {
+                let mid = ns.iter().sum::<f64>() / ns.len() as f64;
+                let half = (ns.iter().map(|v| (v - mid).abs()).fold(0.0, f64::max) * 4.0)
+                    .max(closest * 10.0);
+                lo = (mid - half).max(0.0);
+                hi = mid + half;
             }
             let span = (hi - lo).max(1000.0);
             (
@@ -920,5 +976,92 @@ mod tests {
         assert!(axis("x", -1e308, 1e308).is_err());
         let (a, b) = axis("x", 1.0, 1.0).unwrap();
         assert!(a < 1.0 && b > 1.0);
+    }
+
+    fn sample(k: u64, t: f64, u: f64, steps: u64) -> SampleRecord {
+        SampleRecord {
+            k,
+            t,
+            x: 0.0,
+            u,
+            steps,
+        }
+    }
+
+    #[test]
+    fn the_applied_input_is_the_safe_command_where_the_watchdog_held_it() {
+        // Three holds of 10 steps of 1 s; the watchdog held u = 0 from
+        // 15 s to 22 s.
+        let s = [
+            sample(0, 0.0, 1.0, 10),
+            sample(1, 10.0, 2.0, 10),
+            sample(2, 20.0, 3.0, 10),
+        ];
+        let a = applied_input(&s, &[(15.0, 22.0)], 0.0, 1.0);
+        assert_eq!(
+            a,
+            vec![
+                (0.0, 10.0, 1.0),
+                (10.0, 15.0, 2.0),
+                (15.0, 20.0, 0.0),
+                (20.0, 22.0, 0.0),
+                (22.0, 30.0, 3.0)
+            ]
+        );
+        assert_eq!(applied_input(&s, &[], 0.0, 1.0).len(), 3);
+    }
+
+    /// The x positions of the vertical polylines of `color` in an SVG.
+    fn vertical_lines(svg: &str, color: &str) -> Vec<f64> {
+        svg.lines()
+            .filter(|l| l.contains("<polyline") && l.contains(color))
+            .filter_map(|l| {
+                let pts = l.split("points=\"").nth(1)?.split('"').next()?;
+                let xy: Vec<(f64, f64)> = pts
+                    .split_whitespace()
+                    .filter_map(|p| {
+                        let (x, y) = p.split_once(',')?;
+                        Some((x.parse().ok()?, y.parse().ok()?))
+                    })
+                    .collect();
+                (xy.len() == 2 && xy[0].0 == xy[1].0).then(|| xy[0].0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn tau_and_tau_star_a_third_of_a_percent_apart_are_drawn_apart() {
+        // samg1: every hold 138 us, tau = 138.0 us, tau* = 138.41 us.
+        let mut h = tauguard::histo::NsHistogram::new();
+        for _ in 0..1000 {
+            h.record(138_000);
+        }
+        let dir = std::env::temp_dir().join(format!("tg-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("hold.svg");
+        let markers = [
+            Marker {
+                label: "tau".into(),
+                ns: 138_000.0,
+                color: RGBColor(0, 150, 0),
+            },
+            Marker {
+                label: "tau*".into(),
+                ns: 138_410.0,
+                color: RGBColor(200, 0, 0),
+            },
+        ];
+        histogram(&path, "hold", &h, &markers, None).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let a = vertical_lines(&svg, "#009600");
+        let b = vertical_lines(&svg, "#C80000");
+        assert_eq!((a.len(), b.len()), (1, 1), "{svg}");
+        assert!(
+            (a[0] - b[0]).abs() >= 20.0,
+            "tau at x = {}, tau* at x = {}",
+            a[0],
+            b[0]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

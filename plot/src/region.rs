@@ -28,26 +28,39 @@ pub struct Boundary<'a> {
     pub color: RGBColor,
 }
 
-/// Draw the verified region to `path` (SVG). `marks` are `(label, T, D)`.
+/// A timing asked about: a point, or a contract box (seconds).
+pub struct Mark<'a> {
+    /// Its legend.
+    pub label: &'a str,
+    /// `[T_min, T_max]`.
+    pub period: [f64; 2],
+    /// `[D_min, D_max]`.
+    pub delay: [f64; 2],
+}
+
+/// Draw the verified region to `path` (SVG): each set's boundary where the
+/// analysis found one, the `D = T` edge (the largest delay it supports:
+/// commands would queue beyond it, so reaching it is no boundary of the
+/// sets), the theorem, and each mark (a point as a cross, a box as a box).
 pub fn region(
     path: &Path,
     title: &str,
     tau_star: f64,
     boundaries: &[Boundary<'_>],
-    marks: &[(&str, f64, f64)],
+    marks: &[Mark<'_>],
 ) -> Result<()> {
     let us = 1e6;
     let t_max = boundaries
         .iter()
         .flat_map(|b| b.points.iter().map(|p| p.0))
-        .chain(marks.iter().map(|m| m.1))
+        .chain(marks.iter().map(|m| m.period[1]))
         .fold(tau_star, f64::max)
         * us
         * 1.05;
     let d_max = boundaries
         .iter()
         .flat_map(|b| b.points.iter().map(|p| p.1.min(p.0)))
-        .chain(marks.iter().map(|m| m.2))
+        .chain(marks.iter().map(|m| m.delay[1]))
         .fold(tau_star, f64::max)
         * us
         * 1.05;
@@ -83,11 +96,42 @@ pub fn region(
         chart
             .draw_series(std::iter::once(Polygon::new(area, b.color.mix(0.15))))
             .map_err(err)?;
-        chart
-            .draw_series(LineSeries::new(verified, b.color.stroke_width(2)))
-            .map_err(err)?;
+        // The boundary only where it lies below D = T: on that edge the
+        // set was verified up to the largest delay the analysis supports.
+        let mut run: Vec<(f64, f64)> = Vec::new();
+        for (&(t, lo, _), &pt) in b.points.iter().zip(&verified) {
+            if lo < t {
+                run.push(pt);
+            } else if !run.is_empty() {
+                chart
+                    .draw_series(LineSeries::new(
+                        std::mem::take(&mut run),
+                        b.color.stroke_width(2),
+                    ))
+                    .map_err(err)?;
+            }
+        }
+        if !run.is_empty() {
+            chart
+                .draw_series(LineSeries::new(run, b.color.stroke_width(2)))
+                .map_err(err)?;
+        }
         legend.push((format!("{}: verified below", b.name), b.color, false));
     }
+    let edge = t_max.min(d_max);
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, 0.0), (edge, edge)],
+            2,
+            3,
+            RGBColor(90, 90, 90).stroke_width(2),
+        ))
+        .map_err(err)?;
+    legend.push((
+        "D = T: the largest delay analysed (not a boundary)".into(),
+        RGBColor(90, 90, 90),
+        false,
+    ));
     // The theorem: zero delay, T < tau*.
     chart
         .draw_series(std::iter::once(PathElement::new(
@@ -113,15 +157,32 @@ pub fn region(
         RGBColor(120, 120, 120),
         false,
     ));
-    for (label, t, d) in marks {
-        chart
-            .draw_series(std::iter::once(Cross::new(
-                (t * us, d * us),
-                7,
-                RED.stroke_width(2),
-            )))
-            .map_err(err)?;
-        legend.push((label.to_string(), RED, true));
+    for m in marks {
+        let ([t0, t1], [d0, d1]) = (m.period, m.delay);
+        if t0 == t1 && d0 == d1 {
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (t1 * us, d1 * us),
+                    7,
+                    RED.stroke_width(2),
+                )))
+                .map_err(err)?;
+        } else {
+            // A box (or a segment, when one side is a single value).
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![
+                        (t0 * us, d0 * us),
+                        (t1 * us, d0 * us),
+                        (t1 * us, d1 * us),
+                        (t0 * us, d1 * us),
+                        (t0 * us, d0 * us),
+                    ],
+                    RED.stroke_width(2),
+                )))
+                .map_err(err)?;
+        }
+        legend.push((m.label.to_string(), RED, true));
     }
     for (i, (text, color, cross)) in legend.iter().enumerate() {
         let y = 40 + 24 * i as i32;

@@ -49,18 +49,26 @@ pub fn run(a: MapArgs) -> Result<u8> {
         "map of {}: {} x {} = {total} cells of {} s simulated, on {threads} thread(s)",
         scn.name, a.x.n, a.y.n, scn.duration
     );
-    // Progress on one line, about every 2 %.
-    let step = (total / 50).max(1);
+    // Progress: on a terminal one line redrawn about every 2 %; else (a
+    // pipe, a log file) a line of its own every 10 %.
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let step = (total / if tty { 50 } else { 10 }).max(1);
     let progress = |done: usize, total: usize| {
         if done.is_multiple_of(step) || done == total {
-            eprint!("\rcells {done}/{total}");
+            if tty {
+                eprint!("\rcells {done}/{total}");
+            } else {
+                eprintln!("cells {done}/{total}");
+            }
             let _ = std::io::stderr().flush();
         }
     };
     let start = Instant::now();
     let cells: Vec<Cell> = run_map(&scn, &a.x, &a.y, threads, &progress).map_err(|e| anyhow!(e))?;
     let all_rate = total as f64 / start.elapsed().as_secs_f64();
-    eprintln!();
+    if tty {
+        eprintln!();
+    }
     // The scaling: a few of the same cells again on one thread.
     let sample = total.min(2 * threads).max(1);
     let one_rate = one_core_rate(&scn, &a.x, &a.y, sample)?;

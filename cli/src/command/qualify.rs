@@ -381,11 +381,11 @@ pub fn run(a: QualifyArgs) -> Result<u8> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     }
-    std::fs::write(
-        dir.join("qualify.json"),
-        serde_json::to_string_pretty(&doc)?,
-    )
-    .with_context(|| format!("writing {}", dir.join("qualify.json").display()))?;
+    // Through the records' writer: noted in the folder's manifest (so
+    // --force may clear it), 0600, a full disk named (exit 7).
+    let path = dir.join("qualify.json");
+    tauguard::files::write_atomic(&path, serde_json::to_string_pretty(&doc)?.as_bytes())
+        .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     Ok(tauguard::exit::OK)
 }
 

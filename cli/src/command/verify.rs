@@ -6,7 +6,7 @@
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use tauguard::Scenario;
-use tauguard_plot::region::{region, Boundary};
+use tauguard_plot::region::{region, Boundary, Mark};
 use tauguard_plot::RGBColor;
 use tauguard_verify::{
     delay_limits, period_limits, tau_star_check, verify_box, Initial, Limit, Problem, Resolution,
@@ -145,7 +145,11 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
             &format!("{}: verified region for every admissible plant", scn.name),
             ts,
             &bounds,
-            &[(&label, asked.period_max, asked.delay_max)],
+            &[Mark {
+                label: &label,
+                period: [asked.period_min, asked.period_max],
+                delay: [asked.delay_min, asked.delay_max],
+            }],
         )?;
     }
     if a.json {

@@ -630,7 +630,16 @@ fn a_bridge_that_dies_is_reported_and_both_processes_end_with_their_records() {
     assert_eq!(codes.controller, Some(3), "{codes:?}\n{}", run.logs());
     let p = json(&run.dir.join("p/plant.json"));
     assert_eq!(p["ending"]["ended"], "failed", "{}", p["ending"]);
-    assert!(p["samples"].as_u64().unwrap_or(0) > 50, "{}", p["samples"]);
+    // Complete records: every sample the report counts is a row of
+    // samples.csv (how many there are in 600 ms is the machine's speed:
+    // 24 at load 8, where this once asked for more than 50).
+    let samples = p["samples"].as_u64().unwrap_or(0);
+    assert!(samples > 0, "{}", p["samples"]);
+    let rows = std::fs::read_to_string(run.dir.join("p/samples.csv"))
+        .expect("samples.csv")
+        .lines()
+        .count() as u64;
+    assert_eq!(rows, samples + 1, "samples.csv rows (with its header)");
     let log = std::fs::read_to_string(run.dir.join("plant.log")).unwrap_or_default();
     assert!(
         log.contains("died"),

@@ -252,8 +252,16 @@ fn deadline_actuation_in_realtime_is_exact_for_every_command_on_time() {
     }
     // On time: effect exactly D after the sample. Late: applied on arrival,
     // and counted.
-    let late = rows.iter().filter(|r| r.delay_steps() > 40).count() as u64;
     assert!(rows.iter().all(|r| r.delay_steps() >= 40));
+    // A late command is counted when it arrives, whether it then drives a
+    // step or a newer one arriving with it supersedes it (its row then
+    // has the step it was seen at): the count is over both (612 against
+    // 611 applied ones, once, at load 8).
+    let late = read_timing(&run.join("timing.csv"))
+        .unwrap()
+        .iter()
+        .filter(|r| r.status != Status::Watchdog && r.delay_steps() > 40)
+        .count() as u64;
     assert_eq!(s.commands.late_commands, late);
     // Two consecutive on-time commands are one period apart exactly.
     let mut pairs = 0;

@@ -390,10 +390,12 @@ fn realtime_with_the_state_on_a_blackboard_accounts_for_every_sample_and_command
         .iter()
         .map(|r| c.get(r, "k"))
         .collect();
-    assert!(
-        sent.len() as u64 > k_end / 2,
-        "{} of {k_end} sent",
-        sent.len()
+    // How many ticks found a new state is the machine's speed (1259 of
+    // 3624 at load 8); that every tick is a row, sent or missed, is not.
+    assert!(!sent.is_empty());
+    assert_eq!(
+        sent.len() + c.rows_where("status", "missed").len(),
+        k_end as usize
     );
     // The plant saw only commands the controller sent, all but the last few.
     let t = Csv::read(&run.join("timing.csv"));

@@ -276,6 +276,15 @@ fn a_second_of_realtime_is_fully_accounted_for() {
         "x.svg",
         "u.svg",
     ];
+    // Drawn once first, so that tauguard knows them for its own (it never
+    // draws over a file it did not write, tests/run_folder.rs).
+    assert_code(
+        &run_tauguard(
+            &["report", run.to_str().unwrap(), "--plot"],
+            std::time::Duration::from_secs(60),
+        ),
+        0,
+    );
     for p in plots {
         std::fs::remove_file(run.join(p)).ok();
     }

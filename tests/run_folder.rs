@@ -346,6 +346,25 @@ fn force_clears_a_folder_tauguard_wrote_and_the_new_run_succeeds() {
         !rt.join("controller.hlog").exists(),
         "a realtime record beside a lockstep run"
     );
+    // The folder of a plant and a controller started by hand.
+    rerun_on_run_id(&dir, tauguard::transport::RunId::fresh("byhand").as_str());
+    let by_hand = dir.join("rerun");
+    assert!(by_hand.join("plant.json").exists() && by_hand.join("controller.csv").exists());
+    let r = run_tauguard(
+        &[
+            "sim",
+            "samg1",
+            "--duration",
+            "0.02",
+            "--out",
+            by_hand.to_str().unwrap(),
+            "--force",
+            "--no-plot",
+        ],
+        T,
+    );
+    assert_code(&r, 0);
+    assert!(!by_hand.join("controller.csv").exists());
     // Sweep, map and verify's folders too.
     for args in [
         vec![

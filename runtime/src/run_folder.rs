@@ -162,6 +162,30 @@ pub fn claim(dir: &Path, force: bool) -> Result<Claim, ClaimError> {
     clear(dir, lock)
 }
 
+/// The folder of a process started by hand (`tauguard plant --out DIR`):
+/// created with its marker when missing or empty, so that its entries are
+/// noted; not locked (the plant and the controller share it). A folder
+/// that holds entries is left as it is.
+pub fn mark_new(dir: &Path) -> io::Result<()> {
+    crate::files::create_dir(dir)?;
+    if entries(dir)?.is_empty() && fs::symlink_metadata(dir.join(MARKER)).is_err() {
+        match fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(dir.join(MARKER))
+        {
+            Ok(mut f) => {
+                io::Write::write_all(&mut f, format!("{MANIFEST_HEADER}\n").as_bytes())?;
+                f.set_permissions(crate::files::Sharing::current().permissions())?;
+            }
+            // The other process wrote it first.
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 /// Claim a folder tauguard wrote to add files to it (`report --plot`): it
 /// must have its marker and not be in use; what it holds stays.
 pub fn reopen(dir: &Path) -> Result<Claim, ClaimError> {

@@ -51,7 +51,7 @@ fn preamble(args: &ProcessArgs) -> Result<(RunId, StopFlag, usize), Failure> {
     let run = RunId::new(&args.run_id)?;
     // Who may read its records (files.rs), refused when unreadable.
     crate::files::Sharing::from_env().map_err(|e| Failure::new(exit::BAD_INPUT, e))?;
-    crate::files::create_dir(&args.out).map_err(io)?;
+    crate::run_folder::mark_new(&args.out).map_err(io)?;
     let stop = StopFlag::install().map_err(io)?;
     // After the handler: the launcher's death then stops this run in order.
     crate::launch::die_with_launcher();

@@ -18,10 +18,11 @@ fn lockstep_samg1_across_hosts_is_bit_identical_to_sim() {
     let _lock = process_lock();
     let t0 = Instant::now();
     let tmp = fresh_dir("lockstep-scn");
-    // 0.1 s of samg1 (725 samples): each sample is a round trip through
-    // both bridges, a millisecond or more on this shared 2-core VM (0.3 s
-    // took 32 s of CI here).
-    let scn = scenario_variant(&tmp, "samg1", &[("duration = 5.0", "duration = 0.1")]);
+    // 0.03 s of samg1 (218 samples): each sample is a round trip through
+    // both bridges, tens of ms on this shared 2-core VM (0.1 s, 725
+    // samples, held the test lock for 45 s at load 8); a few hundred
+    // samples prove the bytes as well as thousands.
+    let scn = scenario_variant(&tmp, "samg1", &[("duration = 5.0", "duration = 0.03")]);
     let spec = RunSpec {
         mode: "lockstep",
         scenario: scn.clone(),

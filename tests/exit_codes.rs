@@ -138,7 +138,7 @@ fn a_hung_peer_is_exit_4_after_peer_timeout() {
         plant["ending"]["failure"]
             .as_str()
             .unwrap()
-            .contains("peer alive but silent"),
+            .contains("the controller stopped answering at sample"),
         "{}",
         plant["ending"]["failure"]
     );

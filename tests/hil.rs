@@ -12,6 +12,7 @@ mod conformance;
 mod deadline;
 mod delay;
 mod driver;
+mod ending;
 mod exit_codes;
 mod external;
 mod fake;

@@ -33,6 +33,18 @@ pub fn after_stop_exit_within(stop: &StopFlag, dir: &Path, grace: Duration) {
         });
 }
 
+/// The command's exit code when a stop was requested while it worked
+/// after its loop (130), said on stderr: a stop that came when the work was
+/// nearly done, before the guard's grace ran out, is still a stop.
+pub fn interrupted(stop: &StopFlag) -> Option<u8> {
+    stop.requested().then(|| {
+        eprintln!(
+            "tauguard: stopped by a signal after the run ended (its records are whole; what came after may be missing)"
+        );
+        tauguard::exit::INTERRUPTED
+    })
+}
+
 /// Remove the `*.tmp` files a write in progress left in `dir`.
 pub fn remove_partials(dir: &Path) {
     if let Ok(rd) = std::fs::read_dir(dir) {

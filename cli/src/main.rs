@@ -17,6 +17,8 @@ use tauguard::exit;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
+    let (version, commit) = command::tool();
+    tauguard::report::Provenance::set_tool(version, commit);
     let result = match cli.command {
         cli::Command::Sim(a) => command::sim::run(a),
         cli::Command::Check(a) => command::check::run(a),

@@ -53,6 +53,16 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Resul
             Err(WaitError::Stopped) => {
                 break End::interrupted(&sh.stop, false, expect.checked_sub(1), 0)
             }
+            Err(WaitError::Timeout(t)) if expect > 0 => {
+                break End::Failed(Failure::new(
+                    exit::PEER_TIMEOUT,
+                    format!(
+                        "the plant stopped answering after sample {}: no state for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
+                        expect - 1,
+                        t.as_secs_f64()
+                    ),
+                ))
+            }
             Err(e) => break End::Failed(e.into()),
         };
         if st.flags & msg::STATE_FINAL != 0 {

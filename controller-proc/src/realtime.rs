@@ -22,7 +22,7 @@ use tauguard::shell::{self, io, ProcessArgs, Shell};
 use tauguard::timing::rt::Certificate;
 use tauguard::timing::wait::{self, WaitKind, WaitStrategy};
 use tauguard::timing::{mono_ns, PinOutcome};
-use tauguard::transport::{msg, ControlCommand, ControllerLink, PlantState, WaitError};
+use tauguard::transport::{msg, ControlCommand, ControllerLink, PlantState};
 
 use crate::{Control, TransportFaults};
 use tauguard::control::Controller;
@@ -37,6 +37,14 @@ const PEER_CHECK_NS: u64 = 20_000_000;
 const REHEARSAL_NS: u64 = 2_000_000;
 /// A warm-up command every this often while rehearsing.
 const REHEARSAL_SEND_NS: u64 = 100_000;
+/// A gap between two wake-ups longer than a period and this is the
+/// controller's own stall (descheduled, the VM paused): a time it could not
+/// watch the plant, which does not count as the plant's silence.
+const OWN_STALL_NS: u64 = 10_000_000;
+/// After its last tick, while it waits for a plant behind real time: a
+/// heartbeat ([`msg::CMD_ALIVE`]) every this often, and a look at the
+/// plant's state every millisecond.
+const HEARTBEAT_NS: u64 = 100_000_000;
 
 /// Run the realtime controller with the scenario's law.
 pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
@@ -96,6 +104,14 @@ fn warm_up() -> ControlCommand {
     }
 }
 
+/// The heartbeat after the last tick (see [`msg::CMD_ALIVE`]).
+fn heartbeat() -> ControlCommand {
+    ControlCommand {
+        flags: msg::CMD_WARMUP | msg::CMD_ALIVE,
+        ..warm_up()
+    }
+}
+
 /// What a latched tick found: the sample to answer, the plant's end of
 /// run, or nothing this period.
 enum Latched {
@@ -134,6 +150,11 @@ struct Ticker<'a, C: Controller> {
     stale_skipped: u64,
     samples_missed: u64,
     next_peer_check: u64,
+    /// Progress of the plant: when its state last moved (this side's
+    /// clock), and how long this side itself stalled since (not watching).
+    last_progress_ns: u64,
+    own_stall_ns: u64,
+    prev_wake: u64,
     completed: bool,
     end: End,
 }
@@ -182,6 +203,9 @@ impl<'a, C: Controller> Ticker<'a, C> {
             stale_skipped: 0,
             samples_missed: 0,
             next_peer_check: 0,
+            last_progress_ns: t0,
+            own_stall_ns: 0,
+            prev_wake: 0,
             completed: false,
             end: End::Completed,
         })
@@ -240,6 +264,7 @@ impl<'a, C: Controller> Ticker<'a, C> {
         // An injected stretch delays this one wake-up.
         let stretch = self.faults.plan().at(self.k).stretch_steps * self.h_ns;
         let wake = self.strategy.wait_until(deadline + stretch);
+        self.note_own_stall(wake);
         let mut fresh = false;
         // The sample index this tick answers: the tick's own, or with
         // deadline actuation the plant's latched sample.
@@ -276,6 +301,7 @@ impl<'a, C: Controller> Ticker<'a, C> {
             self.stale_ticks += 1;
         } else {
             self.stale_ticks = 0;
+            self.progressed(wake);
         }
         self.last_step = self.latest.step;
         if self.stale_ticks >= STALE_TICKS {
@@ -348,8 +374,35 @@ impl<'a, C: Controller> Ticker<'a, C> {
         self.peer_alive(wake)
     }
 
+    /// A wake-up at `wake`: a gap since the one before that is longer
+    /// than a period by [`OWN_STALL_NS`] was this side's own stall.
+    #[inline]
+    fn note_own_stall(&mut self, wake: u64) {
+        let gap = wake.saturating_sub(self.prev_wake);
+        if self.prev_wake != 0 && gap > self.tau_ns + OWN_STALL_NS {
+            self.own_stall_ns += gap - self.tau_ns;
+        }
+        self.prev_wake = wake;
+    }
+
+    /// The plant's state moved: it is progressing, however slowly.
+    #[inline]
+    fn progressed(&mut self, now: u64) {
+        self.last_progress_ns = now;
+        self.own_stall_ns = 0;
+    }
+
+    /// How long the plant's state has not moved while this side watched.
+    fn silent_for(&self, now: u64) -> u64 {
+        now.saturating_sub(self.last_progress_ns)
+            .saturating_sub(self.own_stall_ns)
+    }
+
     /// Look at the plant's liveness (at most every [`PEER_CHECK_NS`]) and
-    /// how long its state has not moved: a dead or silent plant ends the run.
+    /// how long its state has not moved: a dead plant, or one whose state
+    /// stood still past the peer timeout while this side watched, ends the
+    /// run. A plant behind real time (starved) is not silent: its state
+    /// moves, however slowly, and is waited for.
     fn peer_alive(&mut self, wake: u64) -> ControlFlow<()> {
         if wake >= self.next_peer_check {
             self.next_peer_check = wake + PEER_CHECK_NS;
@@ -357,10 +410,9 @@ impl<'a, C: Controller> Ticker<'a, C> {
                 return self.stop_with(End::Failed(e.into()));
             }
         }
-        let state_time = self.t0 + self.latest.step * self.h_ns;
-        if wake.saturating_sub(state_time) > self.silence_ns {
-            let e = WaitError::Timeout(Duration::from_nanos(self.silence_ns));
-            return self.stop_with(End::Failed(e.into()));
+        if self.silent_for(wake) > self.silence_ns {
+            let f = plant_stopped(self.latest.step, self.silence_ns);
+            return self.stop_with(End::Failed(f));
         }
         ControlFlow::Continue(())
     }
@@ -443,6 +495,74 @@ impl<'a, C: Controller> Ticker<'a, C> {
         }
     }
 
+    /// After the last tick: wait for the plant's end of run (it
+    /// integrates up to the duration, later than the wall clock's end when
+    /// it is behind real time), as long as its state moves and its process
+    /// lives, saying this side is alive meanwhile ([`msg::CMD_ALIVE`], so
+    /// the plant holds its safe command without taking this side for hung).
+    fn await_the_plant_end(&mut self) {
+        let mut next_beat = 0;
+        let mut next_check = 0;
+        let mut prev = mono_ns();
+        // From here the plant's progress is measured from now.
+        self.progressed(prev);
+        loop {
+            let now = mono_ns();
+            // A gap far longer than the 1 ms sleep: this side stalled.
+            if now.saturating_sub(prev) > OWN_STALL_NS {
+                self.own_stall_ns += now - prev;
+            }
+            prev = now;
+            loop {
+                match self.sh.link.try_recv() {
+                    Ok(Some(s)) if s.flags & msg::STATE_WARMUP != 0 => {}
+                    Ok(Some(s)) if s.flags & msg::STATE_FINAL != 0 => {
+                        if s.flags & msg::STATE_STOP != 0 {
+                            self.end = End::interrupted(&self.sh.stop, true, self.last_answered, 0);
+                        } else {
+                            self.completed = true;
+                        }
+                        return;
+                    }
+                    Ok(Some(s)) => {
+                        if s.step != self.latest.step {
+                            self.progressed(now);
+                        }
+                        self.latest = s;
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        self.end = End::Failed(e.into());
+                        return;
+                    }
+                }
+            }
+            if self.sh.stop.requested() {
+                self.end = End::interrupted(&self.sh.stop, false, self.last_answered, 0);
+                return;
+            }
+            if now >= next_check {
+                next_check = now + PEER_CHECK_NS;
+                if let Err(e) = self.sh.link.check_peer() {
+                    self.end = End::Failed(e.into());
+                    return;
+                }
+            }
+            if self.silent_for(now) > self.silence_ns {
+                self.end = End::Failed(plant_stopped(self.latest.step, self.silence_ns));
+                return;
+            }
+            if now >= next_beat {
+                next_beat = now + HEARTBEAT_NS;
+                if let Err(e) = self.sh.link.send(heartbeat()) {
+                    self.end = End::Failed(e.into());
+                    return;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// Wait for the plant's end of run, say ours, write the records.
     fn finish(
         mut self,
@@ -452,12 +572,7 @@ impl<'a, C: Controller> Ticker<'a, C> {
     ) -> Result<(), Failure> {
         let args = self.args;
         if self.end.is_completed() && !self.completed {
-            // Wait for the plant's end of run (it integrates up to the duration).
-            let r = self.sh.link.recv_until(
-                Duration::from_secs_f64(args.peer_timeout.max(0.5) + 1.0),
-                |s| s.flags & msg::STATE_FINAL != 0,
-            );
-            self.completed = r.is_ok();
+            self.await_the_plant_end();
         }
         self.sh.say_final(&self.end, self.k);
         let recorder = self.rec.finish().map_err(io)?;
@@ -502,4 +617,16 @@ impl<'a, C: Controller> Ticker<'a, C> {
             other => other.into_result(),
         }
     }
+}
+
+/// The plant's state stood still at `step` for `silence_ns` while its
+/// process lived: what the run ends with (exit 4), said as what happened.
+fn plant_stopped(step: u64, silence_ns: u64) -> Failure {
+    Failure::new(
+        tauguard::exit::PEER_TIMEOUT,
+        format!(
+            "the plant stopped advancing at step {step}: no new state for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
+            silence_ns as f64 * 1e-9
+        ),
+    )
 }

@@ -138,20 +138,27 @@ impl LaunchOutcome {
         self.plant.ok() && self.controller.ok()
     }
 
-    /// The launcher's exit code: 0, 130 when interrupted, else the first
+    /// The launcher's exit code: 130 when interrupted, 0, else the first
     /// failure's own code: the exit code of the process that failed first
-    /// when it is one of tauguard's, else 3 (it died: killed by a signal, a
-    /// driver's exit 1, a panic's 101).
+    /// when it is one of tauguard's, 4 when it is one the launcher killed
+    /// because it was still running past the bound after its peer ended
+    /// (silent), else 3 (it died: killed by a signal, a driver's exit 1, a
+    /// panic's 101).
     pub fn exit_code(&self) -> u8 {
-        if self.ok() {
-            exit::OK
-        } else if self.interrupted {
+        // Interrupted first: a signal to the launcher as its processes
+        // ended cleanly is still a stop (README: 130 in any phase).
+        if self.interrupted {
             exit::INTERRUPTED
+        } else if self.ok() {
+            exit::OK
         } else {
             let first = match self.first_failure {
                 Some(Role::Controller) => [&self.controller, &self.plant],
                 _ => [&self.plant, &self.controller],
             };
+            if first[0].killed_by_launcher {
+                return exit::PEER_TIMEOUT;
+            }
             first
                 .iter()
                 .find_map(|p| p.code.filter(|c| *c != 0))
@@ -160,7 +167,15 @@ impl LaunchOutcome {
     }
 }
 
-fn describe(role: Role, status: &ExitStatus, killed: bool) -> String {
+/// A side the launcher killed: how its peer had ended, and the bound it
+/// was given to follow.
+#[derive(Debug, Clone, Copy)]
+struct Killed {
+    peer_code: Option<i32>,
+    bound: Duration,
+}
+
+fn describe(role: Role, status: &ExitStatus, killed: Option<Killed>) -> String {
     use std::os::unix::process::ExitStatusExt;
     let who = role.name();
     if let Some(c) = status.code() {
@@ -175,8 +190,21 @@ fn describe(role: Role, status: &ExitStatus, killed: bool) -> String {
         let name = nix::sys::signal::Signal::try_from(s)
             .map(|s| s.as_str())
             .unwrap_or("?");
-        if killed {
-            format!("{who} killed by the launcher ({name}) after its peer failed")
+        if let Some(k) = killed {
+            let after = match k.peer_code {
+                Some(0) => "its peer ended the run cleanly".to_string(),
+                Some(c) if c == i32::from(exit::INTERRUPTED) => {
+                    "its peer was interrupted".to_string()
+                }
+                Some(c) => format!("its peer failed (exit {c})"),
+                None => "its peer died".to_string(),
+            };
+            format!(
+                "{who} killed by the launcher ({name}): still running after {after}, with nothing written for {:.1} s or past {:.0} s in all (hung or stopped: exit {})",
+                k.bound.as_secs_f64(),
+                survivor_cap(k.bound).as_secs_f64(),
+                exit::PEER_TIMEOUT
+            )
         } else {
             format!("{who} was killed by signal {s} ({name})")
         }
@@ -205,7 +233,12 @@ fn spawn(
     // log and keeps the tail, which survives a log that cannot be written.
     let (rx, tx) = io::pipe()?;
     let tx2 = tx.try_clone()?;
-    let child = Command::new(&cmd.program)
+    let mut command = Command::new(&cmd.program);
+    // Its own process group (the group id is its pid): whatever it starts
+    // (a driver's helpers, a shell's children) is in it, and the launcher
+    // ends the whole group ([`end_group`]), not only its direct child.
+    std::os::unix::process::CommandExt::process_group(&mut command, 0);
+    let child = command
         .args(&cmd.args)
         .arg("--scenario")
         .arg(scenario)
@@ -327,8 +360,10 @@ fn named(path: &Path, doing: &str, e: io::Error) -> io::Error {
     io::Error::new(e.kind(), format!("{doing} {}: {e}", path.display()))
 }
 
-/// The bound within which a survivor must exit after its peer failed:
-/// its own detection (peer poll + timeout) plus a margin.
+/// The bound within which a survivor must exit after its peer ended, or
+/// write something: its own detection (peer poll + timeout) plus a margin.
+/// A survivor that keeps writing (its records, its log: a starved process
+/// finishing slowly) is waited for, up to [`survivor_cap`].
 /// A `peer_timeout` that is not a finite number of seconds in
 /// `0..=MAX_FLAG_SECONDS` is taken at that range's nearest end (the CLI
 /// refuses such values; this keeps the bound representable whatever a
@@ -340,6 +375,22 @@ pub fn survivor_bound(peer_timeout: f64) -> Duration {
         peer_timeout.clamp(0.0, exit::MAX_FLAG_SECONDS)
     };
     Duration::from_secs_f64(t + 1.0) + crate::transport::PEER_POLL
+}
+
+/// The longest a survivor that keeps writing is waited for after its peer
+/// ended: ten times [`survivor_bound`], at least a minute.
+pub fn survivor_cap(bound: Duration) -> Duration {
+    (bound * 10).max(Duration::from_secs(60))
+}
+
+/// The bytes a process wrote so far (`wchar` of `/proc/PID/io`: files and
+/// pipes, every thread), its progress once its peer ended; `None` where
+/// it cannot be read.
+fn bytes_written(pid: u32) -> Option<u64> {
+    let io = fs::read_to_string(format!("/proc/{pid}/io")).ok()?;
+    io.lines()
+        .find_map(|l| l.strip_prefix("wchar:"))
+        .and_then(|v| v.trim().parse().ok())
 }
 
 /// Start both sides of `scn`, wait for both, and return how they ended.
@@ -368,14 +419,17 @@ pub fn launch_with_stop(
     let (mut plant, mut controller) = (p.child, c.child);
     let kept = [(p.output, p.reader), (c.output, c.reader)];
     write_processes(spec, &run, &plant, &controller);
-    let (done, first_failure) =
+    let (done, first_failure, forwarded) =
         supervise_off_the_plant(scn, spec, &mut plant, &mut controller, start, stop)?;
     observer_done.store(true, std::sync::atomic::Ordering::Release);
     let (observed, observer_error) = join_observer(observer);
-    let first_failure = blame(first_failure, &done);
-    let p = process_outcome(Role::Plant, &plant, done[0]);
-    let c = process_outcome(Role::Controller, &controller, done[1]);
-    let interrupted = stop.requested()
+    let first_failure = blame(first_failure, &done).or_else(|| silent_one(&done));
+    let bound = survivor_bound(spec.peer_timeout);
+    let p = process_outcome(Role::Plant, &plant, done[0], &done[1], bound);
+    let c = process_outcome(Role::Controller, &controller, done[1], &done[0], bound);
+    // A stop that came while the processes ran (one after both ended
+    // leaves the run complete: the command still ends 130).
+    let interrupted = forwarded
         || [&p, &c]
             .iter()
             .any(|o| o.code == Some(exit::INTERRUPTED as i32));
@@ -506,7 +560,7 @@ fn supervise_off_the_plant(
     controller: &mut Child,
     start: Instant,
     stop: &crate::stop::StopFlag,
-) -> io::Result<([Ended; 2], Option<Role>)> {
+) -> io::Result<Supervised> {
     let bound = survivor_bound(spec.peer_timeout);
     let core = scn.housekeeping_core();
     std::thread::scope(|s| {
@@ -521,9 +575,19 @@ fn supervise_off_the_plant(
     })
 }
 
-/// How one side ended, from what the supervisor saw.
-fn process_outcome(role: Role, child: &Child, d: Ended) -> ProcessOutcome {
+/// How one side ended, from what the supervisor saw of it and of its peer.
+fn process_outcome(
+    role: Role,
+    child: &Child,
+    d: Ended,
+    peer: &Ended,
+    bound: Duration,
+) -> ProcessOutcome {
     use std::os::unix::process::ExitStatusExt;
+    let killed = d.2.then(|| Killed {
+        peer_code: peer.0.code(),
+        bound,
+    });
     ProcessOutcome {
         role,
         pid: child.id(),
@@ -531,7 +595,18 @@ fn process_outcome(role: Role, child: &Child, d: Ended) -> ProcessOutcome {
         signal: d.0.signal(),
         killed_by_launcher: d.2,
         wall_seconds: d.1,
-        how: describe(role, &d.0, d.2),
+        how: describe(role, &d.0, killed),
+    }
+}
+
+/// With no side failing by itself, the one the launcher killed: it was
+/// still running past the bound after its peer ended (silent, or not
+/// stopping), so it takes the blame (and the run exit 4, not 3).
+fn silent_one(done: &[Ended; 2]) -> Option<Role> {
+    match (done[0].2, done[1].2) {
+        (true, false) => Some(Role::Plant),
+        (false, true) => Some(Role::Controller),
+        _ => None,
     }
 }
 
@@ -564,6 +639,10 @@ impl Drop for SetOnDrop {
 
 type Ended = (ExitStatus, f64, bool);
 
+/// How both sides ended, the one seen failing first, and whether a stop
+/// was forwarded to them.
+type Supervised = ([Ended; 2], Option<Role>, bool);
+
 /// Which side failed first, given the one seen first. "Peer lost" (exit 3)
 /// is how a side reacts to its peer's failure: when that peer failed too,
 /// it was first, though the supervisor may have seen the reaction first (a
@@ -587,25 +666,39 @@ fn blame(seen_first: Option<Role>, done: &[Ended; 2]) -> Option<Role> {
 }
 
 /// Wait for both children; when one ends, give the other `bound` to follow
-/// before killing it.
+/// before killing it, counted from what it last wrote (a survivor writing
+/// its records, however slowly, is not hung), up to [`survivor_cap`]
+/// after the end. Each side is the leader of its own process group
+/// ([`spawn`]): a stop is forwarded to the whole group, the kill at the
+/// bound is the group's, and whatever a side left running when it ended
+/// (a driver's own children) is ended with it ([`end_group`]).
 fn supervise(
     plant: &mut Child,
     controller: &mut Child,
     bound: Duration,
     start: Instant,
     stop: &crate::stop::StopFlag,
-) -> io::Result<([Ended; 2], Option<Role>)> {
+) -> io::Result<Supervised> {
+    use nix::sys::signal::Signal;
     let mut done: [Option<Ended>; 2] = [None, None];
     let mut first_failure = None;
     let mut failed_at: Option<Instant> = None;
     let mut forwarded = false;
+    // What each side had written, and when that last changed.
+    let mut written: [(Option<u64>, Instant); 2] = [(None, start); 2];
     loop {
         if stop.requested() && !forwarded {
             forwarded = true;
+            // The signal the launcher got (a Ctrl-C reaches only the
+            // terminal's foreground group, the launcher's).
+            let sig = stop
+                .signal()
+                .and_then(|s| Signal::try_from(s).ok())
+                .filter(|s| matches!(s, Signal::SIGINT | Signal::SIGTERM))
+                .unwrap_or(Signal::SIGTERM);
             for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
                 if done[i].is_none() {
-                    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-                    let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+                    signal_group(child, sig);
                 }
             }
             failed_at.get_or_insert_with(Instant::now);
@@ -614,6 +707,7 @@ fn supervise(
             if done[i].is_none() {
                 if let Some(st) = child.try_wait()? {
                     done[i] = Some((st, start.elapsed().as_secs_f64(), false));
+                    end_group(child);
                     let interrupted = st.code() == Some(exit::INTERRUPTED as i32);
                     if !st.success() && !interrupted && first_failure.is_none() {
                         first_failure = Some(if i == 0 {
@@ -630,19 +724,69 @@ fn supervise(
         if done.iter().all(Option::is_some) {
             break;
         }
-        if failed_at.is_some_and(|t| t.elapsed() > bound) {
+        if let Some(at) = failed_at {
+            let now = Instant::now();
             for (i, child) in [&mut *plant, &mut *controller].into_iter().enumerate() {
-                if done[i].is_none() {
+                if done[i].is_some() {
+                    continue;
+                }
+                let w = bytes_written(child.id());
+                if w.is_some() && w != written[i].0 {
+                    written[i] = (w, now);
+                }
+                let quiet_since = written[i].1.max(at);
+                if now - quiet_since > bound || now - at > survivor_cap(bound) {
+                    signal_group(child, Signal::SIGKILL);
                     let _ = child.kill();
                     let st = child.wait()?;
                     done[i] = Some((st, start.elapsed().as_secs_f64(), true));
                 }
             }
-            break;
+            if done.iter().all(Option::is_some) {
+                break;
+            }
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    Ok((done.map(|d| d.expect("both ended")), first_failure))
+    Ok((
+        done.map(|d| d.expect("both ended")),
+        first_failure,
+        forwarded,
+    ))
+}
+
+/// How long what a side left running in its group gets to end on SIGTERM
+/// before it is killed.
+const GROUP_GRACE: Duration = Duration::from_millis(300);
+
+/// Send `sig` to `child`'s process group (its pid: [`spawn`] makes each
+/// side the leader of its own).
+fn signal_group(child: &Child, sig: nix::sys::signal::Signal) {
+    let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(child.id() as i32), sig);
+}
+
+/// End what is left of a reaped side's process group: SIGTERM, then
+/// SIGKILL past [`GROUP_GRACE`]. Right after the reap, so the group id
+/// cannot have been taken by another group yet: while a member lives the
+/// kernel gives no process that id, and once none does, the signal finds
+/// no one (`ESRCH`), which is the common case (tauguard's own processes
+/// start none).
+fn end_group(child: &Child) {
+    use nix::sys::signal::{killpg, Signal};
+    let group = nix::unistd::Pid::from_raw(child.id() as i32);
+    if killpg(group, Signal::SIGTERM).is_err() {
+        return;
+    }
+    let until = Instant::now() + GROUP_GRACE;
+    while Instant::now() < until {
+        // A member that ended but is not reaped yet (its new parent, the
+        // init process, reaps it) still counts: the grace bounds the wait.
+        if killpg(group, None).is_err() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = killpg(group, Signal::SIGKILL);
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, String> {
@@ -919,6 +1063,64 @@ mod tests {
             outcome(None, Some(4), Some(Role::Controller)).exit_code(),
             exit::PEER_TIMEOUT
         );
+    }
+
+    #[test]
+    fn a_survivor_killed_after_its_peer_ended_cleanly_is_the_silent_one_exit_4() {
+        use Role::{Controller, Plant};
+        // The plant completed (0); the controller, stopped, was killed.
+        let d = [ended(Some(0), false), ended(None, true)];
+        assert_eq!(blame(None, &d), None);
+        assert_eq!(silent_one(&d), Some(Controller));
+        let d = [ended(None, true), ended(Some(0), false)];
+        assert_eq!(silent_one(&d), Some(Plant));
+        // Both killed (a stop nobody followed): nobody in particular.
+        assert_eq!(silent_one(&[ended(None, true), ended(None, true)]), None);
+        let o = |role, code, killed| ProcessOutcome {
+            role,
+            pid: 1,
+            code,
+            signal: code.is_none().then_some(9),
+            killed_by_launcher: killed,
+            wall_seconds: 0.0,
+            how: String::new(),
+        };
+        let outcome = LaunchOutcome {
+            run_id: "r".into(),
+            plant: o(Plant, Some(0), false),
+            controller: o(Controller, None, true),
+            first_failure: Some(Controller),
+            interrupted: false,
+            output: Default::default(),
+            observed: None,
+            observer_error: None,
+        };
+        assert_eq!(outcome.exit_code(), exit::PEER_TIMEOUT);
+        let how = describe(
+            Controller,
+            &ExitStatus::from_raw(9),
+            Some(Killed {
+                peer_code: Some(0),
+                bound: Duration::from_secs(3),
+            }),
+        );
+        assert!(
+            how.contains("ended the run cleanly") && !how.contains("failed"),
+            "{how}"
+        );
+    }
+
+    #[test]
+    fn a_survivor_that_keeps_writing_is_waited_for_up_to_a_stated_cap() {
+        let b = survivor_bound(2.0);
+        assert_eq!(survivor_cap(b), Duration::from_secs(60));
+        assert_eq!(
+            survivor_cap(Duration::from_secs(10)),
+            Duration::from_secs(100)
+        );
+        // This process has written something (the test harness's output
+        // at least): its progress is readable.
+        assert!(bytes_written(std::process::id()).is_some());
     }
 
     #[test]

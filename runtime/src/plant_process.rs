@@ -40,6 +40,7 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
     let mut lp = PlantLoop::new(scn, dev, rec)?;
     lp.set_run_tag(crate::transport::msg::run_tag(&args.run_id));
     let start = Instant::now();
+    let started = std::time::SystemTime::now();
     let mut side = PlantSide {
         pin,
         certificate,
@@ -62,7 +63,8 @@ pub fn run<D: Device>(dev: D, args: &ProcessArgs, mode: Mode) -> Result<(), Fail
         Mode::Realtime => RunMode::Realtime,
     };
     let result = lp.finish(run_mode, wall, &crate::premise::Premise::of(scn));
-    write_report(args, result, side, &end, wall)?;
+    let provenance = crate::report::Provenance::of_this_process(scn, started);
+    write_report(args, result, side, &end, wall, provenance)?;
     end.into_result()
 }
 
@@ -174,6 +176,7 @@ fn write_report(
     mut side: PlantSide,
     end: &End,
     wall: f64,
+    provenance: crate::report::Provenance,
 ) -> Result<(), Failure> {
     let out = &args.out;
     let (mut rec, result) = result.split();
@@ -205,6 +208,9 @@ fn write_report(
         &logs,
     )
     .map_err(io)?;
-    let report = result.report(end, Some(side));
+    let mut report = result.report(end, Some(side));
+    // Its own, whoever started it: the launcher's summary replaces it
+    // with the command's.
+    report.provenance = Some(provenance);
     write_json(&out.join("plant.json"), &report).map_err(io)
 }

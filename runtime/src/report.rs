@@ -779,7 +779,7 @@ pub struct RunReport {
     /// When the plant died before its report: what its records hold.
     pub recorded: Option<Recorded>,
     /// Where, when, by what and from what the run was made (the command a
-    /// user typed writes it; a process's own report has none).
+    /// user typed writes it; a plant process writes its own).
     #[serde(default)]
     pub provenance: Option<Provenance>,
     /// What tauguard's observer of the wire judged (launched runs).
@@ -845,7 +845,31 @@ pub fn utc_rfc3339(t: std::time::SystemTime) -> String {
     )
 }
 
+/// The tool (version, commit) this process names in its provenance
+/// ([`Provenance::set_tool`]).
+static TOOL: std::sync::OnceLock<(&'static str, &'static str)> = std::sync::OnceLock::new();
+
 impl Provenance {
+    /// Name the tool this process is (its version and the git commit it
+    /// was built from), for [`Provenance::of_this_process`]: the binary's
+    /// edge calls it once (the runtime does not know the commit).
+    pub fn set_tool(version: &'static str, git_commit: &'static str) {
+        let _ = TOOL.set((version, git_commit));
+    }
+
+    /// [`Provenance::collect`] with the tool [`Provenance::set_tool`]
+    /// named (else the runtime's version and an `unknown` commit): what a
+    /// process of a run writes in its own report, so a folder of a run
+    /// started by hand, or of one host of a cross-host run, says where,
+    /// when and by what it was made.
+    pub fn of_this_process(scn: &Scenario, start: std::time::SystemTime) -> Provenance {
+        let (v, c) = TOOL
+            .get()
+            .copied()
+            .unwrap_or((env!("CARGO_PKG_VERSION"), "unknown"));
+        Provenance::collect(v, c, scn, start)
+    }
+
     /// The provenance of a run of `scn` started at `start` by this process,
     /// built from `tool_version` and `git_commit` (the binary's).
     pub fn collect(

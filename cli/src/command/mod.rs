@@ -193,12 +193,18 @@ pub fn load_report(dir: &Path) -> Result<(RunReport, Option<String>)> {
         if let Ok(t) = std::fs::read_to_string(dir.join("controller.json")) {
             r.controller = serde_json::from_str(&t).ok();
         }
-        r.complete = false;
+        // A run started by hand (or one host of a cross-host run) has no
+        // launcher to gather it: it is complete when the plant's loop went
+        // to its end and the controller, where its report is here, too.
+        r.complete = r.complete
+            && r.controller.as_ref().is_none_or(|c| {
+                c.completed && c.ending.as_ref().is_none_or(|e| e.failure.is_none())
+            });
         r.compose_line();
         return Ok((
             r,
             Some(format!(
-                "{} has no summary.json (its launcher did not gather it): read from plant.json",
+                "{} has no summary.json (no launcher gathered it: a run by hand, or its launcher died): read from plant.json",
                 dir.display()
             )),
         ));

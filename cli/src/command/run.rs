@@ -87,6 +87,17 @@ pub fn print_failure(outcome: &LaunchOutcome, dir: &std::path::Path) {
     }
 }
 
+/// The run's verdict line, however the run ended: on stdout, or with
+/// `--json` (stdout holds the one JSON document, which has it too) on
+/// stderr.
+fn say_verdict(report: &tauguard::report::RunReport, json: bool) {
+    if json {
+        eprintln!("VERDICT       {}", report.verdict_line());
+    } else {
+        print::verdict(report);
+    }
+}
+
 /// The external controller a scenario's [controller] command or
 /// `--controller-command` names, if any.
 pub fn external_controller(
@@ -195,8 +206,9 @@ pub fn run(a: RunArgs) -> Result<u8> {
     }
     let code = outcome.exit_code();
     if outcome.interrupted {
-        eprintln!("run INTERRUPTED: {}", report.verdict_line());
+        eprintln!("run INTERRUPTED:");
         eprintln!("  {} / {}", outcome.plant.how, outcome.controller.how);
+        say_verdict(&report, a.json);
         eprintln!(
             "run folder    {} (records up to the interruption)",
             dir.display()
@@ -205,6 +217,9 @@ pub fn run(a: RunArgs) -> Result<u8> {
     }
     if !outcome.ok() {
         print_failure(&outcome, &dir);
+        // However it failed, the run's verdict is on the terminal (what
+        // the records up to the failure show), not only in summary.json.
+        say_verdict(&report, a.json);
         eprintln!(
             "run folder    {} (records up to the failure)",
             dir.display()
@@ -243,6 +258,13 @@ pub fn run(a: RunArgs) -> Result<u8> {
         }
         print::verdict(&report);
         println!("run folder    {}", dir.display());
+    } else {
+        say_verdict(&report, true);
+    }
+    // A signal after the run ended (while plotting or printing) still
+    // ends the command as interrupted, whatever the grace left undone.
+    if let Some(code) = crate::guard::interrupted(&stop) {
+        return Ok(code);
     }
     Ok(if report.passes() || !a.check {
         tauguard::exit::OK

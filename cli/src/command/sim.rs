@@ -89,6 +89,9 @@ pub fn run(a: SimArgs) -> Result<u8> {
     if report.interrupted {
         return Ok(tauguard::exit::INTERRUPTED);
     }
+    if let Some(code) = crate::guard::interrupted(&stop) {
+        return Ok(code);
+    }
     Ok(if report.passes() || !a.check {
         tauguard::exit::OK
     } else {

@@ -214,6 +214,9 @@ pub fn run(a: SoakArgs) -> Result<u8> {
     record::write_json(&dir.join("soak.json"), &report)
         .map_err(|e| crate::command::coded(tauguard::exit::IO, e.to_string()))?;
     println!("{}", serde_json::to_string_pretty(&report)?);
+    if let Some(code) = crate::guard::interrupted(&stop).filter(|_| outcome.ok()) {
+        return Ok(code);
+    }
     Ok(if !outcome.ok() {
         outcome.exit_code()
     } else if !lost.is_empty() || (a.check && !s.passes()) {

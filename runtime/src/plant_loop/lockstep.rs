@@ -111,11 +111,18 @@ impl CommandSource for LinkSource<'_> {
         let d = &mut self.dropped;
         let (tag, foreign) = (self.tag, &mut self.foreign);
         let got = self.link.recv_until(self.timeout, |c| {
+            // The controller's goodbye first: tauguard's own controller
+            // tags it, another (a Python one, an older one) may not, and
+            // taken for another run's it was dropped, the controller's
+            // exit then read as "peer lost" instead of its stop.
+            if c.flags & msg::CMD_FINAL != 0 {
+                return c.run_tag == tag || c.run_tag == 0;
+            }
             if c.run_tag != tag {
                 *foreign += 1;
                 return false;
             }
-            let ok = c.k == k || c.flags & msg::CMD_FINAL != 0;
+            let ok = c.k == k;
             if !ok {
                 if Some(c.k) == last {
                     d.duplicate += 1;
@@ -131,6 +138,15 @@ impl CommandSource for LinkSource<'_> {
             Ok(c) => c,
             Err(WaitError::Stopped) => {
                 return Err(End::interrupted(&self.stop, false, self.last_k, self.step))
+            }
+            Err(WaitError::Timeout(t)) => {
+                return Err(End::Failed(crate::exit::Failure::new(
+                    crate::exit::PEER_TIMEOUT,
+                    format!(
+                        "the controller stopped answering at sample {k}: no command for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
+                        t.as_secs_f64()
+                    ),
+                )))
             }
             Err(e) => return Err(End::Failed(e.into())),
         };

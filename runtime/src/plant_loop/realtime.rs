@@ -16,8 +16,6 @@
 //! exactly at step `k m + D`. A command that arrives after that is applied
 //! on arrival and counted late.
 
-use std::time::Duration;
-
 use super::{Pending, PlantLoop};
 use crate::histo::NsHistogram;
 use crate::outcome::End;
@@ -27,7 +25,7 @@ use crate::report::{CatchUp, CostTables};
 use crate::scenario::Actuation;
 use crate::stop::StopFlag;
 use crate::timing::Clock;
-use crate::transport::{self, msg, PlantLink, PlantState};
+use crate::transport::{msg, PlantLink, PlantState};
 
 /// Delay between the handshake and plant step 0, so the controller can
 /// read the start time and sleep until it.
@@ -47,6 +45,21 @@ const CATCH_UP_PUBLISH: u64 = 32;
 const PUBLISH_COST_EVERY: u64 = 256;
 /// Look at a silent controller's liveness every this many ns.
 const PEER_CHECK_NS: u64 = 20_000_000;
+/// A tick this much later than the one before is the plant's own stall
+/// (descheduled, the VM paused): a time it could not hear the controller,
+/// which does not count as the controller's silence.
+const OWN_STALL_NS: u64 = 10_000_000;
+
+/// What a tick heard from the controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Heard {
+    /// Nothing.
+    Nothing,
+    /// That it is alive (a warm-up, a heartbeat), no command.
+    Alive,
+    /// At least one command.
+    Command,
+}
 
 /// What the realtime schedule measured of itself.
 #[derive(Debug, Clone, Default)]
@@ -183,15 +196,15 @@ impl<K: Clock> Realtime<'_, K> {
         }
     }
 
-    /// Take the commands that arrived; returns whether one did.
+    /// Take the commands that arrived; returns what was heard.
     fn receive<D: Device, R: Records>(
         &mut self,
         lp: &mut PlantLoop<'_, D, R>,
         last_k: &mut Option<u64>,
         now: u64,
-    ) -> Result<bool, End> {
+    ) -> Result<Heard, End> {
         let n = lp.n();
-        let mut got = false;
+        let mut got = Heard::Nothing;
         loop {
             let c = match self.link.try_recv() {
                 Ok(Some(c)) => c,
@@ -206,7 +219,14 @@ impl<K: Clock> Realtime<'_, K> {
                 continue;
             }
             if c.flags & msg::CMD_WARMUP != 0 {
-                self.costs.warmed_up = true;
+                // A heartbeat is no warm-up: the controller is past its
+                // last tick, alive, waiting for this side's end.
+                if c.flags & msg::CMD_ALIVE == 0 {
+                    self.costs.warmed_up = true;
+                }
+                if got == Heard::Nothing {
+                    got = Heard::Alive;
+                }
                 continue;
             }
             if c.run_tag != self.run_tag {
@@ -246,7 +266,7 @@ impl<K: Clock> Realtime<'_, K> {
                 pick_ns: now,
                 transport_ns: now.saturating_sub(c.publish_ns),
             });
-            got = true;
+            got = Heard::Command;
         }
     }
 
@@ -285,7 +305,8 @@ impl<K: Clock> Realtime<'_, K> {
             watchdog_steps: scn.watchdog_periods * scn.steps_per_sample,
             silence_ns: (self.peer_timeout * 1e9) as u64,
             last_k: None,
-            last_cmd_ns: t0,
+            last_heard_ns: t0,
+            prev_tick_ns: t0,
             next_peer_check: t0,
             was_late: false,
         })
@@ -331,8 +352,15 @@ impl<K: Clock> Realtime<'_, K> {
             // Deadline actuation: sample k is the state of step k m.
             self.publish(lp, n / m, n, msg::STATE_SAMPLE, now)?;
         }
-        if self.receive(lp, &mut p.last_k, now)? {
-            p.last_cmd_ns = now;
+        let gap = now.saturating_sub(p.prev_tick_ns);
+        if gap > OWN_STALL_NS {
+            // This side stalled: the controller's silence does not grow
+            // while nobody listened.
+            p.last_heard_ns += gap;
+        }
+        p.prev_tick_ns = now;
+        if self.receive(lp, &mut p.last_k, now)? != Heard::Nothing {
+            p.last_heard_ns = now;
         }
         let before = lp.monitor().commands();
         lp.apply_due(now).map_err(End::Failed)?;
@@ -392,7 +420,9 @@ impl<K: Clock> Realtime<'_, K> {
 
     /// A silent controller (the watchdog holds the safe command by now):
     /// look at its liveness, which costs ~150 us, so only then, and end
-    /// the run when it has been silent past the peer timeout.
+    /// the run when nothing came from it past the peer timeout while this
+    /// side listened (its own stalls do not count). A controller that
+    /// answers, however late, or says it is alive, is waited for.
     #[inline]
     fn watch_peer<D: Device, R: Records>(
         &mut self,
@@ -405,10 +435,20 @@ impl<K: Clock> Realtime<'_, K> {
         }
         p.next_peer_check = done + PEER_CHECK_NS;
         self.link.check_peer().map_err(|e| End::Failed(e.into()))?;
-        if done.saturating_sub(p.last_cmd_ns) > p.silence_ns && !self.costs.controller_done {
-            return Err(End::Failed(
-                transport::WaitError::Timeout(Duration::from_nanos(p.silence_ns)).into(),
-            ));
+        if done.saturating_sub(p.last_heard_ns) > p.silence_ns && !self.costs.controller_done {
+            let after = lp
+                .command()
+                .1
+                .map_or("before its first command".into(), |k| {
+                    format!("after sample {k}")
+                });
+            return Err(End::Failed(crate::exit::Failure::new(
+                crate::exit::PEER_TIMEOUT,
+                format!(
+                    "the controller stopped answering {after}: nothing from it for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
+                    p.silence_ns as f64 * 1e-9
+                ),
+            )));
         }
         Ok(())
     }
@@ -427,8 +467,11 @@ struct Pace {
     silence_ns: u64,
     /// The newest command's sample index.
     last_k: Option<u64>,
-    /// When a command last came, and when to look at the peer next.
-    last_cmd_ns: u64,
+    /// When the controller was last heard (a command, a heartbeat), the
+    /// previous tick (a long gap is this side's own stall), and when to
+    /// look at the peer next.
+    last_heard_ns: u64,
+    prev_tick_ns: u64,
     next_peer_check: u64,
     /// The step before was late (the plant is catching up).
     was_late: bool,

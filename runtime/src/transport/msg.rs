@@ -43,6 +43,13 @@ pub const CMD_STOP: u32 = 2;
 /// takes nothing from it (one that does not know the flag drops it as
 /// foreign: the tag is not the run's).
 pub const CMD_WARMUP: u32 = 4;
+/// `ControlCommand::flags` with [`CMD_WARMUP`]: a heartbeat, sent by the
+/// realtime controller every 100 ms after its last tick while it waits
+/// for the plant's end of run (a plant behind real time, starved, takes
+/// longer than the run's wall time): the controller is alive, and waiting,
+/// not silent. No sample, `u` NaN, run tag 0, like a warm-up: a plant that
+/// does not know the flag takes it for one.
+pub const CMD_ALIVE: u32 = 8;
 
 /// "No command yet" in [`PlantState::u_k`] and [`PlantState::u_effect_step`];
 /// "no exit" in [`PlantState::first_exit`].

@@ -1,8 +1,10 @@
-//! Python on the wire (examples/python/, iceoryx2's own Python bindings
-//! from PyPI): the BFA controller is byte-identical to the built-in one in
-//! lockstep, and the plant driver, which records nothing, is judged by
-//! tauguard's observer. The virtual environment is made when missing
-//! (util::python_venv): a machine without python3 fails these tests.
+//! Python on the wire (the package python/ installed with `pip install
+//! ./python`, on iceoryx2's own Python bindings from PyPI; examples/python/):
+//! the BFA controller is byte-identical to the built-in one in lockstep, from
+//! the clone and copied into a folder of its own, and the plant driver, which
+//! records nothing, is judged by tauguard's observer. The virtual environment
+//! is made when missing (util::python_iceoryx2): a machine without python3
+//! fails these tests.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -21,24 +23,90 @@ fn example(name: &str) -> String {
         .to_string()
 }
 
+/// `expr` (a Python expression over `w`, the module) as JSON, evaluated by
+/// the venv's Python in a fresh folder outside the repository's Python
+/// sources: the `tauguard_wire` it imports is the one `pip install
+/// ./python` installed, which the answer's `"file"` proves.
+fn installed_wire(name: &str, expr: &str) -> serde_json::Value {
+    let py = python_iceoryx2();
+    let o = Command::new(&py)
+        .current_dir(fresh_dir(name))
+        .args([
+            "-c",
+            &format!(
+                "import ctypes, json, tauguard_wire as w\n\
+                 print(json.dumps({{'file': w.__file__, 'got': {expr}}}))"
+            ),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let file = v["file"].as_str().unwrap();
+    assert!(
+        file.contains("/site-packages/tauguard_wire/"),
+        "not the installed package: {file}"
+    );
+    v["got"].clone()
+}
+
+/// Runs scenario `name` in sim and in lockstep with `controller` (a
+/// command line) into `dir`, and checks the two `samples.csv` are the same
+/// bytes and that the external controller answered every sample.
+fn lockstep_is_byte_identical_to_sim(dir: &Path, name: &str, controller: &str) {
+    let sim = dir.join(format!("{name}-sim"));
+    let o = run_tauguard(
+        &[
+            "sim",
+            scenario(name).to_str().unwrap(),
+            "--out",
+            sim.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(120),
+    );
+    assert_code(&o, 0);
+    let run = dir.join(format!("{name}-python"));
+    let o = run_tauguard(
+        &[
+            "run",
+            scenario(name).to_str().unwrap(),
+            "--mode",
+            "lockstep",
+            "--controller-command",
+            controller,
+            "--out",
+            run.to_str().unwrap(),
+            "--no-plot",
+        ],
+        Duration::from_secs(240),
+    );
+    assert_code(&o, 0);
+    let a = std::fs::read(sim.join("samples.csv")).unwrap();
+    let b = std::fs::read(run.join("samples.csv")).unwrap();
+    assert!(a.len() > 1000, "{name}");
+    assert!(
+        a == b,
+        "{name}: the Python controller's samples.csv differs"
+    );
+    // It was Python that answered: the built-in controller writes these.
+    assert!(!run.join("controller.csv").exists(), "{name}");
+    let s = json(&run.join("summary.json"));
+    assert_eq!(s["complete"], true, "{name}");
+    assert_eq!(s["observer"]["agrees"], true, "{name}");
+    assert_eq!(s["observer"]["feed"]["commands"], s["samples"], "{name}");
+}
+
 #[test]
 fn the_python_structures_have_the_rust_layout() {
     use std::mem::{offset_of, size_of};
     use tauguard::transport::msg::IntervalReport;
     use tauguard::transport::{ControlCommand, PlantState};
-    let py = python_iceoryx2();
-    let o = Command::new(&py)
-        .current_dir(root().join("examples/python"))
-        .args([
-            "-c",
-            "import ctypes, json, tauguard_wire as w\n\
-             print(json.dumps({c.__name__: [ctypes.sizeof(c)] + [getattr(c, f[0]).offset for f in c._fields_] \
-             for c in (w.PlantState, w.ControlCommand, w.IntervalReport)}))",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let got = installed_wire(
+        "python-layout",
+        "{c.__name__: [ctypes.sizeof(c)] + [getattr(c, f[0]).offset for f in c._fields_] \
+         for c in (w.PlantState, w.ControlCommand, w.IntervalReport)}",
+    );
     macro_rules! layout {
         ($t:ty; $($f:ident),*) => { serde_json::json!([size_of::<$t>(), $(offset_of!($t, $f)),*]) };
     }
@@ -60,11 +128,10 @@ fn the_python_structures_have_the_rust_layout() {
     );
 }
 
-/// The flags and constants of tauguard_wire.py are Rust's.
+/// The flags and constants of the installed tauguard_wire are Rust's.
 #[test]
 fn the_python_wire_constants_are_rust_s() {
     use tauguard::transport::msg;
-    let py = python_iceoryx2();
     let names = [
         ("LAYOUT_VERSION", u64::from(msg::LAYOUT_VERSION)),
         ("STATE_FINAL", msg::STATE_FINAL.into()),
@@ -80,19 +147,10 @@ fn the_python_wire_constants_are_rust_s() {
         ("NO_COMMAND", msg::NO_COMMAND),
     ];
     let list = names.map(|(n, _)| format!("'{n}'")).join(",");
-    let o = Command::new(&py)
-        .current_dir(root().join("examples/python"))
-        .args([
-            "-c",
-            &format!(
-                "import json, tauguard_wire as w\n\
-                 print(json.dumps({{n: getattr(w, n) for n in [{list}]}}))"
-            ),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let got = installed_wire(
+        "python-constants",
+        &format!("{{n: getattr(w, n) for n in [{list}]}}"),
+    );
     for (n, v) in names {
         assert_eq!(got[n], v, "{n}");
     }
@@ -105,48 +163,29 @@ fn the_python_controller_in_lockstep_is_byte_identical_to_the_built_in_one() {
     let dir = fresh_dir("python-controller");
     let cmd = format!("{} {}", py.display(), example("bfa_controller.py"));
     for name in ["samg1", "lvb-linear", "ic-0.201"] {
-        let sim = dir.join(format!("{name}-sim"));
-        let o = run_tauguard(
-            &[
-                "sim",
-                scenario(name).to_str().unwrap(),
-                "--out",
-                sim.to_str().unwrap(),
-                "--no-plot",
-            ],
-            Duration::from_secs(120),
-        );
-        assert_code(&o, 0);
-        let run = dir.join(format!("{name}-python"));
-        let o = run_tauguard(
-            &[
-                "run",
-                scenario(name).to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--controller-command",
-                &cmd,
-                "--out",
-                run.to_str().unwrap(),
-                "--no-plot",
-            ],
-            Duration::from_secs(240),
-        );
-        assert_code(&o, 0);
-        let a = std::fs::read(sim.join("samples.csv")).unwrap();
-        let b = std::fs::read(run.join("samples.csv")).unwrap();
-        assert!(a.len() > 1000, "{name}");
-        assert!(
-            a == b,
-            "{name}: the Python controller's samples.csv differs"
-        );
-        // It was Python that answered: the built-in controller writes these.
-        assert!(!run.join("controller.csv").exists(), "{name}");
-        let s = json(&run.join("summary.json"));
-        assert_eq!(s["complete"], true, "{name}");
-        assert_eq!(s["observer"]["agrees"], true, "{name}");
-        assert_eq!(s["observer"]["feed"]["commands"], s["samples"], "{name}");
+        lockstep_is_byte_identical_to_sim(&dir, name, &cmd);
     }
+}
+
+/// A user starts their law by copying bfa_controller.py into a folder of
+/// their own (issue 25: the copy failed with `No module named
+/// 'tauguard_wire'`). With the package installed, the copy, alone in a
+/// folder with no tauguard_wire and no ../../python, runs samg1 in
+/// lockstep byte-identical to the built-in law.
+#[test]
+fn a_copy_of_the_python_controller_in_a_folder_of_its_own_is_byte_identical_to_the_built_in_one() {
+    let py = python_iceoryx2();
+    let _g = process_lock();
+    let dir = fresh_dir("python-copied-controller");
+    let own = dir.join("my-law").join("controllers");
+    std::fs::create_dir_all(&own).unwrap();
+    let copy = own.join("my_controller.py");
+    std::fs::copy(example("bfa_controller.py"), &copy).unwrap();
+    // Nothing beside it or where the clone fallback looks.
+    assert!(!own.join("tauguard_wire.py").exists());
+    assert!(!own.join("../../python").exists());
+    let cmd = format!("{} {}", py.display(), copy.display());
+    lockstep_is_byte_identical_to_sim(&dir, "samg1", &cmd);
 }
 
 /// dc-motor-python (1 s) with the Python driver as the plant side.

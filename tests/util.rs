@@ -506,13 +506,9 @@ pub fn read_hlog(path: &Path) -> std::io::Result<Vec<(String, tauguard::histo::N
     tauguard::histo::read_interval_log(path)
 }
 
-/// A Python with `package` (a PyPI requirement, pinned) in a venv
-/// `target/<name>`, made on first use (under a lock, as test binaries run
-/// at once) and kept; `import` must import once it is there. A machine
-/// without python3 fails the tests that need it, it does not skip them.
-pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
-    let venv = root().join("target").join(name);
-    let python = venv.join("bin").join("python3");
+/// The lock of venv `target/<name>` (test binaries run at once), held
+/// while the guard lives.
+fn venv_lock(name: &str) -> nix::fcntl::Flock<std::fs::File> {
     std::fs::create_dir_all(root().join("target")).unwrap();
     let lock = std::fs::OpenOptions::new()
         .create(true)
@@ -520,8 +516,18 @@ pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
         .write(true)
         .open(root().join("target").join(format!("{name}.lock")))
         .unwrap();
-    let _lock = nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
-        .unwrap_or_else(|(_, e)| panic!("venv lock: {e}"));
+    nix::fcntl::Flock::lock(lock, nix::fcntl::FlockArg::LockExclusive)
+        .unwrap_or_else(|(_, e)| panic!("venv lock: {e}"))
+}
+
+/// A Python with `package` (a PyPI requirement, pinned) in a venv
+/// `target/<name>`, made on first use (under a lock, as test binaries run
+/// at once) and kept; `import` must import once it is there. A machine
+/// without python3 fails the tests that need it, it does not skip them.
+pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
+    let venv = root().join("target").join(name);
+    let python = venv.join("bin").join("python3");
+    let _lock = venv_lock(name);
     let ready = || {
         Command::new(&python)
             .args(["-c", &format!("import {import}")])
@@ -549,13 +555,66 @@ pub fn python_venv(name: &str, package: &str, import: &str) -> PathBuf {
     python
 }
 
+/// A digest of the package source in `python/` (pyproject.toml and the
+/// files of `tauguard_wire/`, by name), to tell an installed copy that is
+/// stale.
+fn python_wire_digest() -> String {
+    use std::hash::{Hash, Hasher};
+    let src = root().join("python");
+    let mut files = vec![src.join("pyproject.toml")];
+    let mut pkg: Vec<PathBuf> = std::fs::read_dir(src.join("tauguard_wire"))
+        .expect("python/tauguard_wire")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "py"))
+        .collect();
+    pkg.sort();
+    files.extend(pkg);
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for f in &files {
+        f.file_name().hash(&mut h);
+        std::fs::read(f).unwrap().hash(&mut h);
+    }
+    format!("{:016x}", h.finish())
+}
+
+/// A Python with iceoryx2's own bindings, the version of the Rust crate,
+/// and the repository's `tauguard_wire` installed the way README tells a
+/// user to, `pip install ./python`: reinstalled when python/'s source
+/// differs from what was installed (its digest is kept in the venv), so
+/// the tests never run a stale copy of the wire.
+pub fn python_iceoryx2() -> PathBuf {
+    let name = "py-iceoryx2";
+    let python = python_venv(name, "iceoryx2==0.10.0", "iceoryx2");
+    let _lock = venv_lock(name);
+    let stamp = root()
+        .join("target")
+        .join(name)
+        .join("tauguard-wire.digest");
+    let digest = python_wire_digest();
+    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(digest.as_str()) {
+        let out = Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--force-reinstall",
+                "--no-deps",
+            ])
+            .arg(root().join("python"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "pip install ./python failed:\n{}",
+            output_text(&out)
+        );
+        std::fs::write(&stamp, &digest).unwrap();
+    }
+    python
+}
 /// A Python with HdrHistogram_py (PyPI `hdrhistogram`): reads `.hlog`
 /// files independently of tauguard.
 pub fn python_hdrhistogram() -> PathBuf {
     python_venv("py-hdrhistogram", "hdrhistogram==0.10.8", "hdrh.log")
-}
-
-/// A Python with iceoryx2's own bindings, the version of the Rust crate.
-pub fn python_iceoryx2() -> PathBuf {
-    python_venv("py-iceoryx2", "iceoryx2==0.10.0", "iceoryx2")
 }

@@ -3,17 +3,40 @@
 process in Python, on iceoryx2's own bindings: a complete example of a
 controller written outside tauguard (docs/CONTROLLER.md).
 
+    pip install ./python    # tauguard_wire, with iceoryx2==0.10.0
     tauguard run samg1 --controller-command "python3 examples/python/bfa_controller.py"
+
+Copy this file anywhere to start your own law (`law_of` is the part to
+replace): with the package installed, it runs from any folder.
 
 The plant side measures every command's timing on its own clock and
 tauguard judges the run; this program only reads states and answers them.
 """
 
+import os
 import signal
 import sys
 import time
 
-import tauguard_wire as w
+try:
+    import tauguard_wire as w
+except ModuleNotFoundError as e:
+    # Not installed (`pip install ./python`, which any folder can import
+    # from): when this file runs from its place in a clone, the package is
+    # ../../python, so the examples work without installing. A copy
+    # elsewhere needs the install.
+    if e.name != "tauguard_wire":
+        raise
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path.insert(0, os.path.join(here, "..", "..", "python"))
+    try:
+        import tauguard_wire as w
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "No module named 'tauguard_wire': install it with "
+            "`pip install ./python` from a tauguard clone",
+            name="tauguard_wire",
+        ) from None
 
 EXIT_OK, EXIT_PEER_TIMEOUT, EXIT_PROTOCOL, EXIT_INTERRUPTED = 0, 4, 6, 130
 

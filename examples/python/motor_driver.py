@@ -15,11 +15,30 @@ command u = V - V_nom, integrated by Euler at the scenario's h.
 """
 
 import math
+import os
 import signal
 import sys
 import time
 
-import tauguard_wire as w
+try:
+    import tauguard_wire as w
+except ModuleNotFoundError as e:
+    # Not installed (`pip install ./python`, which any folder can import
+    # from): when this file runs from its place in a clone, the package is
+    # ../../python, so the examples work without installing. A copy
+    # elsewhere needs the install.
+    if e.name != "tauguard_wire":
+        raise
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path.insert(0, os.path.join(here, "..", "..", "python"))
+    try:
+        import tauguard_wire as w
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "No module named 'tauguard_wire': install it with "
+            "`pip install ./python` from a tauguard clone",
+            name="tauguard_wire",
+        ) from None
 
 EXIT_OK, EXIT_PEER_TIMEOUT, EXIT_PROTOCOL, EXIT_INTERRUPTED = 0, 4, 6, 130
 INF = float("inf")

@@ -22,6 +22,8 @@ fn main() -> ExitCode {
         return exit::exit_code(exit::BAD_INPUT);
     }
     let cli = cli::Cli::parse();
+    let (version, commit) = command::tool();
+    tauguard::report::Provenance::set_tool(version, commit);
     let result = match cli.command {
         cli::Command::Sim(a) => command::sim::run(a),
         cli::Command::Check(a) => command::check::run(a),

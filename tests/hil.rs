@@ -20,6 +20,7 @@ mod faults;
 mod hardware;
 mod held_verified;
 mod invariance;
+mod json_contract;
 mod knobs;
 mod link;
 mod lockstep;

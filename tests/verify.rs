@@ -53,7 +53,10 @@ fn the_counterexample_to_tau_star_is_reported_and_refused() {
     );
     assert_code(&out, 2);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--contract 1e-4,2e-4: four numbers"), "{err}");
+    assert!(
+        err.contains("--contract = 1e-4,2e-4: four numbers"),
+        "{err}"
+    );
 }
 
 #[test]

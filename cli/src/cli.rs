@@ -56,6 +56,49 @@ pub enum Command {
     Map(MapArgs),
 }
 
+impl Command {
+    /// Whether the command was asked for JSON (`--json`): its stdout is
+    /// then one JSON document, whatever happens (`crate::json`).
+    pub fn json(&self) -> bool {
+        match self {
+            Command::Sim(a) => a.json,
+            Command::Check(a) => a.json,
+            Command::Run(a) => a.json,
+            Command::Report(a) => a.json,
+            Command::Sweep(a) => a.json,
+            Command::Tune(a) => a.json,
+            Command::Diff(a) => a.json,
+            Command::Verify(a) => a.json,
+            Command::Plant(_)
+            | Command::Controller(_)
+            | Command::Replay(_)
+            | Command::Soak(_)
+            | Command::Bench(_)
+            | Command::Map(_) => false,
+        }
+    }
+
+    /// The command's name, as typed.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::Sim(_) => "sim",
+            Command::Check(_) => "check",
+            Command::Run(_) => "run",
+            Command::Plant(_) => "plant",
+            Command::Controller(_) => "controller",
+            Command::Report(_) => "report",
+            Command::Sweep(_) => "sweep",
+            Command::Replay(_) => "replay",
+            Command::Soak(_) => "soak",
+            Command::Bench(_) => "bench",
+            Command::Tune(_) => "tune",
+            Command::Diff(_) => "diff",
+            Command::Verify(_) => "verify",
+            Command::Map(_) => "map",
+        }
+    }
+}
+
 /// `tauguard map`.
 #[derive(Debug, clap::Args)]
 pub struct MapArgs {

@@ -29,11 +29,24 @@ pub fn run(a: CheckArgs) -> Result<u8> {
     let controller_error = controller
         .as_ref()
         .and_then(|c| tauguard::launch::check_program(c).err());
+    // The program `run` could not start makes the scenario unusable here:
+    // an error (under --json the error document, nothing else).
+    let refusal = driver_error
+        .map(|e| format!("[driver] command: {e}; `tauguard run` could not start it"))
+        .or_else(|| {
+            controller_error
+                .map(|e| format!("[controller] command: {e}; `tauguard run` could not start it"))
+        })
+        .map(|m| crate::command::coded(tauguard::exit::BAD_INPUT, m));
     if a.json {
+        if let Some(e) = refusal {
+            return Err(e);
+        }
         let d = scn.divisions();
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "scenario": scn.name,
-            "valid": driver_error.is_none() && controller_error.is_none(),
+            // An invalid one is the error document.
+            "valid": true,
             "law": tauguard::report::law_kind(&scn.law).name(),
             "eps": scn.eps,
             "tau": scn.tau,
@@ -61,47 +74,55 @@ pub fn run(a: CheckArgs) -> Result<u8> {
             "driver": driver.as_ref().map(|d| serde_json::json!({
                 "command_line": tauguard::launch::command_line(d),
                 "program": d.program,
-                "error": driver_error,
             })),
             "controller": controller.as_ref().map(|c| serde_json::json!({
                 "command_line": tauguard::launch::command_line(c),
                 "program": c.program,
-                "error": controller_error,
             })),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        print::theory_of(&scn);
-        print_verified(&scn);
-        if let Some(d) = &driver {
-            println!(
-                "  run starts the plant side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
-                tauguard::launch::command_line(d)
-            );
-        }
-        if let Some(c) = &controller {
-            println!(
-                "  run starts the controller side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
-                tauguard::launch::command_line(c)
-            );
-        }
+        // With --from, the run's judgement is part of the one document.
+        let code = match &a.from {
+            None => tauguard::exit::OK,
+            Some(dir) => {
+                let (m, j) = judged_run(&scn, dir)?;
+                let held = m.timing_box.is_some() && j.held();
+                v["from"] = serde_json::json!({
+                    "run_dir": dir,
+                    // The plant step `measured` counts in.
+                    "h": scn.plant.h,
+                    "measured": m,
+                    "judged": j,
+                    "held": held,
+                });
+                if held {
+                    tauguard::exit::OK
+                } else {
+                    tauguard::exit::VERDICT_FAILED
+                }
+            }
+        };
+        crate::json::print(&v)?;
+        return Ok(code);
     }
-    if let Some(e) = driver_error {
-        return Err(crate::command::coded(
-            tauguard::exit::BAD_INPUT,
-            format!("[driver] command: {e}; `tauguard run` could not start it"),
-        ));
+    print::theory_of(&scn);
+    print_verified(&scn);
+    if let Some(d) = &driver {
+        println!(
+            "  run starts the plant side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
+            tauguard::launch::command_line(d)
+        );
     }
-    if let Some(e) = controller_error {
-        return Err(crate::command::coded(
-            tauguard::exit::BAD_INPUT,
-            format!("[controller] command: {e}; `tauguard run` could not start it"),
-        ));
+    if let Some(c) = &controller {
+        println!(
+            "  run starts the controller side as: {} --scenario ... --run-id ... --out ... --mode ... --peer-timeout ...",
+            tauguard::launch::command_line(c)
+        );
     }
-    if !a.json {
-        println!("ok: {} is a valid scenario", a.scn.scenario.display());
-        print_machine(&machine);
+    if let Some(e) = refusal {
+        return Err(e);
     }
+    println!("ok: {} is a valid scenario", a.scn.scenario.display());
+    print_machine(&machine);
     match &a.from {
         None => Ok(tauguard::exit::OK),
         Some(dir) => from_run(&scn, dir),
@@ -158,11 +179,18 @@ fn print_verified(scn: &Scenario) {
     }
 }
 
-fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
+/// A finished run's timing, measured from its `timing.csv`, and what the
+/// scenario's guarantee says of it.
+fn judged_run(scn: &Scenario, dir: &std::path::Path) -> Result<(Measured, premise::Judged)> {
     let path = dir.join("timing.csv");
     let timing = rows::read_timing(&path).with_context(|| format!("reading {}", path.display()))?;
     let m = premise::measure(&timing);
     let j = premise::judge(scn, &m);
+    Ok((m, j))
+}
+
+fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
+    let (m, j) = judged_run(scn, dir)?;
     let h = scn.plant.h;
     let us = |steps: u64| steps as f64 * h * 1e6;
     println!(

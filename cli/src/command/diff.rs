@@ -96,7 +96,7 @@ pub fn run(a: DiffArgs) -> Result<u8> {
             "passes_a": ra.passes(), "passes_b": rb.passes(),
             "rows": rows, "regressed": regressed,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::json::print(&v)?;
     } else {
         println!("A  {}", a.run_a.display());
         println!("B  {}", a.run_b.display());

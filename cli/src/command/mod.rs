@@ -233,12 +233,22 @@ pub fn load_report(dir: &Path) -> Result<(RunReport, Option<String>)> {
     ))
 }
 
-/// Print `value` as JSON on stdout, with the run folder beside it.
-pub fn print_json(value: &impl serde::Serialize, run_dir: Option<&Path>) -> Result<()> {
+/// Print `value` as the command's JSON document on stdout, with the run
+/// folder beside it and, for a run that failed, its `error` member
+/// ([`crate::json::failure`]).
+pub fn print_json(
+    value: &impl serde::Serialize,
+    run_dir: Option<&Path>,
+    failure: Option<serde_json::Value>,
+) -> Result<()> {
     let mut v = serde_json::to_value(value)?;
-    if let (Some(d), serde_json::Value::Object(m)) = (run_dir, &mut v) {
-        m.insert("run_dir".into(), d.display().to_string().into());
+    if let serde_json::Value::Object(m) = &mut v {
+        if let Some(d) = run_dir {
+            m.insert("run_dir".into(), d.display().to_string().into());
+        }
+        if let Some(f) = failure {
+            m.insert("error".into(), f);
+        }
     }
-    println!("{}", serde_json::to_string_pretty(&v)?);
-    Ok(())
+    crate::json::print(&v)
 }

@@ -53,9 +53,7 @@ pub fn run(a: ReportArgs) -> Result<u8> {
             ));
         }
     }
-    if a.json {
-        super::print_json(&r, Some(dir))?;
-    } else {
+    if !a.json {
         print::summary(&r);
     }
     let realtime = r.summary.mode == tauguard::report::RunMode::Realtime;
@@ -174,6 +172,10 @@ pub fn run(a: ReportArgs) -> Result<u8> {
         if !a.json {
             println!("plots         {}", dir.display());
         }
+    }
+    // Last: the plots may still fail, and the document is the outcome.
+    if a.json {
+        super::print_json(&r, Some(dir), None)?;
     }
     Ok(tauguard::exit::OK)
 }

@@ -87,6 +87,17 @@ pub fn print_failure(outcome: &LaunchOutcome, dir: &std::path::Path) {
     }
 }
 
+/// How the run failed, in one line: the first process to fail, and the
+/// last line it printed.
+fn failure_line(outcome: &LaunchOutcome) -> String {
+    let first = usize::from(outcome.first_failure == Some(tauguard::report::Role::Controller));
+    let p = [&outcome.plant, &outcome.controller][first];
+    match outcome.output[first].last_lines(1).first() {
+        Some(line) => format!("{}: {line}", p.how),
+        None => p.how.clone(),
+    }
+}
+
 /// The external controller a scenario's [controller] command or
 /// `--controller-command` names, if any.
 pub fn external_controller(
@@ -190,10 +201,21 @@ pub fn run(a: RunArgs) -> Result<u8> {
     if let Err(e) = &written {
         eprintln!("tauguard: error: {e} (exit {}: i/o error)", exit::IO);
     }
-    if a.json {
-        super::print_json(&report, Some(&dir))?;
-    }
     let code = outcome.exit_code();
+    if a.json {
+        let failure = if outcome.interrupted {
+            Some((
+                code,
+                "interrupted (SIGINT or SIGTERM): records up to the interruption".into(),
+            ))
+        } else if !outcome.ok() {
+            Some((code, failure_line(&outcome)))
+        } else {
+            written.as_ref().err().map(|e| (exit::IO, e.to_string()))
+        };
+        let failure = failure.map(|(code, m)| crate::json::failure("run", code, m));
+        super::print_json(&report, Some(&dir), failure)?;
+    }
     if outcome.interrupted {
         eprintln!("run INTERRUPTED: {}", report.verdict_line());
         eprintln!("  {} / {}", outcome.plant.how, outcome.controller.how);

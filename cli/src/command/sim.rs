@@ -80,7 +80,14 @@ pub fn run(a: SimArgs) -> Result<u8> {
         }
     }
     if a.json {
-        crate::command::print_json(&report, Some(&dir))?;
+        let failure = report.interrupted.then(|| {
+            crate::json::failure(
+                "sim",
+                tauguard::exit::INTERRUPTED,
+                "interrupted (SIGINT or SIGTERM): the run folder holds the run up to it".into(),
+            )
+        });
+        crate::command::print_json(&report, Some(&dir), failure)?;
     } else {
         print::summary(&report);
         print::verdict(&report);

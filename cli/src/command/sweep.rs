@@ -72,17 +72,20 @@ pub fn run(a: SweepArgs) -> Result<u8> {
         overrides.push(("duration".into(), format!("{d:e}")));
     }
     let scn = tauguard::Scenario::from_arg_with(&a.scenario, &overrides)?;
-    let tau_star = scn
-        .tau_star()
-        .ok_or_else(|| anyhow::anyhow!("the sweep needs tau*: give controller.c1"))?;
+    let tau_star = scn.tau_star().ok_or_else(|| {
+        crate::json::rejected("controller.c1", "none", "the sweep needs tau*: give it")
+    })?;
     // Every probe is a whole run: their number must stay small.
     let scans = a.max / a.step;
     if scans > MAX_SCAN_STEPS {
-        anyhow::bail!(
-            "--step {} with --max {}: {scans:.0} probes; at most {MAX_SCAN_STEPS} (take a larger --step or a smaller --max)",
+        return Err(crate::json::rejected(
+            "--step",
             a.step,
-            a.max
-        );
+            format!(
+                "with --max {}: {scans:.0} probes; at most {MAX_SCAN_STEPS} (take a larger --step or a smaller --max)",
+                a.max
+            ),
+        ));
     }
     // Below one plant step the probes cannot differ: the bisection stops there.
     let one_step = scn.plant.h / tau_star;
@@ -209,7 +212,7 @@ pub fn run(a: SweepArgs) -> Result<u8> {
         ));
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        crate::json::print(&out)?;
     }
     Ok(tauguard::exit::OK)
 }

@@ -5,12 +5,15 @@ use anyhow::{bail, Result};
 use tauguard::theory;
 
 use crate::cli::TuneArgs;
+use crate::json::rejected;
 
 fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
     match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => {
-            bail!("--{name} = {x}: must be a finite number > 0")
-        }
+        Some(x) if !(x.is_finite() && x > 0.0) => Err(rejected(
+            format!("--{name}"),
+            x,
+            "must be a finite number > 0",
+        )),
         other => Ok(other),
     }
 }
@@ -23,7 +26,11 @@ pub fn run(a: TuneArgs) -> Result<u8> {
     let g2 = positive("g2", Some(a.g2))?.unwrap_or(a.g2);
     if let Some(d) = a.dbar {
         if !(d.is_finite() && d >= 0.0) {
-            bail!("--dbar = {d}: must be a finite number >= 0 (Assumption 3)");
+            return Err(rejected(
+                "--dbar",
+                d,
+                "must be a finite number >= 0 (Assumption 3)",
+            ));
         }
     }
     let (eps, tau, c1, solved) = match (eps, tau, c1) {
@@ -56,7 +63,11 @@ pub fn run(a: TuneArgs) -> Result<u8> {
     }
     if let Some(d) = a.dbar {
         if solved != Some("c1") && d >= c1 {
-            bail!("--dbar = {d} >= --c1 = {c1}: Assumption 3 needs dbar < c1 (a scenario with these values is rejected)");
+            return Err(rejected(
+                "--dbar",
+                d,
+                format!("must be < --c1 = {c1}: Assumption 3 needs dbar < c1 (a scenario with these values is rejected)"),
+            ));
         }
     }
     let infeasible = solved == Some("c1") && a.dbar.is_some() && f.admissible.is_none();
@@ -79,7 +90,7 @@ pub fn run(a: TuneArgs) -> Result<u8> {
             "guarantee_holds": solved.is_none().then_some(holds),
             "feasible": !infeasible && (solved.is_some() || holds),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::json::print(&v)?;
         return Ok(if infeasible || (solved.is_none() && !holds) {
             tauguard::exit::VERDICT_FAILED
         } else {

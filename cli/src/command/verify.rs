@@ -14,6 +14,7 @@ use tauguard_verify::{
 };
 
 use crate::cli::VerifyArgs;
+use crate::json::rejected;
 
 fn problem(scn: &Scenario, every_x0: bool) -> Result<Problem> {
     let Some(p) = tauguard::premise::problem(scn) else {
@@ -29,20 +30,20 @@ fn problem(scn: &Scenario, every_x0: bool) -> Result<Problem> {
 }
 
 fn contract(s: &str) -> Result<TimingBox> {
+    const FOUR: &str = "four numbers T_MIN,T_MAX,D_MIN,D_MAX (seconds)";
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .with_context(|| {
-            format!("--contract {s}: four numbers T_MIN,T_MAX,D_MIN,D_MAX (seconds)")
-        })?;
+        .map_err(|e| rejected("--contract", s, format!("{FOUR}: {e}")))?;
     if v.len() != 4 {
-        bail!(
-            "--contract {s}: four numbers T_MIN,T_MAX,D_MIN,D_MAX (seconds), found {}",
-            v.len()
-        );
+        return Err(rejected(
+            "--contract",
+            s,
+            format!("{FOUR}, found {}", v.len()),
+        ));
     }
-    TimingBox::new(v[0], v[1], v[2], v[3]).map_err(|e| anyhow::anyhow!("--contract {s}: {e}"))
+    TimingBox::new(v[0], v[1], v[2], v[3]).map_err(|e| rejected("--contract", s, e.to_string()))
 }
 
 fn limit_text(l: &Limit, unit: f64) -> String {
@@ -88,7 +89,8 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
             let d = a
                 .delay
                 .unwrap_or(scn.actuation.offset_steps() as f64 * scn.plant.h);
-            TimingBox::new(period, period, d, d).map_err(|e| anyhow::anyhow!("--delay: {e}"))?
+            TimingBox::new(period, period, d, d)
+                .map_err(|e| rejected("--delay", d, e.to_string()))?
         }
     };
     let report = verify_box(&p, &asked, res)?;
@@ -159,7 +161,7 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
             "verdicts": report,
             "verified": all,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        crate::json::print(&out)?;
     } else {
         println!(
             "verify {}: law {}, eps {}, c1 {}, g in [{}, {}], |delta| <= {}, u_safe {}; from {}",

@@ -1,0 +1,221 @@
+//! The one contract of `--json`: a command asked for JSON prints exactly
+//! one document on stdout, its result or, when it fails, an error document
+//! (the exit code, the message, every rejected field with its value and
+//! rule); clap's own parse errors included.
+//!
+//! The error document:
+//!
+//! ```json
+//! { "error": { "command": "sim", "exit_code": 2, "exit": "bad input",
+//!              "message": "scenario ... has 1 invalid value(s): ...",
+//!              "invalid": [ { "field": "controller.tau", "value": "-1",
+//!                             "rule": "must be > 0", "assumption": null } ] } }
+//! ```
+//!
+//! `invalid` is empty when the failure names no field (a missing run
+//! folder). A command whose result is a report and that still fails (a run
+//! whose process died, exit 3..9; an interruption, 130) prints the report
+//! with the same `error` member beside it ([`failure`]).
+
+use std::ffi::OsString;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::Serialize;
+use tauguard::scenario::{FieldError, ScenarioError};
+
+/// Whether this command's stdout is a JSON document (its `--json`).
+static WANTED: AtomicBool = AtomicBool::new(false);
+/// Whether the document was printed (there is only one).
+static PRINTED: AtomicBool = AtomicBool::new(false);
+
+/// Record that this command prints JSON (once, at dispatch).
+pub fn want(json: bool) {
+    WANTED.store(json, Ordering::Relaxed);
+}
+
+/// Whether this command prints JSON.
+pub fn wanted() -> bool {
+    WANTED.load(Ordering::Relaxed)
+}
+
+/// Print the command's one JSON document on stdout.
+pub fn print(value: &impl Serialize) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    println!("{text}");
+    PRINTED.store(true, Ordering::Relaxed);
+    Ok(())
+}
+
+/// Whether a command line that clap refused asked for JSON: a `--json`
+/// before any `--` (clap did not get far enough to say which command).
+pub fn asked_in(args: &[OsString]) -> bool {
+    args.iter()
+        .skip(1)
+        .take_while(|a| *a != "--")
+        .any(|a| a == "--json")
+}
+
+/// One rejected value, as the error document lists it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Invalid {
+    /// The scenario field (`controller.tau`) or the flag (`--eps`).
+    pub field: String,
+    /// The value as given.
+    pub value: String,
+    /// The rule it breaks.
+    pub rule: String,
+    /// The paper's assumption behind the rule, if any.
+    pub assumption: Option<String>,
+}
+
+impl From<&FieldError> for Invalid {
+    fn from(e: &FieldError) -> Self {
+        Invalid {
+            field: e.field.clone(),
+            value: e.value.clone(),
+            rule: e.rule.clone(),
+            assumption: e.assumption.clone(),
+        }
+    }
+}
+
+/// A flag's value a command refused after clap parsed it (exit 2): the
+/// flag, the value and the rule, which the error document carries.
+#[derive(Debug)]
+pub struct Rejected(pub Invalid);
+
+/// A [`Rejected`] flag value, as an error.
+pub fn rejected(
+    field: impl Into<String>,
+    value: impl ToString,
+    rule: impl Into<String>,
+) -> anyhow::Error {
+    anyhow::Error::new(Rejected(Invalid {
+        field: field.into(),
+        value: value.to_string(),
+        rule: rule.into(),
+        assumption: None,
+    }))
+}
+
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.0.field, self.0.value, self.0.rule)?;
+        if let Some(a) = &self.0.assumption {
+            write!(f, " (breaks {a})")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for Rejected {}
+
+#[derive(Debug, Serialize)]
+struct Body {
+    command: Option<String>,
+    exit_code: u8,
+    exit: &'static str,
+    message: String,
+    invalid: Vec<Invalid>,
+}
+
+#[derive(Debug, Serialize)]
+struct ErrorDocument {
+    error: Body,
+}
+
+/// The `error` member of a command's document that ends in a failure the
+/// command itself reports (a run whose process failed, an interrupted
+/// simulation): beside the report, as in an error document.
+pub fn failure(command: &str, code: u8, message: String) -> serde_json::Value {
+    serde_json::to_value(document(Some(command), code, message, Vec::new()).error)
+        .unwrap_or_default()
+}
+
+fn document(
+    command: Option<&str>,
+    code: u8,
+    message: String,
+    invalid: Vec<Invalid>,
+) -> ErrorDocument {
+    ErrorDocument {
+        error: Body {
+            command: command.map(str::to_string),
+            exit_code: code,
+            exit: tauguard::exit::describe(i32::from(code)),
+            message,
+            invalid,
+        },
+    }
+}
+
+/// The values an error rejects, from anywhere in its chain: a scenario's
+/// broken rules, or a flag a command refused.
+fn invalid_of(e: &anyhow::Error) -> Vec<Invalid> {
+    for cause in e.chain() {
+        if let Some(ScenarioError::Invalid { errors, .. }) = cause.downcast_ref::<ScenarioError>() {
+            return errors.iter().map(Invalid::from).collect();
+        }
+        if let Some(Rejected(i)) = cause.downcast_ref::<Rejected>() {
+            return vec![i.clone()];
+        }
+    }
+    Vec::new()
+}
+
+/// Print the error document of a command that failed with `e` and exits
+/// `code`, unless its one document is already out (then stderr has it).
+pub fn print_error(command: Option<&str>, e: &anyhow::Error, code: u8) {
+    if PRINTED.load(Ordering::Relaxed) {
+        return;
+    }
+    let doc = document(command, code, format!("{e:#}"), invalid_of(e));
+    if print(&doc).is_err() {
+        eprintln!("tauguard: error: the error document could not be printed");
+    }
+}
+
+/// The error document of a command line clap refused (exit 2): the
+/// argument, the value and the rule when clap names them.
+pub fn print_parse_error(command: Option<&str>, e: &clap::Error) {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    // `--duration <DURATION>`: the flag alone.
+    let flag = |arg: &str| arg.split_whitespace().next().unwrap_or(arg).to_string();
+    let rendered = e.render().to_string();
+    // What clap said, without its `error: ` and the usage and tips after.
+    let message = rendered
+        .lines()
+        .take_while(|l| !l.is_empty() && !l.starts_with("Usage:"))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .trim_start_matches("error: ")
+        .to_string();
+    let invalid = match (
+        e.get(ContextKind::InvalidArg),
+        e.get(ContextKind::InvalidValue),
+    ) {
+        (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) => vec![Invalid {
+            field: flag(arg),
+            value: value.clone(),
+            rule: std::error::Error::source(e).map_or_else(|| message.clone(), ToString::to_string),
+            assumption: None,
+        }],
+        (Some(ContextValue::Strings(args)), _)
+            if e.kind() == ErrorKind::MissingRequiredArgument =>
+        {
+            args.iter()
+                .map(|a| Invalid {
+                    field: flag(a),
+                    value: String::new(),
+                    rule: "required".to_string(),
+                    assumption: None,
+                })
+                .collect()
+        }
+        _ => Vec::new(),
+    };
+    let doc = document(command, tauguard::exit::BAD_INPUT, message, invalid);
+    if print(&doc).is_err() {
+        eprintln!("tauguard: error: the error document could not be printed");
+    }
+}

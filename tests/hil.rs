@@ -31,6 +31,7 @@ mod realtime;
 mod records;
 mod reliability;
 mod replay;
+mod shm_security;
 mod ux;
 mod vector;
 mod verify;

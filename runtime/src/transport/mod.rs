@@ -7,6 +7,7 @@
 //! removed when a side starts. Nothing here waits without a timeout.
 
 pub mod board;
+pub mod counter;
 pub mod feed;
 pub mod msg;
 
@@ -132,6 +133,15 @@ pub enum ChannelError {
         this: &'static str,
         /// The peer's.
         peer: &'static str,
+    },
+    /// The domain's iceoryx2 node counter cannot be kept private
+    /// ([`counter`]): another user's, or not a plain file.
+    #[error("the iceoryx2 node counter /dev/shm/{file} {fault}; give this run a domain of its own ({PREFIX_ENV}, docs/RELIABILITY.md), or have the file's owner or root remove it")]
+    NodeCounter {
+        /// The counter's file name in `/dev/shm`.
+        file: &'static str,
+        /// What is wrong with it.
+        fault: counter::CounterFault,
     },
     /// A message carried another layout version.
     #[error("peer sent layout version {got}, this side speaks {expected}: refusing")]
@@ -358,12 +368,15 @@ pub type ControllerLink = Link<ControlCommand, PlantState>;
 
 /// A node named `tauguard-<role>` in this process's iceoryx2 domain
 /// ([`config`]), with iceoryx2's signal handling off (tauguard handles
-/// SIGINT/SIGTERM itself).
+/// SIGINT/SIGTERM itself), once the domain's node counter is private to
+/// this user ([`counter::secure`]).
 pub fn node(role: &str) -> Result<Node<ipc::Service>, ChannelError> {
     let node_name = NodeName::new(&format!("tauguard-{role}")).map_err(|_| ChannelError::Node)?;
+    let config = config();
+    counter::secure(&config)?;
     NodeBuilder::new()
         .name(&node_name)
-        .config(&config())
+        .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|_| ChannelError::Node)

@@ -23,20 +23,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use serde::Serialize;
 use tauguard::scenario::{FieldError, ScenarioError};
 
-/// Whether this command's stdout is a JSON document (its `--json`).
-static WANTED: AtomicBool = AtomicBool::new(false);
-/// Whether the document was printed (there is only one).
+/// Whether the command's document was printed (there is only one).
 static PRINTED: AtomicBool = AtomicBool::new(false);
-
-/// Record that this command prints JSON (once, at dispatch).
-pub fn want(json: bool) {
-    WANTED.store(json, Ordering::Relaxed);
-}
-
-/// Whether this command prints JSON.
-pub fn wanted() -> bool {
-    WANTED.load(Ordering::Relaxed)
-}
 
 /// Print the command's one JSON document on stdout.
 pub fn print(value: &impl Serialize) -> anyhow::Result<()> {
@@ -55,34 +43,11 @@ pub fn asked_in(args: &[OsString]) -> bool {
         .any(|a| a == "--json")
 }
 
-/// One rejected value, as the error document lists it.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct Invalid {
-    /// The scenario field (`controller.tau`) or the flag (`--eps`).
-    pub field: String,
-    /// The value as given.
-    pub value: String,
-    /// The rule it breaks.
-    pub rule: String,
-    /// The paper's assumption behind the rule, if any.
-    pub assumption: Option<String>,
-}
-
-impl From<&FieldError> for Invalid {
-    fn from(e: &FieldError) -> Self {
-        Invalid {
-            field: e.field.clone(),
-            value: e.value.clone(),
-            rule: e.rule.clone(),
-            assumption: e.assumption.clone(),
-        }
-    }
-}
-
 /// A flag's value a command refused after clap parsed it (exit 2): the
-/// flag, the value and the rule, which the error document carries.
+/// flag, the value and the rule, which the error document carries as it
+/// carries a scenario's rejected fields.
 #[derive(Debug)]
-pub struct Rejected(pub Invalid);
+pub struct Rejected(pub FieldError);
 
 /// A [`Rejected`] flag value, as an error.
 pub fn rejected(
@@ -90,7 +55,7 @@ pub fn rejected(
     value: impl ToString,
     rule: impl Into<String>,
 ) -> anyhow::Error {
-    anyhow::Error::new(Rejected(Invalid {
+    anyhow::Error::new(Rejected(FieldError {
         field: field.into(),
         value: value.to_string(),
         rule: rule.into(),
@@ -100,61 +65,68 @@ pub fn rejected(
 
 impl std::fmt::Display for Rejected {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} = {}: {}", self.0.field, self.0.value, self.0.rule)?;
-        if let Some(a) = &self.0.assumption {
-            write!(f, " (breaks {a})")?;
-        }
-        Ok(())
+        self.0.fmt(f)
     }
 }
 
 impl std::error::Error for Rejected {}
 
+/// The `error` member: what every failure under `--json` says.
 #[derive(Debug, Serialize)]
-struct Body {
+struct ErrorMember {
+    /// The command (`sim`), when the command line named one.
     command: Option<String>,
+    /// The exit code (README's "Exit codes").
     exit_code: u8,
+    /// Its short name (`tauguard::exit::TABLE`).
     exit: &'static str,
+    /// The error with its causes, as stderr has it.
     message: String,
-    invalid: Vec<Invalid>,
+    /// Every rejected scenario field or flag (may be empty).
+    invalid: Vec<FieldError>,
 }
 
+/// An error document: the `error` member alone.
 #[derive(Debug, Serialize)]
 struct ErrorDocument {
-    error: Body,
+    error: ErrorMember,
+}
+
+fn member(
+    command: Option<&str>,
+    code: u8,
+    message: String,
+    invalid: Vec<FieldError>,
+) -> ErrorMember {
+    ErrorMember {
+        command: command.map(str::to_string),
+        exit_code: code,
+        exit: tauguard::exit::describe(i32::from(code)),
+        message,
+        invalid,
+    }
 }
 
 /// The `error` member of a command's document that ends in a failure the
 /// command itself reports (a run whose process failed, an interrupted
 /// simulation): beside the report, as in an error document.
 pub fn failure(command: &str, code: u8, message: String) -> serde_json::Value {
-    serde_json::to_value(document(Some(command), code, message, Vec::new()).error)
-        .unwrap_or_default()
+    serde_json::to_value(member(Some(command), code, message, Vec::new())).unwrap_or_default()
 }
 
-fn document(
-    command: Option<&str>,
-    code: u8,
-    message: String,
-    invalid: Vec<Invalid>,
-) -> ErrorDocument {
-    ErrorDocument {
-        error: Body {
-            command: command.map(str::to_string),
-            exit_code: code,
-            exit: tauguard::exit::describe(i32::from(code)),
-            message,
-            invalid,
-        },
+/// Print an error document as the command's one document.
+fn print_error_document(error: ErrorMember) {
+    if print(&ErrorDocument { error }).is_err() {
+        eprintln!("tauguard: error: the error document could not be printed");
     }
 }
 
 /// The values an error rejects, from anywhere in its chain: a scenario's
 /// broken rules, or a flag a command refused.
-fn invalid_of(e: &anyhow::Error) -> Vec<Invalid> {
+fn invalid_of(e: &anyhow::Error) -> Vec<FieldError> {
     for cause in e.chain() {
         if let Some(ScenarioError::Invalid { errors, .. }) = cause.downcast_ref::<ScenarioError>() {
-            return errors.iter().map(Invalid::from).collect();
+            return errors.clone();
         }
         if let Some(Rejected(i)) = cause.downcast_ref::<Rejected>() {
             return vec![i.clone()];
@@ -169,10 +141,7 @@ pub fn print_error(command: Option<&str>, e: &anyhow::Error, code: u8) {
     if PRINTED.load(Ordering::Relaxed) {
         return;
     }
-    let doc = document(command, code, format!("{e:#}"), invalid_of(e));
-    if print(&doc).is_err() {
-        eprintln!("tauguard: error: the error document could not be printed");
-    }
+    print_error_document(member(command, code, format!("{e:#}"), invalid_of(e)));
 }
 
 /// The error document of a command line clap refused (exit 2): the
@@ -194,7 +163,7 @@ pub fn print_parse_error(command: Option<&str>, e: &clap::Error) {
         e.get(ContextKind::InvalidArg),
         e.get(ContextKind::InvalidValue),
     ) {
-        (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) => vec![Invalid {
+        (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) => vec![FieldError {
             field: flag(arg),
             value: value.clone(),
             rule: std::error::Error::source(e).map_or_else(|| message.clone(), ToString::to_string),
@@ -204,7 +173,7 @@ pub fn print_parse_error(command: Option<&str>, e: &clap::Error) {
             if e.kind() == ErrorKind::MissingRequiredArgument =>
         {
             args.iter()
-                .map(|a| Invalid {
+                .map(|a| FieldError {
                     field: flag(a),
                     value: String::new(),
                     rule: "required".to_string(),
@@ -214,8 +183,5 @@ pub fn print_parse_error(command: Option<&str>, e: &clap::Error) {
         }
         _ => Vec::new(),
     };
-    let doc = document(command, tauguard::exit::BAD_INPUT, message, invalid);
-    if print(&doc).is_err() {
-        eprintln!("tauguard: error: the error document could not be printed");
-    }
+    print_error_document(member(command, tauguard::exit::BAD_INPUT, message, invalid));
 }

@@ -25,8 +25,7 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => return refused(&args, &e),
     };
-    json::want(cli.command.json());
-    let name = cli.command.name();
+    let (name, json) = (cli.command.name(), cli.command.json());
     let result = match cli.command {
         cli::Command::Sim(a) => command::sim::run(a),
         cli::Command::Check(a) => command::check::run(a),
@@ -43,7 +42,7 @@ fn main() -> ExitCode {
         cli::Command::Plant(a) => return plant_proc::main_with(a),
         cli::Command::Controller(a) => return controller_proc::main_with(a),
     };
-    exit::exit_code(code_of(name, result))
+    exit::exit_code(code_of(name, json, result))
 }
 
 /// A command line clap refused: its help or version (exit 0), or its
@@ -68,7 +67,7 @@ fn refused(args: &[OsString], e: &clap::Error) -> ExitCode {
 /// of `tauguard::exit`'s table, README's "Exit codes"), or for an error the
 /// code it carries ([`command::Coded`]), else bad input. Under `--json` the
 /// error is also the command's document.
-fn code_of(command: &str, result: anyhow::Result<u8>) -> u8 {
+fn code_of(command: &str, json: bool, result: anyhow::Result<u8>) -> u8 {
     match result {
         Ok(code) => code,
         Err(e) => {
@@ -77,7 +76,7 @@ fn code_of(command: &str, result: anyhow::Result<u8>) -> u8 {
                 .chain()
                 .find_map(|c| c.downcast_ref::<command::Coded>())
                 .map_or(exit::BAD_INPUT, |c| c.code);
-            if json::wanted() {
+            if json {
                 json::print_error(Some(command), &e, code);
             }
             code

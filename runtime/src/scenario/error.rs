@@ -3,8 +3,8 @@
 
 use std::fmt;
 
-/// One rejected value.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// One rejected value (as `--json`'s error documents list it too).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct FieldError {
     /// Dotted path of the field, e.g. `controller.tau`.
     pub field: String,

@@ -19,6 +19,7 @@ mod falsify;
 mod faults;
 mod hardware;
 mod held_verified;
+mod input_bounds;
 mod invariance;
 mod knobs;
 mod link;

@@ -242,13 +242,98 @@ fn resolve_tls(t: &TlsFile, dir: &Path) -> Result<Tls, ConfigError> {
             ));
         }
     }
-    Ok(Tls {
+    let tls = Tls {
         ca: abs("tls.ca", &t.ca)?,
         certificate: abs("tls.certificate", &t.certificate)?,
         private_key: key,
         verify_name: t.verify_name,
         peer_name: t.peer_name.clone(),
-    })
+    };
+    check_certificates(&tls)?;
+    Ok(tls)
+}
+
+/// The PEM certificates in `path` (`field`'s file), each one parsed as
+/// X.509: a file that is not one is refused here, naming it.
+fn certificates(
+    field: &str,
+    path: &Path,
+) -> Result<Vec<rustls::pki_types::CertificateDer<'static>>, ConfigError> {
+    use rustls::pki_types::pem::PemObject;
+    use rustls::pki_types::CertificateDer;
+    let bad = |rule: String| err(field, path.display(), rule);
+    let certs: Vec<CertificateDer<'static>> = CertificateDer::pem_file_iter(path)
+        .map_err(|e| bad(format!("cannot be read as PEM: {e}")))?
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(format!("is not a PEM certificate file: {e}")))?;
+    if certs.is_empty() {
+        return Err(bad(
+            "holds no PEM certificate (no -----BEGIN CERTIFICATE----- block)".into(),
+        ));
+    }
+    for (i, c) in certs.iter().enumerate() {
+        rustls::server::ParsedCertificate::try_from(c).map_err(|e| {
+            bad(format!(
+                "certificate {} is not a valid X.509 certificate: {e}",
+                i + 1
+            ))
+        })?;
+    }
+    Ok(certs)
+}
+
+/// Read and check the link's certificates at start: the CA's and this
+/// host's parse, the private key parses, and it is the key of this host's
+/// certificate. Zenoh reads them only when the link connects: a garbage
+/// certificate, or one paired with another host's key, made both bridges
+/// wait out `--connect-timeout` and exit 10 (link lost), not 2.
+pub fn check_certificates(t: &Tls) -> Result<(), ConfigError> {
+    use rustls::pki_types::pem::PemObject;
+    use rustls::pki_types::PrivateKeyDer;
+    let mut roots = rustls::RootCertStore::empty();
+    for c in certificates("tls.ca", &t.ca)? {
+        roots.add(c).map_err(|e| {
+            err(
+                "tls.ca",
+                t.ca.display(),
+                format!("is not a CA certificate that can be trusted: {e}"),
+            )
+        })?;
+    }
+    let chain = certificates("tls.certificate", &t.certificate)?;
+    let key = PrivateKeyDer::from_pem_file(&t.private_key).map_err(|e| {
+        err(
+            "tls.private_key",
+            t.private_key.display(),
+            format!("is not a PEM private key: {e}"),
+        )
+    })?;
+    let signer = rustls::crypto::ring::sign::any_supported_type(&key).map_err(|e| {
+        err(
+            "tls.private_key",
+            t.private_key.display(),
+            format!("is not a key the link can sign with: {e}"),
+        )
+    })?;
+    use rustls::{Error, InconsistentKeys};
+    match rustls::sign::CertifiedKey::new(chain, signer).keys_match() {
+        // A key that cannot tell its public half is not a mismatch (as
+        // rustls's own `CertifiedKey::from_der` takes it).
+        Ok(()) | Err(Error::InconsistentKeys(InconsistentKeys::Unknown)) => Ok(()),
+        Err(Error::InconsistentKeys(_)) => Err(err(
+            "tls.private_key",
+            t.private_key.display(),
+            format!(
+                "is not the key of tls.certificate {}: the certificate carries another key's public half (a certificate paired with another host's key)",
+                t.certificate.display()
+            ),
+        )),
+        Err(e) => Err(err(
+            "tls.private_key",
+            t.private_key.display(),
+            format!("cannot be used with tls.certificate {}: {e}", t.certificate.display()),
+        )),
+    }
 }
 
 /// The Zenoh configuration of a link for the keys of `run_id`: peer mode,

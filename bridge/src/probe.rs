@@ -37,8 +37,8 @@ pub struct ProbeArgs {
     /// Plain TCP.
     #[arg(long)]
     pub insecure: bool,
-    /// How long to try, seconds.
-    #[arg(long, default_value_t = 2.0)]
+    /// How long to try, seconds (finite, > 0, at most a day).
+    #[arg(long, default_value_t = 2.0, value_parser = tauguard::exit::parse_seconds)]
     pub seconds: f64,
     /// Publish a forged command every this many ms (0: publish none).
     #[arg(long, default_value_t = 5)]
@@ -119,7 +119,10 @@ pub fn run(a: &ProbeArgs) -> anyhow::Result<ProbeReport> {
     let start = Instant::now();
     let mut seq = 0u64;
     let mut buf = Vec::new();
-    while start.elapsed() < Duration::from_secs_f64(a.seconds.clamp(0.1, 600.0)) {
+    // --seconds is finite, > 0 and at most a day (its parser): no clamp,
+    // and no panic on NaN.
+    let seconds = tauguard::exit::secs(a.seconds);
+    while start.elapsed() < seconds {
         let peers = session.info().peers_zid().wait().count();
         rep.peers_max = rep.peers_max.max(peers);
         let now = tauguard::timing::mono_ns();

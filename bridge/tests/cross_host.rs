@@ -5,6 +5,7 @@
 //! mutual TLS, certificates made here).
 
 mod common;
+mod input_bounds;
 
 use std::time::{Duration, Instant};
 

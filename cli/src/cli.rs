@@ -74,8 +74,8 @@ pub struct MapArgs {
     /// Simulated seconds per cell (default: the scenario's duration).
     #[arg(long, value_parser = parse_duration)]
     pub duration: Option<f64>,
-    /// Threads (default: every core).
-    #[arg(long)]
+    /// Threads (default: every core; at most this machine's cores).
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
     /// Folder for map.csv, map.json and map.svg.
     #[arg(long, default_value = "runs/map")]
@@ -117,15 +117,52 @@ fn parse_set(s: &str) -> Result<(String, String), String> {
     }
 }
 
+/// A duration flag: finite, > 0, at most a day, as every duration flag
+/// (README, exit code 2).
 fn parse_duration(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
-    if !(v.is_finite() && v > 0.0) {
-        return Err(format!("{s}: must be a finite number of seconds > 0"));
+    tauguard::exit::parse_seconds(s)
+}
+
+/// `soak --minutes`: a duration flag in minutes, so at most a day too.
+fn parse_minutes(s: &str) -> Result<f64, String> {
+    let v = parse_positive(s)?;
+    let most = tauguard::exit::MAX_FLAG_SECONDS / 60.0;
+    if v > most {
+        return Err(format!("{s} min: must be at most {most} (a day)"));
     }
     Ok(v)
+}
+
+/// The cores this machine gives the process (1 when it cannot tell).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `map --threads`: 1 up to the machine's cores (more only take turns on
+/// them; 2^64 - 1 spawned threads until the machine gave up).
+fn parse_threads(s: &str) -> Result<usize, String> {
+    let most = cores();
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=most).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "{s}: must be a whole number of threads in 1..={most} (this machine's cores)"
+        )),
+    }
+}
+
+/// The most periods of `verify --plot`'s grid: each is a delay search per
+/// set, about 0.1 s on this project's 2-core VM for samg1, so the largest
+/// grid draws in well under a minute (docs: README, flags' bounds).
+pub const MAX_GRID: usize = 200;
+
+/// `verify --grid`: 2..=[`MAX_GRID`] periods.
+fn parse_grid(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (2..=MAX_GRID).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "{s}: must be a whole number of periods in 2..={MAX_GRID} (each is a delay search per set)"
+        )),
+    }
 }
 
 /// A positive finite number (sweep steps, minutes).
@@ -158,12 +195,13 @@ pub struct OutArgs {
 pub struct VerifyArgs {
     /// Scenario file or built-in name.
     pub scenario: PathBuf,
-    /// The period to give the largest delay for, seconds (default: tau).
-    #[arg(long)]
+    /// The period to give the largest delay for, seconds (default: tau;
+    /// finite, at least one plant step h).
+    #[arg(long, value_parser = parse_positive)]
     pub period: Option<f64>,
     /// A constant delay to check at the period, seconds (default: the
-    /// scenario's deadline offset, or 0).
-    #[arg(long, conflicts_with = "contract")]
+    /// scenario's deadline offset, or 0; finite, >= 0).
+    #[arg(long, conflicts_with = "contract", value_parser = parse_nonnegative)]
     pub delay: Option<f64>,
     /// A contract box `T_MIN,T_MAX,D_MIN,D_MAX` (seconds; the timing may vary
     /// from sample to sample inside it) to check instead.
@@ -176,8 +214,9 @@ pub struct VerifyArgs {
     /// Draw the verified region (region.svg) into this folder.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
-    /// Periods of the region's grid.
-    #[arg(long, default_value_t = 12)]
+    /// Periods of the region's grid (2..=200: the largest draws in well
+    /// under a minute).
+    #[arg(long, default_value_t = 12, value_parser = parse_grid)]
     pub grid: usize,
     /// Print JSON instead of the tables.
     #[arg(long)]
@@ -315,14 +354,14 @@ pub struct SoakArgs {
     /// Override one field of the scenario (as `sim --set`).
     #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_set)]
     pub set: Vec<(String, String)>,
-    /// Minutes to run (finite, > 0).
-    #[arg(long, default_value_t = 10.0, value_parser = parse_positive)]
+    /// Minutes to run (finite, > 0, at most a day).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_minutes)]
     pub minutes: f64,
     /// Seconds to run instead of --minutes.
     #[arg(long, value_parser = parse_duration, conflicts_with = "minutes")]
     pub duration: Option<f64>,
-    /// Seconds between memory samples (finite, > 0).
-    #[arg(long, default_value_t = 5.0, value_parser = parse_positive)]
+    /// Seconds between memory samples (finite, > 0, at most a day).
+    #[arg(long, default_value_t = 5.0, value_parser = parse_duration)]
     pub sample_seconds: f64,
     /// The run folder.
     #[command(flatten)]

@@ -69,7 +69,7 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, law: Control<C>) -> Result<()
 /// the margin is calibrated here, pinned and with the knobs in force, and
 /// before connecting (the plant's clock starts once both are connected).
 fn wait_strategy(scn: &tauguard::Scenario) -> (WaitStrategy, bool) {
-    let tau_ns = (scn.tau * 1e9).round() as u64;
+    let tau_ns = scn.tau_ns();
     let (margin_ns, calibrated) = match (scn.wait, scn.hybrid_margin_ns) {
         (WaitKind::Hybrid, None) => (
             wait::calibrate_margin(tau_ns.min(500_000), 100).min(tau_ns / 2),
@@ -153,10 +153,10 @@ impl<'a, C: Controller> Ticker<'a, C> {
             .recv_until(secs(args.connect_timeout), |s| s.t0_ns != 0)?;
         // Before step 0, so that the plant maps this side's segment now.
         sh.link.send(warm_up())?;
-        let tau_ns = (scn.tau * 1e9).round() as u64;
-        let h_ns = (scn.plant.h * 1e9).round() as u64;
+        let tau_ns = scn.tau_ns();
+        let h_ns = scn.h_ns();
         let t0 = first.t0_ns;
-        let end_ns = t0 + (scn.duration * 1e9).round() as u64;
+        let end_ns = t0.saturating_add(scn.duration_ns());
         Ok(Ticker {
             args,
             sh,
@@ -171,7 +171,7 @@ impl<'a, C: Controller> Ticker<'a, C> {
             end_ns,
             k_end: (end_ns - t0).div_ceil(tau_ns),
             silence_ns: (args.peer_timeout * 1e9) as u64,
-            grace_ns: (scn.actuation.offset_steps() * h_ns / 2).min(tau_ns / 2),
+            grace_ns: (scn.actuation.offset_steps().saturating_mul(h_ns) / 2).min(tau_ns / 2),
             latched: matches!(scn.actuation, Actuation::Deadline { .. }),
             tag: msg::run_tag(&args.run_id),
             k: 0,
@@ -238,7 +238,7 @@ impl<'a, C: Controller> Ticker<'a, C> {
             return self.stop_with(e);
         }
         // An injected stretch delays this one wake-up.
-        let stretch = self.faults.plan().at(self.k).stretch_steps * self.h_ns;
+        let stretch = (self.faults.plan().at(self.k).stretch_steps).saturating_mul(self.h_ns);
         let wake = self.strategy.wait_until(deadline + stretch);
         let mut fresh = false;
         // The sample index this tick answers: the tick's own, or with
@@ -357,7 +357,10 @@ impl<'a, C: Controller> Ticker<'a, C> {
                 return self.stop_with(End::Failed(e.into()));
             }
         }
-        let state_time = self.t0 + self.latest.step * self.h_ns;
+        // The step is the plant's, off the wire: saturating, never wrapping.
+        let state_time = self
+            .t0
+            .saturating_add(self.latest.step.saturating_mul(self.h_ns));
         if wake.saturating_sub(state_time) > self.silence_ns {
             let e = WaitError::Timeout(Duration::from_nanos(self.silence_ns));
             return self.stop_with(End::Failed(e.into()));
@@ -406,7 +409,9 @@ impl<'a, C: Controller> Ticker<'a, C> {
             return self.stop_with(End::Failed(e.into()));
         }
         self.last_answered = Some(answer);
-        let state_time = self.t0 + latest.step * self.h_ns;
+        let state_time = self
+            .t0
+            .saturating_add(latest.step.saturating_mul(self.h_ns));
         self.rec.push(self.mon.on_sent(
             answer,
             deadline,

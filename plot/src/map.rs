@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use tauguard::map::{Axis, Cell, Knob};
 
-use super::{err, into_place, partial, Skipped};
+use super::{drawn, err, Skipped};
 
 const KEPT_DIV4: RGBColor = RGBColor(46, 160, 67);
 const KEPT_DIV34: RGBColor = RGBColor(230, 200, 40);
@@ -16,8 +16,21 @@ const LEFT_BARRIER: RGBColor = RGBColor(200, 40, 40);
 
 /// Draw `cells` of `x` by `y` to `path` (SVG). `tau_star` is the base
 /// scenario's (drawn when the x axis is tau and y is not c1, eps or dbar,
-/// which move it).
+/// which move it). On failure (a full disk) nothing is left behind.
 pub fn map(
+    path: &Path,
+    title: &str,
+    x: &Axis,
+    y: &Axis,
+    cells: &[Cell],
+    tau_star: Option<f64>,
+) -> Result<(), Skipped> {
+    drawn(path, |tmp| draw(tmp, path, title, x, y, cells, tau_star))
+}
+
+/// [`map`] into `tmp`, its errors naming `path`.
+fn draw(
+    tmp: &Path,
     path: &Path,
     title: &str,
     x: &Axis,
@@ -33,8 +46,7 @@ pub fn map(
         }
     };
     let (hx, hy) = (half(x), half(y));
-    let tmp = partial(path);
-    let root = SVGBackend::new(&tmp, (1120, 620)).into_drawing_area();
+    let root = SVGBackend::new(tmp, (1120, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(err(path))?;
     let (plot_area, legend_area) = root.split_horizontally(800);
     let mut chart = ChartBuilder::on(&plot_area)
@@ -121,8 +133,5 @@ pub fn map(
             .draw(&Text::new(text.clone(), (30, yy - 7), ("sans-serif", 13)))
             .map_err(err(path))?;
     }
-    root.present().map_err(err(path))?;
-    drop(chart);
-    drop(root);
-    into_place(path)
+    root.present().map_err(err(path))
 }

@@ -5,17 +5,64 @@
 
 use std::path::Path;
 
-use anyhow::Result;
 use plotters::prelude::*;
+use plotters_backend::DrawingErrorKind;
 
 use super::partial;
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow::anyhow!("plot: {e:?}")
+/// Why the region was not drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum RegionError {
+    /// Its file could not be written (a full disk): nothing is left behind.
+    #[error("writing {}: {source}", .path.display())]
+    Write {
+        /// The plot's file.
+        path: std::path::PathBuf,
+        /// The file system's error.
+        source: std::io::Error,
+    },
+    /// plotters could not draw it.
+    #[error("{} not drawn: {message}", .path.display())]
+    Draw {
+        /// The plot's file.
+        path: std::path::PathBuf,
+        /// plotters' error.
+        message: String,
+    },
 }
 
+type Result<T> = std::result::Result<T, RegionError>;
+
+/// plotters' error, the SVG backend's i/o error kept as such.
+fn err(path: &Path) -> impl Fn(DrawingAreaErrorKind<std::io::Error>) -> RegionError + '_ {
+    move |e| match e {
+        DrawingAreaErrorKind::BackendError(DrawingErrorKind::DrawingError(source)) => {
+            RegionError::Write {
+                path: path.to_path_buf(),
+                source,
+            }
+        }
+        other => RegionError::Draw {
+            path: path.to_path_buf(),
+            message: format!("{other:?}"),
+        },
+    }
+}
+
+/// Sync the drawn region and rename it into place; on failure nothing is
+/// left behind.
 fn into_place(path: &Path) -> Result<()> {
-    super::into_place(path).map_err(anyhow::Error::msg)
+    let tmp = partial(path);
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|source| {
+            let _ = std::fs::remove_file(&tmp);
+            RegionError::Write {
+                path: path.to_path_buf(),
+                source,
+            }
+        })
 }
 
 /// One set's boundary `D_max(T)`: `(T, lower, upper)` seconds.
@@ -29,6 +76,7 @@ pub struct Boundary<'a> {
 }
 
 /// Draw the verified region to `path` (SVG). `marks` are `(label, T, D)`.
+/// On failure nothing is left behind (no `region.svg.tmp`).
 pub fn region(
     path: &Path,
     title: &str,
@@ -36,6 +84,26 @@ pub fn region(
     boundaries: &[Boundary<'_>],
     marks: &[(&str, f64, f64)],
 ) -> Result<()> {
+    let tmp = partial(path);
+    match draw(&tmp, path, title, tau_star, boundaries, marks) {
+        Ok(()) => into_place(path),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// [`region`] into `tmp`, its errors naming `path`.
+fn draw(
+    tmp: &Path,
+    path: &Path,
+    title: &str,
+    tau_star: f64,
+    boundaries: &[Boundary<'_>],
+    marks: &[(&str, f64, f64)],
+) -> Result<()> {
+    let err = err(path);
     let us = 1e6;
     let t_max = boundaries
         .iter()
@@ -51,9 +119,8 @@ pub fn region(
         .fold(tau_star, f64::max)
         * us
         * 1.05;
-    let tmp = partial(path);
-    let root = SVGBackend::new(&tmp, (1120, 620)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
+    let root = SVGBackend::new(tmp, (1120, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
     let (plot_area, legend_area) = root.split_horizontally(760);
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(title, ("sans-serif", 18))
@@ -61,7 +128,7 @@ pub fn region(
         .x_label_area_size(45)
         .y_label_area_size(70)
         .build_cartesian_2d(0f64..t_max, 0f64..d_max)
-        .map_err(err)?;
+        .map_err(&err)?;
     chart
         .configure_mesh()
         .x_desc("period T (us)")
@@ -69,7 +136,7 @@ pub fn region(
         .x_label_formatter(&|v| format!("{v:.0}"))
         .y_label_formatter(&|v| format!("{v:.0}"))
         .draw()
-        .map_err(err)?;
+        .map_err(&err)?;
     let mut legend: Vec<(String, RGBColor, bool)> = Vec::new();
     for b in boundaries {
         let verified: Vec<(f64, f64)> = b
@@ -82,10 +149,10 @@ pub fn region(
         area.push((verified.last().map_or(0.0, |p| p.0), 0.0));
         chart
             .draw_series(std::iter::once(Polygon::new(area, b.color.mix(0.15))))
-            .map_err(err)?;
+            .map_err(&err)?;
         chart
             .draw_series(LineSeries::new(verified, b.color.stroke_width(2)))
-            .map_err(err)?;
+            .map_err(&err)?;
         legend.push((format!("{}: verified below", b.name), b.color, false));
     }
     // The theorem: zero delay, T < tau*.
@@ -94,7 +161,7 @@ pub fn region(
             vec![(0.0, 0.0), (tau_star * us, 0.0)],
             BLACK.stroke_width(5),
         )))
-        .map_err(err)?;
+        .map_err(&err)?;
     legend.push((
         format!("theorem: D = 0, T < tau* = {:.1} us", tau_star * us),
         BLACK,
@@ -107,7 +174,7 @@ pub fn region(
             4,
             RGBColor(120, 120, 120).stroke_width(1),
         ))
-        .map_err(err)?;
+        .map_err(&err)?;
     legend.push((
         "T + D = tau* (not a criterion)".into(),
         RGBColor(120, 120, 120),
@@ -120,7 +187,7 @@ pub fn region(
                 7,
                 RED.stroke_width(2),
             )))
-            .map_err(err)?;
+            .map_err(&err)?;
         legend.push((label.to_string(), RED, true));
     }
     for (i, (text, color, cross)) in legend.iter().enumerate() {
@@ -128,21 +195,18 @@ pub fn region(
         if *cross {
             legend_area
                 .draw(&Cross::new((14, y), 6, color.stroke_width(2)))
-                .map_err(err)?;
+                .map_err(&err)?;
         } else {
             legend_area
                 .draw(&PathElement::new(
                     vec![(4, y), (24, y)],
                     color.stroke_width(3),
                 ))
-                .map_err(err)?;
+                .map_err(&err)?;
         }
         legend_area
             .draw(&Text::new(text.clone(), (30, y - 7), ("sans-serif", 13)))
-            .map_err(err)?;
+            .map_err(&err)?;
     }
-    root.present().map_err(err)?;
-    drop(chart);
-    drop(root);
-    into_place(path)
+    root.present().map_err(&err)
 }

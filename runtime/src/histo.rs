@@ -77,9 +77,7 @@ impl NsHistogram {
 
     /// A histogram from its [`NsHistogram::encode`]d bytes.
     pub fn decode(bytes: &[u8]) -> Option<NsHistogram> {
-        let h: Histogram<u64> = hdrhistogram::serialization::Deserializer::new()
-            .deserialize(&mut &bytes[..])
-            .ok()?;
+        let h = decode_bounded(bytes).ok()?;
         let mut n = NsHistogram::new();
         n.h.add(&h).ok()?;
         Some(n)
@@ -270,15 +268,94 @@ pub fn write_intervals(
     crate::files::write_atomic(path, &out)
 }
 
+/// HdrHistogram's V2 cookies (uncompressed, and deflated) and the size of
+/// the V2 header (`hdrhistogram::serialization`'s private constants).
+const V2_COOKIE: u32 = 0x1c84_9313;
+const V2_COMPRESSED_COOKIE: u32 = 0x1c84_9314;
+const V2_HEADER_SIZE: usize = 40;
+
+/// The most bytes one histogram of a run's log inflates to. A run records
+/// nanoseconds below 2^63 at 3 significant digits: about 54 x 1024 counts,
+/// each a varint of at most 9 bytes, under 0.5 MiB; twice that is what any
+/// histogram tauguard wrote can take.
+pub const MAX_HISTOGRAM_BYTES: usize = 1 << 20;
+
+/// The most significant digits of a histogram in a run's log (tauguard
+/// writes 3): each digit more multiplies the counts the decoder allocates
+/// by ten.
+const MAX_DIGITS: u32 = 3;
+
+fn be_u32(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_be_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+
+fn be_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_be_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+/// Decode one V2 (or V2 + deflate) histogram, bounded by what a run could
+/// have written: every length its header declares is checked against the
+/// bytes actually there before anything is allocated. hdrhistogram's own
+/// decoder allocates the declared payload first: a 341-byte log declaring
+/// a 0xFFFFFFFF-byte payload zeroed 4 GiB (and aborted under `ulimit -v`).
+pub fn decode_bounded(bytes: &[u8]) -> Result<Histogram<u64>, String> {
+    use std::io::Read;
+    let inflated;
+    let plain: &[u8] = match be_u32(bytes, 0) {
+        Some(V2_COOKIE) => bytes,
+        Some(V2_COMPRESSED_COOKIE) => {
+            let len = be_u32(bytes, 4).ok_or("a compressed histogram cut in its header")? as usize;
+            let body = bytes.get(8..).unwrap_or_default();
+            if len > body.len() {
+                return Err(format!(
+                    "a compressed histogram declares {len} bytes and holds {}",
+                    body.len()
+                ));
+            }
+            let mut out = Vec::new();
+            flate2::read::ZlibDecoder::new(&body[..len])
+                .take(MAX_HISTOGRAM_BYTES as u64 + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("a compressed histogram does not inflate: {e}"))?;
+            if out.len() > MAX_HISTOGRAM_BYTES {
+                return Err(format!(
+                    "a compressed histogram inflates past {MAX_HISTOGRAM_BYTES} bytes, more than any run writes"
+                ));
+            }
+            inflated = out;
+            &inflated
+        }
+        _ => return Err("not an HdrHistogram V2 histogram (unknown cookie)".into()),
+    };
+    if be_u32(plain, 0) != Some(V2_COOKIE) || plain.len() < V2_HEADER_SIZE {
+        return Err("not an HdrHistogram V2 histogram (cut or unknown header)".into());
+    }
+    let payload = be_u32(plain, 4).unwrap_or(u32::MAX) as usize;
+    let held = plain.len() - V2_HEADER_SIZE;
+    if payload > held {
+        return Err(format!(
+            "a histogram declares a payload of {payload} bytes and holds {held}"
+        ));
+    }
+    let digits = be_u32(plain, 12).unwrap_or(u32::MAX);
+    let high = be_u64(plain, 24).unwrap_or(u64::MAX);
+    if !(1..=MAX_DIGITS).contains(&digits) || high > i64::MAX as u64 {
+        return Err(format!(
+            "a histogram of {digits} significant digits up to {high}: a run writes at most {MAX_DIGITS} digits below 2^63"
+        ));
+    }
+    hdrhistogram::serialization::Deserializer::new()
+        .deserialize(&mut &plain[..])
+        .map_err(|e| format!("{e:?}"))
+}
+
 /// Read every tagged histogram of an interval log written by
 /// [`write_interval_log`] (intervals of the same tag are merged).
 pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String, NsHistogram)>> {
     use base64::Engine as _;
     use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-    use hdrhistogram::serialization::Deserializer;
     let bytes = std::fs::read(path)
         .map_err(|e| std::io::Error::new(e.kind(), format!("reading {}: {e}", path.display())))?;
-    let mut de = Deserializer::new();
     let mut out: Vec<(String, NsHistogram)> = Vec::new();
     let bad = |what: String| {
         std::io::Error::new(
@@ -292,9 +369,7 @@ pub fn read_interval_log(path: &std::path::Path) -> std::io::Result<Vec<(String,
             let raw = base64::engine::general_purpose::STANDARD
                 .decode(ilh.encoded_histogram())
                 .map_err(|e| bad(e.to_string()))?;
-            let h: Histogram<u64> = de
-                .deserialize(&mut &raw[..])
-                .map_err(|e| bad(format!("{e:?}")))?;
+            let h = decode_bounded(&raw).map_err(bad)?;
             let tag = ilh.tag().map_or(String::new(), |t| t.as_str().to_string());
             let slot = match out.iter().position(|(t, _)| *t == tag) {
                 Some(i) => i,
@@ -372,6 +447,63 @@ mod tests {
         assert_eq!(*merged.inner(), plain);
         merged.reset();
         assert!(merged.is_empty() && merged.percentiles().count == 0);
+    }
+
+    fn deflated(v2: &[u8]) -> Vec<u8> {
+        use std::io::Write;
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        z.write_all(v2).unwrap();
+        let body = z.finish().unwrap();
+        let mut raw = V2_COMPRESSED_COOKIE.to_be_bytes().to_vec();
+        raw.extend((body.len() as u32).to_be_bytes());
+        raw.extend(body);
+        raw
+    }
+
+    /// Issue 24 item 11: a histogram declaring a 0xFFFFFFFF-byte payload
+    /// made hdrhistogram's decoder zero 4 GiB. Every declared length is
+    /// held to the bytes there, before anything is allocated.
+    #[test]
+    fn a_histogram_s_declared_lengths_are_held_to_its_bytes() {
+        let mut h = NsHistogram::new();
+        for v in [1_000u64, 138_000, 2 * PREALLOCATED_NS] {
+            h.record(v);
+        }
+        let v2 = h.encode();
+        let want = h.percentiles();
+        // What a run writes decodes, plain and deflated.
+        assert_eq!(NsHistogram::decode(&v2).unwrap().percentiles(), want);
+        let back = decode_bounded(&deflated(&v2)).unwrap();
+        assert_eq!(back.len(), 3);
+        // A payload declared past the bytes there.
+        let mut lie = v2.clone();
+        lie[4..8].copy_from_slice(&u32::MAX.to_be_bytes());
+        for raw in [lie.clone(), deflated(&lie)] {
+            let e = decode_bounded(&raw).unwrap_err();
+            assert!(e.contains("declares a payload of 4294967295 bytes"), "{e}");
+        }
+        // A compressed length past the bytes there.
+        let mut raw = deflated(&v2);
+        raw[4..8].copy_from_slice(&u32::MAX.to_be_bytes());
+        assert!(decode_bounded(&raw)
+            .unwrap_err()
+            .contains("declares 4294967295 bytes"));
+        // A bomb: far more than any run writes, inflated no further.
+        let mut bomb = v2[..V2_HEADER_SIZE].to_vec();
+        bomb[4..8].copy_from_slice(&(64u32 << 20).to_be_bytes());
+        bomb.resize(V2_HEADER_SIZE + (64 << 20), 0);
+        let e = decode_bounded(&deflated(&bomb)).unwrap_err();
+        assert!(e.contains("inflates past"), "{e}");
+        // More digits than a run writes (each multiplies the counts).
+        let mut digits = v2.clone();
+        digits[12..16].copy_from_slice(&5u32.to_be_bytes());
+        assert!(decode_bounded(&digits)
+            .unwrap_err()
+            .contains("significant digits"));
+        // Cut headers and other cookies.
+        for raw in [&v2[..3], &v2[..20], b"garbage-garbage-garbage".as_slice()] {
+            assert!(decode_bounded(raw).is_err());
+        }
     }
 
     #[test]

@@ -158,7 +158,7 @@ fn drive_realtime<D: Device>(
         run_tag: crate::transport::msg::run_tag(&args.run_id),
     };
     let end = rt.run(lp);
-    let h_ns = (args.scenario.plant.h * 1e9).round() as u64;
+    let h_ns = args.scenario.h_ns();
     side.costs = Some(rt.costs.tables(h_ns));
     side.hlog
         .push(("step_cost_ns".into(), rt.costs.step_cost_ns.clone()));

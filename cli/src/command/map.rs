@@ -10,6 +10,7 @@ use serde_json::json;
 use tauguard::map::{run_cell, run_map, Axis, Cell};
 
 use crate::cli::MapArgs;
+use crate::command::coded;
 
 /// Cells per second of `cells` cells spread over the map, run on one
 /// thread.
@@ -33,12 +34,8 @@ pub fn run(a: MapArgs) -> Result<u8> {
     if a.x.knob == a.y.knob {
         anyhow::bail!("--x and --y both vary {}: give two knobs", a.x.knob.name());
     }
-    let threads = a
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 {
-        anyhow::bail!("--threads 0: must be 1 or more");
-    }
+    // --threads is 1..=cores (cli::parse_threads).
+    let threads = a.threads.unwrap_or_else(crate::cli::cores);
     let total = a.x.n * a.y.n;
     eprintln!(
         "map of {}: {} x {} = {total} cells of {} s simulated, on {threads} thread(s)",
@@ -59,7 +56,14 @@ pub fn run(a: MapArgs) -> Result<u8> {
     // The scaling: a few of the same cells again on one thread.
     let sample = total.min(2 * threads).max(1);
     let one_rate = one_core_rate(&scn, &a.x, &a.y, sample)?;
-    std::fs::create_dir_all(&a.out)?;
+    // Writing the map's files is an i/o failure (exit 7), the file named.
+    let io = |e: std::io::Error| coded(tauguard::exit::IO, e.to_string());
+    std::fs::create_dir_all(&a.out).map_err(|e| {
+        coded(
+            tauguard::exit::IO,
+            format!("creating {}: {e}", a.out.display()),
+        )
+    })?;
     let mut csv = String::from("x,y,tau,tau_star,barrier,div34,div4,max_abs_over_eps\n");
     for c in &cells {
         csv += &format!(
@@ -74,7 +78,7 @@ pub fn run(a: MapArgs) -> Result<u8> {
             c.max_abs_over_eps
         );
     }
-    tauguard::records::write_atomic(&a.out.join("map.csv"), csv.as_bytes())?;
+    tauguard::records::write_atomic(&a.out.join("map.csv"), csv.as_bytes()).map_err(io)?;
     let doc = json!({
         "scenario": scn.name,
         "duration": scn.duration,
@@ -89,7 +93,7 @@ pub fn run(a: MapArgs) -> Result<u8> {
             "speedup": all_rate / one_rate,
         },
     });
-    tauguard::records::write_json(&a.out.join("map.json"), &doc)?;
+    tauguard::records::write_json(&a.out.join("map.json"), &doc).map_err(io)?;
     let svg = a.out.join("map.svg");
     let title = format!(
         "{}: the set kept at every plant step, {} x {}",

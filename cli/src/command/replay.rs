@@ -40,13 +40,21 @@ pub fn run(a: ReplayArgs) -> Result<u8> {
         src.display(),
         recorded_report.summary.mode
     );
-    let steps = recorded_report.summary.plant_steps;
     let timing_path = src.join("timing.csv");
     let timing = rows::read_timing(&timing_path)
         .with_context(|| format!("reading {}", timing_path.display()))?;
     let samples_path = src.join("samples.csv");
     let recorded = rows::read_samples(&samples_path)
         .with_context(|| format!("reading {}", samples_path.display()))?;
+    let steps = replay::length(&scn, recorded_report.summary.plant_steps, &recorded);
+    if steps != recorded_report.summary.plant_steps {
+        eprintln!(
+            "NOTE: summary.json says plant_steps = {}, which the scenario ({} steps) and samples.csv (through step {}) do not allow; replaying {steps} steps",
+            recorded_report.summary.plant_steps,
+            scn.total_steps,
+            replay::recorded_end(&scn, &recorded).min(scn.total_steps)
+        );
+    }
     let start = std::time::SystemTime::now();
     let result = replay::replay(&scn, &timing, steps);
     let dir = match &a.out {

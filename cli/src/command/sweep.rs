@@ -23,6 +23,18 @@ const LEVELS: [&str; 3] = ["div4", "div34", "barrier"];
 /// Which levels hold with every period stretched, or every command
 /// delayed, by `s tau*`.
 fn probe(base: &Scenario, axis: SweepAxis, s: f64) -> Result<[bool; 3]> {
+    let scn = probe_scenario(base, axis, s)?;
+    let r = run_in_process(&scn, |_| {});
+    // In LEVELS' order: Div 4, Div 3 u Div 4, the barrier.
+    Ok(tauguard::map::kept(r.summary()))
+}
+
+/// The scenario of the probe at `s`, validated.
+fn probe_scenario(
+    base: &Scenario,
+    axis: SweepAxis,
+    s: f64,
+) -> Result<Scenario, tauguard::scenario::ScenarioError> {
     let mut file = base.file.clone();
     let rule = Some(FaultRule {
         every: Some(1),
@@ -41,15 +53,11 @@ fn probe(base: &Scenario, axis: SweepAxis, s: f64) -> Result<[bool; 3]> {
             ..Default::default()
         },
     };
-    let scn = file
-        .validate()
+    file.validate()
         .map_err(|errors| tauguard::scenario::ScenarioError::Invalid {
             path: format!("the sweep's probe at s = {s}"),
             errors,
-        })?;
-    let r = run_in_process(&scn, |_| {});
-    // In LEVELS' order: Div 4, Div 3 u Div 4, the barrier.
-    Ok(tauguard::map::kept(r.summary()))
+        })
 }
 
 /// The sweep's result for one level.
@@ -83,6 +91,15 @@ pub fn run(a: SweepArgs) -> Result<u8> {
             a.step,
             a.max
         );
+    }
+    // The largest probe must be a scenario the run can count: --max 1e300
+    // made stretches past u64::MAX steps, which wrapped, and every probe
+    // "held".
+    if let Err(e) = probe_scenario(&scn, a.axis, a.max) {
+        return Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!("--max {}: the largest probe is refused: {e}", a.max),
+        ));
     }
     // Below one plant step the probes cannot differ: the bisection stops there.
     let one_step = scn.plant.h / tau_star;

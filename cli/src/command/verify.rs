@@ -6,7 +6,7 @@
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use tauguard::Scenario;
-use tauguard_plot::region::{region, Boundary};
+use tauguard_plot::region::{region, Boundary, RegionError};
 use tauguard_plot::RGBColor;
 use tauguard_verify::{
     delay_limits, period_limits, tau_star_check, verify_box, Initial, Limit, Problem, Resolution,
@@ -81,6 +81,17 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
     let check = tau_star_check(&p.with_initial(Initial::Assumption4)?)?;
     let zero = period_limits(&p)?;
     let period = a.period.unwrap_or(scn.tau);
+    // The plant cannot sample faster than it steps: a period below h
+    // (1e-300 s) is no timing any run can have.
+    if period < scn.plant.h {
+        return Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!(
+                "--period {period:e}: must be at least one plant step h = {} s (no run samples faster than its plant steps)",
+                scn.plant.h
+            ),
+        ));
+    }
     let delays = delay_limits(&p, period, res)?;
     let asked = match &a.contract {
         Some(c) => contract(c)?,
@@ -94,10 +105,15 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
     let report = verify_box(&p, &asked, res)?;
     let all = Set::ALL.iter().all(|s| report.verdict(*s).is_verified());
     if let Some(dir) = &a.plot {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).map_err(|e| {
+            crate::command::coded(
+                tauguard::exit::IO,
+                format!("creating {}: {e}", dir.display()),
+            )
+        })?;
         let t_hi = (4.0 * ts).max(period * 1.2).max(asked.period_max * 1.2);
-        let periods: Vec<f64> = (1..=a.grid.max(2))
-            .map(|i| t_hi * i as f64 / a.grid.max(2) as f64)
+        let periods: Vec<f64> = (1..=a.grid)
+            .map(|i| t_hi * i as f64 / a.grid as f64)
             .collect();
         // A coarser partition for the picture: its lower ends stay rigorous
         // (only more conservative), and it is many delay searches.
@@ -144,7 +160,12 @@ pub fn run(a: VerifyArgs) -> Result<u8> {
             ts,
             &bounds,
             &[(&label, asked.period_max, asked.delay_max)],
-        )?;
+        )
+        .map_err(|e| match e {
+            // A full disk is exit 7, the file named, as for every record.
+            RegionError::Write { .. } => crate::command::coded(tauguard::exit::IO, e.to_string()),
+            RegionError::Draw { .. } => anyhow::Error::new(e),
+        })?;
     }
     if a.json {
         let out = json!({

@@ -280,9 +280,9 @@ impl<K: Clock> Realtime<'_, K> {
         self.clock.wait_until(t0);
         Ok(Pace {
             t0,
-            h_ns: (scn.plant.h * 1e9).round() as u64,
+            h_ns: scn.h_ns(),
             latch: matches!(scn.actuation, Actuation::Deadline { .. }),
-            watchdog_steps: scn.watchdog_periods * scn.steps_per_sample,
+            watchdog_steps: scn.watchdog_steps(),
             silence_ns: (self.peer_timeout * 1e9) as u64,
             last_k: None,
             last_cmd_ns: t0,

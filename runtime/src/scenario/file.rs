@@ -171,7 +171,12 @@ pub struct PlantSection {
 #[serde(tag = "at", rename_all = "lowercase", deny_unknown_fields)]
 pub enum ActuationSpec {
     /// From the first plant step after it arrives.
-    Arrival,
+    Arrival {
+        /// Refused when given: only a deadline has an offset (read so that
+        /// a file giving one is told so, not silently ignored).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        offset: Option<f64>,
+    },
     /// Exactly `offset` seconds after its sample: the plant latches the
     /// state of step `k tau/h` as sample `k` and applies `u_k` at step
     /// `k tau/h + offset/h` (a rig whose ADC and DAC run on the sample clock).

@@ -49,8 +49,27 @@ pub const BUILTIN: [(&str, &str); 8] = [
 /// the file system's 255.
 pub const MAX_NAME_LEN: usize = 64;
 
-/// The most plant steps a duration (and `tau*`) may span.
+/// The most plant steps any time of a scenario may span (its duration,
+/// `tau`, `tau*`, the deadline offset, the watchdog's wait, a fault's
+/// size): sums of a few such counts stay far below `u64::MAX` (1.8e19).
 pub const MAX_STEPS: f64 = 1e13;
+
+/// The longest any time of a scenario may be, seconds (about 31 years):
+/// in nanoseconds it is at most 1e18, so a monotonic clock's reading plus a
+/// few such times stays below `u64::MAX` (1.8e19) and every conversion of
+/// it to nanoseconds fits.
+pub const MAX_SECONDS: f64 = 1e9;
+
+/// A time of the scenario in whole nanoseconds: `None` unless `seconds` is
+/// finite, `>= 0` and at most [`MAX_SECONDS`] (which validation holds every
+/// time of a valid scenario to), so the conversion never saturates or wraps.
+pub fn ns_of(seconds: f64) -> Option<u64> {
+    if !(seconds.is_finite() && (0.0..=MAX_SECONDS).contains(&seconds)) {
+        return None;
+    }
+    // Bounded above: at most 1e18 < u64::MAX, exact in the conversion.
+    Some((seconds * 1e9).round() as u64)
+}
 
 /// Default plant step: the paper's 1 us.
 pub const DEFAULT_H: f64 = 1e-6;
@@ -264,9 +283,32 @@ impl Scenario {
         })
     }
 
+    /// `tau` in whole nanoseconds. Validation holds every time of a
+    /// scenario to [`MAX_SECONDS`], so this is exact; a scenario built by
+    /// hand past it saturates instead of wrapping.
+    pub fn tau_ns(&self) -> u64 {
+        ns_of(self.tau).unwrap_or(u64::MAX)
+    }
+
+    /// The plant step `h` in whole nanoseconds (as [`Scenario::tau_ns`]).
+    pub fn h_ns(&self) -> u64 {
+        ns_of(self.plant.h).unwrap_or(u64::MAX)
+    }
+
+    /// The duration in whole nanoseconds (as [`Scenario::tau_ns`]).
+    pub fn duration_ns(&self) -> u64 {
+        ns_of(self.duration).unwrap_or(u64::MAX)
+    }
+
+    /// The watchdog's wait, plant steps: `watchdog_periods` periods
+    /// (validation holds it to [`MAX_STEPS`]; saturating past it).
+    pub fn watchdog_steps(&self) -> u64 {
+        self.watchdog_periods.saturating_mul(self.steps_per_sample)
+    }
+
     /// Plant steps held by sample `k` (the last one may be short).
     pub fn steps_in_sample(&self, k: u64) -> u64 {
-        let start = k * self.steps_per_sample;
+        let start = k.saturating_mul(self.steps_per_sample);
         self.steps_per_sample
             .min(self.total_steps.saturating_sub(start))
     }
@@ -378,6 +420,100 @@ disturbance = { kind = "paper", dbar = 4.4 }
     fn tau_above_tau_star_is_a_loud_warning() {
         let s = Scenario::parse(&SAMG1.replace("1.38e-4", "1e-3"), "t").unwrap();
         assert!(s.warnings.iter().any(|w| w.contains("GUARANTEE IS VOID")));
+    }
+
+    /// Issue 24 item 9: a value whose steps or nanoseconds would pass
+    /// `u64::MAX` wrapped silently in a release build (a stretch of 2e17
+    /// tau* wrapped every hold to 137 steps and ended HELD; a watchdog of
+    /// 2^57 periods wrapped to 0 and engaged 1838 times in 0.5 s; an
+    /// offset of 1e20 s passed `check`). Each is refused, naming the field.
+    #[test]
+    fn a_time_past_the_run_s_64_bit_counters_is_refused_naming_field_value_and_rule() {
+        let faults = format!("{SAMG1}[faults]\nstretch = {{ every = 1, by = 2e17 }}\n");
+        let e = invalid(&faults);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].field, "faults.stretch.by");
+        assert_eq!(e[0].value, "200000000000000000");
+        assert!(e[0].rule.contains("1e13 plant steps"), "{}", e[0]);
+        let e = invalid(&format!(
+            "{SAMG1}[faults]\ndelay = {{ every = 1, by = 0.1, by_max = 1e300 }}\n"
+        ));
+        assert_eq!(e[0].field, "faults.delay.by_max", "{e:?}");
+        // The largest stretch that fits is accepted.
+        let ok = format!("{SAMG1}[faults]\nstretch = {{ every = 1, by = 1e3 }}\n");
+        Scenario::parse(&ok, "t").unwrap();
+
+        let wd = SAMG1.replace(
+            "x0 = 0.005",
+            "x0 = 0.005\nwatchdog_periods = 144115188075855872",
+        );
+        let e = invalid(&wd.replace("1.38e-4", "1.28e-4"));
+        assert_eq!(e[0].field, "plant.watchdog_periods", "{e:?}");
+        assert_eq!(e[0].value, "144115188075855872");
+
+        let off = SAMG1.replace(
+            "x0 = 0.005",
+            "x0 = 0.005\nactuation = { at = \"deadline\", offset = 1e20 }",
+        );
+        let e = invalid(&off);
+        assert_eq!(e[0].field, "plant.actuation.offset", "{e:?}");
+        assert!(e[0].rule.contains("64 bits"), "{}", e[0]);
+        // An offset that fits but outlasts the run does nothing either.
+        let e = invalid(&off.replace("1e20", "6.0"));
+        assert_eq!(e[0].field, "plant.actuation.offset", "{e:?}");
+        assert!(e[0].rule.contains("shorter than the run"), "{}", e[0]);
+
+        for (field, text) in [
+            (
+                "controller.tau",
+                SAMG1.replace("tau = 1.38e-4", "tau = 1e12"),
+            ),
+            (
+                "duration",
+                SAMG1
+                    .replace("duration = 5.0", "duration = 1e10\n")
+                    .replace("x0 = 0.005", "x0 = 0.005\nh = 1.0"),
+            ),
+        ] {
+            let e = invalid(&text);
+            assert!(e.iter().any(|e| e.field == field), "{field}: {e:?}");
+        }
+    }
+
+    /// Issue 24 item 20: `actuation = { at = "arrival", offset = 2e-5 }`
+    /// ignored the offset; a field that does nothing is refused.
+    #[test]
+    fn an_offset_with_arrival_actuation_is_refused() {
+        let text = SAMG1.replace(
+            "x0 = 0.005",
+            "x0 = 0.005\nactuation = { at = \"arrival\", offset = 2e-5 }",
+        );
+        let e = invalid(&text);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!(e[0].field, "plant.actuation.offset");
+        assert!(e[0].rule.contains("deadline"), "{}", e[0]);
+        let plain = SAMG1.replace("x0 = 0.005", "x0 = 0.005\nactuation = { at = \"arrival\" }");
+        let s = Scenario::parse(&plain, "t").unwrap();
+        assert_eq!(s.actuation, Actuation::Arrival);
+        assert!(s.to_toml().contains("at = \"arrival\""), "{}", s.to_toml());
+        assert!(!s.to_toml().contains("offset"), "{}", s.to_toml());
+        let r = Scenario::parse(
+            &SAMG1.replace(
+                "x0 = 0.005",
+                "x0 = 0.005\nactuation = { at = \"arrival\", of = 1 }",
+            ),
+            "t",
+        );
+        assert!(matches!(r, Err(ScenarioError::Parse { .. })), "{r:?}");
+    }
+
+    #[test]
+    fn ns_of_converts_only_what_fits() {
+        assert_eq!(ns_of(1.38e-4), Some(138_000));
+        assert_eq!(ns_of(MAX_SECONDS), Some(1_000_000_000_000_000_000));
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 2e9, 1e300] {
+            assert_eq!(ns_of(bad), None, "{bad}");
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::fmt;
 
 use super::{
     BoundsSection, ControllerSection, FieldError, LawKind, OutputSection, PlantSection,
-    ScenarioFile, DEFAULT_H, DEFAULT_TRAJECTORY_POINTS, MAX_NAME_LEN,
+    ScenarioFile, DEFAULT_H, DEFAULT_TRAJECTORY_POINTS, MAX_NAME_LEN, MAX_SECONDS, MAX_STEPS,
 };
 use crate::plant::{DisturbanceModel, GainModel};
 use crate::timing::rt::RtKnobs;
@@ -40,6 +40,32 @@ impl Checker {
             self.fail(field, v, "must be a finite number > 0", assumption);
             false
         }
+    }
+
+    /// A time of the scenario, `seconds` long (given as `value`), within
+    /// what the run counts in 64 bits: at most [`MAX_SECONDS`] and
+    /// [`MAX_STEPS`] plant steps `h`. Past them a conversion to steps or
+    /// nanoseconds would saturate or wrap (a release build wraps silently).
+    pub(super) fn span(
+        &mut self,
+        field: &str,
+        value: impl fmt::Display,
+        seconds: f64,
+        h: f64,
+    ) -> bool {
+        let steps = seconds / h;
+        if seconds.is_finite() && seconds <= MAX_SECONDS && steps <= MAX_STEPS {
+            return true;
+        }
+        self.fail(
+            field,
+            value,
+            &format!(
+                "gives {seconds:e} s = {steps:e} plant steps h = {h}; must be at most {MAX_SECONDS:e} s and {MAX_STEPS:e} plant steps (the run counts steps and nanoseconds in 64 bits)"
+            ),
+            None,
+        );
+        false
     }
 
     fn finite(&mut self, field: &str, v: f64) -> bool {
@@ -336,7 +362,18 @@ fn disturbance(d: &DisturbanceModel, c: &mut Checker) {
 fn actuation(spec: Option<super::ActuationSpec>, h: f64, c: &mut Checker) -> super::Actuation {
     use super::{Actuation, ActuationSpec};
     match spec {
-        None | Some(ActuationSpec::Arrival) => Actuation::Arrival,
+        None | Some(ActuationSpec::Arrival { offset: None }) => Actuation::Arrival,
+        Some(ActuationSpec::Arrival {
+            offset: Some(offset),
+        }) => {
+            c.fail(
+                "plant.actuation.offset",
+                offset,
+                "is used only by at = \"deadline\" (at = \"arrival\": a command takes effect when it arrives, so the offset would do nothing)",
+                None,
+            );
+            Actuation::Arrival
+        }
         Some(ActuationSpec::Deadline { offset }) => {
             let steps = offset / h;
             let n = steps.round();
@@ -347,6 +384,8 @@ fn actuation(spec: Option<super::ActuationSpec>, h: f64, c: &mut Checker) -> sup
                     &format!("must be at least one plant step h = {h} (a command cannot act at the step it was sampled at)"),
                     None,
                 );
+                Actuation::Arrival
+            } else if !c.span("plant.actuation.offset", offset, offset, h) {
                 Actuation::Arrival
             } else if (steps - n).abs() > 1e-9 * n {
                 c.fail(

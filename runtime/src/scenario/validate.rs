@@ -44,6 +44,11 @@ impl ScenarioFile {
         safe_command_within_c1(ctl, &p, &mut j);
         publish_every(pl.publish_every, steps_per_sample, &mut j);
         tau_star_in_steps(ctl, &c, &p, bounds.g2, &mut j);
+        watchdog_in_steps(ctl, &p, steps_per_sample, &mut j);
+        offset_within_run(pl, &p, total_steps, &mut j);
+        if c.c1_ok && c.eps_ok && p.h_ok && bounds_ok {
+            fault_sizes_in_steps(self, &p, bounds.g2, &mut j);
+        }
         let state_link = state_link(self, driver_command.is_some(), &mut j);
         errors.extend(j.errors);
         if !errors.is_empty() {
@@ -138,7 +143,7 @@ fn grid(
     let (tau, h) = (f.controller.tau, p.h);
     let mut steps_per_sample = 0;
     let mut total_steps = 0;
-    if c.tau_ok && p.h_ok {
+    if c.tau_ok && p.h_ok && j.span("controller.tau", tau, tau, h) {
         let ratio = tau / h;
         let n = ratio.round();
         if n < 1.0 {
@@ -171,14 +176,7 @@ fn grid(
                 &format!("must be at least one plant step h = {h}"),
                 None,
             );
-        } else if n > MAX_STEPS {
-            j.fail(
-                "duration",
-                f.duration,
-                &format!("must be at most {MAX_STEPS:e} plant steps h = {h}"),
-                None,
-            );
-        } else {
+        } else if j.span("duration", f.duration, f.duration, h) {
             total_steps = n as u64;
         }
     }
@@ -280,6 +278,57 @@ fn tau_star_in_steps(ctl: &ControllerSection, c: &Controller, p: &Plant, g2: f64
                 ),
                 None,
             );
+        }
+    }
+}
+
+/// The watchdog's wait, `watchdog_periods` periods, is a time the plant
+/// counts in steps (and the launcher in nanoseconds): within their bounds.
+fn watchdog_in_steps(ctl: &ControllerSection, p: &Plant, steps_per_sample: u64, j: &mut Checker) {
+    if steps_per_sample > 0 && p.watchdog_periods > 0 {
+        let wait = p.watchdog_periods as f64 * ctl.tau;
+        j.span("plant.watchdog_periods", p.watchdog_periods, wait, p.h);
+    }
+}
+
+/// A deadline offset is shorter than the run: at or past its end no command
+/// would ever take effect (every one would be late, none applied).
+fn offset_within_run(pl: &super::PlantSection, p: &Plant, total_steps: u64, j: &mut Checker) {
+    let offset = p.actuation.offset_steps();
+    if total_steps > 0 && offset >= total_steps {
+        let given = match pl.actuation {
+            Some(super::ActuationSpec::Deadline { offset }) => offset,
+            _ => offset as f64 * p.h,
+        };
+        j.fail(
+            "plant.actuation.offset",
+            given,
+            &format!(
+                "must be shorter than the run (duration = {} plant steps h = {}): no command would take effect within it",
+                total_steps, p.h
+            ),
+            None,
+        );
+    }
+}
+
+/// A stretch or delay of `by` (and `by_max`) times `tau*` is a time the
+/// plant counts in steps: within their bounds (`by = 2e17` wrapped every
+/// hold to a few steps and ended HELD).
+fn fault_sizes_in_steps(f: &ScenarioFile, p: &Plant, g2: f64, j: &mut Checker) {
+    let Some(c1) = f.controller.c1 else {
+        return;
+    };
+    let ts = theory::tau_star(f.controller.eps, c1, g2);
+    if !ts.is_finite() {
+        return;
+    }
+    for (name, rule) in [("stretch", f.faults.stretch), ("delay", f.faults.delay)] {
+        let Some(r) = rule else { continue };
+        for (key, v) in [("by", r.by), ("by_max", r.by_max)] {
+            if let Some(v) = v.filter(|v| v.is_finite() && *v >= 0.0) {
+                j.span(&format!("faults.{name}.{key}"), v, v * ts, p.h);
+            }
         }
     }
 }

@@ -115,7 +115,7 @@ fn size_flags_are_bounded_and_refused_at_once() {
             "--plot",
             plot.to_str().unwrap(),
         ],
-        &["--grid", "2..=200"],
+        &["--grid", "2..=80"],
     );
     assert!(
         !plot.exists(),
@@ -132,7 +132,7 @@ fn a_verify_period_below_one_plant_step_is_refused() {
         &["--period", "plant step"],
     );
     refused(&["verify", "samg1", "--period", "nan"], &["--period"]);
-    refused(&["verify", "samg1", "--delay", "-1"], &["--delay"]);
+    refused(&["verify", "samg1", "--delay=-1"], &["--delay"]);
 }
 
 /// Item 20: `actuation = { at = "arrival", offset = 2e-5 }` ignored the
@@ -306,8 +306,8 @@ fn replay_runs_the_scenario_s_steps_whatever_summary_json_says() {
     let run = copy_of_run("bounds-replay");
     let p = run.join("summary.json");
     let mut s = json(&p);
-    let steps = s["summary"]["plant_steps"].as_u64().expect("plant_steps");
-    s["summary"]["plant_steps"] = serde_json::json!(1_000_000_000_000_000u64);
+    let steps = s["plant_steps"].as_u64().expect("plant_steps");
+    s["plant_steps"] = serde_json::json!(1_000_000_000_000_000u64);
     std::fs::write(&p, serde_json::to_string_pretty(&s).unwrap()).unwrap();
     let _g = process_lock();
     let out = run_tauguard(

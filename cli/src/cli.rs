@@ -151,9 +151,10 @@ fn parse_threads(s: &str) -> Result<usize, String> {
 }
 
 /// The most periods of `verify --plot`'s grid: each is a delay search per
-/// set, about 0.1 s on this project's 2-core VM for samg1, so the largest
-/// grid draws in well under a minute (docs: README, flags' bounds).
-pub const MAX_GRID: usize = 200;
+/// set, 0.7 s for samg1 on this project's 2-core VM with nothing else
+/// running (grid 12: 11.2 s, grid 40: 30.8 s), so the largest grid draws in
+/// about a minute (README's table of bounds).
+pub const MAX_GRID: usize = 80;
 
 /// `verify --grid`: 2..=[`MAX_GRID`] periods.
 fn parse_grid(s: &str) -> Result<usize, String> {
@@ -214,8 +215,8 @@ pub struct VerifyArgs {
     /// Draw the verified region (region.svg) into this folder.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
-    /// Periods of the region's grid (2..=200: the largest draws in well
-    /// under a minute).
+    /// Periods of the region's grid (2..=80: the largest draws in about a
+    /// minute).
     #[arg(long, default_value_t = 12, value_parser = parse_grid)]
     pub grid: usize,
     /// Print JSON instead of the tables.

@@ -51,8 +51,7 @@ fn probe_seconds_that_are_not_a_finite_number_up_to_a_day_are_refused() {
                 "--insecure",
                 "--connect",
                 "tcp/127.0.0.1:9",
-                "--seconds",
-                s,
+                &format!("--seconds={s}"),
             ],
             Duration::from_secs(30),
         );

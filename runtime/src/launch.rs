@@ -318,7 +318,7 @@ pub fn check_program(cmd: &ProcessCommand) -> Result<(), String> {
         Ok(m) if m.permissions().mode() & 0o111 == 0 => {
             Err(format!("program {} is not executable", f.display()))
         }
-        Ok(_) => crate::shell::program_format(&f),
+        Ok(_) => crate::files::program_format(&f),
     }
 }
 

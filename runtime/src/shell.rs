@@ -32,40 +32,6 @@ pub struct ProcessArgs {
     pub peer_timeout: f64,
 }
 
-/// Whether the kernel can execute the file at `path`: an ELF binary, or a
-/// script whose `#!` line names an interpreter that exists. An executable
-/// text file without a shebang fails `exec` with "Exec format error" (os
-/// error 8): it is bad input (exit 2), found before anything starts, not an
-/// i/o failure of the run (it was exit 7, and `check` accepted it).
-pub fn program_format(path: &std::path::Path) -> Result<(), String> {
-    use std::io::Read;
-    let mut head = [0u8; 256];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut head))
-        .map_err(|e| format!("program {}: {e}", path.display()))?;
-    let head = &head[..n];
-    if head.starts_with(b"\x7fELF") {
-        return Ok(());
-    }
-    let Some(line) = head.strip_prefix(b"#!") else {
-        return Err(format!(
-            "program {} is neither a binary (ELF) nor a script with a #! line: the system cannot execute it (Exec format error); add a #! line such as #!/bin/sh, or run it through its interpreter",
-            path.display()
-        ));
-    };
-    let line = line.split(|&b| b == b'\n').next().unwrap_or_default();
-    let line = String::from_utf8_lossy(line);
-    let interpreter = line.split_whitespace().next().unwrap_or_default();
-    let ok = !interpreter.is_empty() && std::path::Path::new(interpreter).is_file();
-    if !ok {
-        return Err(format!(
-            "program {}: its #! line names the interpreter {interpreter:?}, which is not a file",
-            path.display()
-        ));
-    }
-    Ok(())
-}
-
 /// An i/o failure of a process's records.
 pub fn io(e: std::io::Error) -> Failure {
     Failure::new(exit::IO, e)

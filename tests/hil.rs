@@ -20,6 +20,7 @@ mod falsify;
 mod faults;
 mod hardware;
 mod held_verified;
+mod input_bounds;
 mod invariance;
 mod json_contract;
 mod knobs;

@@ -32,4 +32,5 @@ mod reliability;
 mod replay;
 mod ux;
 mod vector;
+mod verdict;
 mod verify;

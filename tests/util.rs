@@ -359,10 +359,15 @@ pub fn assert_realtime_verdict_agrees(run: &Path, s: &serde_json::Value) {
         .as_u64()
         .unwrap();
     let me = s["excursion_classes"]["model_error"].as_u64().unwrap();
+    let ctl = s["excursion_classes"]["controller"].as_u64().unwrap();
     let left = !s["left_barrier"].is_null()
         || s["left_div34_after_entry"] == true
         || s["left_final_set_after_entry"] == true;
-    assert_eq!(left, ab + me > 0, "excursions {ab}+{me} vs left: {v}");
+    assert_eq!(
+        left,
+        ab + me + ctl > 0,
+        "excursions {ab}+{me}+{ctl} vs left: {v}"
+    );
     let theorem_broken = !s["verdict"]["theorem"].is_null();
     assert_eq!(
         theorem_broken,
@@ -372,8 +377,9 @@ pub fn assert_realtime_verdict_agrees(run: &Path, s: &serde_json::Value) {
     let ok = match (left, theorem_broken) {
         (false, false) => kind == "held",
         (false, true) => kind == "held_no_guarantee" || kind == "held_verified",
-        (true, _) if ab > 0 && me == 0 => kind == "violated_assumption_broken",
-        (true, _) if me > 0 && ab == 0 => kind == "violated_model_error",
+        (true, _) if ab > 0 && me + ctl == 0 => kind == "violated_assumption_broken",
+        (true, _) if me > 0 && ab + ctl == 0 => kind == "violated_model_error",
+        (true, _) if ctl > 0 && ab + me == 0 => kind == "violated_controller",
         (true, _) => kind.starts_with("violated"),
     };
     assert!(ok, "verdict {kind} disagrees with the counts: {v}");
@@ -385,6 +391,10 @@ pub fn assert_realtime_verdict_agrees(run: &Path, s: &serde_json::Value) {
     assert_eq!(
         e.rows_where("classification", "model_error").len() as u64,
         me
+    );
+    assert_eq!(
+        e.rows_where("classification", "controller").len() as u64,
+        ctl
     );
 }
 

@@ -73,9 +73,10 @@ impl Interval {
         self.end_step.saturating_sub(self.cmd.sample_step)
     }
 
-    /// Sampling period `s_{k+1} - s_k`, steps. A cut interval's period is
-    /// at least `end - s_k` in lockstep and unknown in realtime; it is
-    /// reported as that lower bound.
+    /// Sampling period `s_{k+1} - s_k`, steps. A cut interval's is not
+    /// known: it is reported as its age `end - s_k` (in the timing box it
+    /// counts only as far as the box's delays cannot explain that age, see
+    /// [`TimingBox`]).
     pub fn period(&self) -> u64 {
         self.next_sample_step
             .unwrap_or(self.end_step)
@@ -124,27 +125,42 @@ pub struct TimingBox {
 }
 
 impl TimingBox {
-    fn first(i: &Interval) -> TimingBox {
-        let p = i.period();
-        TimingBox {
+    /// The box of one interval.
+    pub fn first(i: &Interval) -> TimingBox {
+        let d = i.delay();
+        let mut b = TimingBox {
             // A cut interval says nothing about how short periods are.
-            period_min: if i.cut() { u64::MAX } else { p },
-            period_max: p,
-            delay_min: i.delay(),
-            delay_max: i.delay(),
-        }
+            period_min: u64::MAX,
+            period_max: 0,
+            delay_min: d,
+            delay_max: d,
+        };
+        b.add(i);
+        b
     }
 
     /// Widen to hold `i`; returns whether the box grew.
-    fn add(&mut self, i: &Interval) -> bool {
+    ///
+    /// A cut interval (the run ended while its command was in force) has no
+    /// next sample: all it shows is that the next command took effect no
+    /// earlier than the end, `T_k + D_{k+1} >= end - s_k` (its age). A box
+    /// whose periods and delays reach that sum already holds it: its
+    /// period counts only by what the box's longest delay cannot explain,
+    /// `age - D_max`. (With zero delay that is `end - s_k`, as before; a
+    /// run of 100-step periods and 20-step delays cut 119 steps after a
+    /// sample is not a period of 119.)
+    pub fn add(&mut self, i: &Interval) -> bool {
         let before = *self;
-        let p = i.period();
-        if !i.cut() {
-            self.period_min = self.period_min.min(p);
-        }
-        self.period_max = self.period_max.max(p);
         self.delay_min = self.delay_min.min(i.delay());
         self.delay_max = self.delay_max.max(i.delay());
+        if i.cut() {
+            let p = i.age().saturating_sub(self.delay_max);
+            self.period_max = self.period_max.max(p);
+        } else {
+            let p = i.period();
+            self.period_min = self.period_min.min(p);
+            self.period_max = self.period_max.max(p);
+        }
         *self != before
     }
 
@@ -307,28 +323,24 @@ impl TimingMonitor {
         self.first_over.map(|s| self.current.effect_step + s)
     }
 
-    /// The timing box with the interval in force as if it closed at `n`
-    /// (its period so far: the age less the delay).
+    /// The timing box with the interval in force as if the run were cut at
+    /// `n` (its period so far: what the box's delays cannot explain of its
+    /// age, as [`TimingBox::add`] counts a cut interval).
     pub fn open_box(&self, n: Tick) -> Option<TimingBox> {
         let cur = self.current;
         let b = self.timing_box();
         if cur.k.is_none() {
             return b;
         }
-        let age = n.saturating_sub(cur.sample_step);
-        let delay = cur.effect_step.saturating_sub(cur.sample_step);
-        let period = age.saturating_sub(delay);
+        let open = Interval {
+            cmd: cur,
+            end_step: n.max(cur.effect_step),
+            next_sample_step: None,
+        };
         Some(match b {
-            None => TimingBox {
-                period_min: u64::MAX,
-                period_max: period,
-                delay_min: delay,
-                delay_max: delay,
-            },
+            None => TimingBox::first(&open),
             Some(mut b) => {
-                b.period_max = b.period_max.max(period);
-                b.delay_min = b.delay_min.min(delay);
-                b.delay_max = b.delay_max.max(delay);
+                b.add(&open);
                 b
             }
         })
@@ -629,6 +641,36 @@ mod tests {
         assert!(c.over_tau_star && c.over_2_tau);
         assert_eq!(m.counts().over_tau_star, 1);
         assert_eq!(m.timing_box().unwrap().period_max, 993_238);
+    }
+
+    #[test]
+    fn a_run_cut_after_a_delayed_sample_does_not_stretch_the_period() {
+        // samg1-rt: every command 100 steps apart, 20 steps late; the run
+        // ends at 999 919, 119 steps after the last applied command's
+        // sample (the next one, sampled at 999 900, was due at 999 920).
+        let mut m = samg1();
+        for k in 0..10_000u64 {
+            m.on_effect(k, 100 * k, 100 * k + 20);
+        }
+        m.on_end(999_919);
+        let b = m.timing_box().unwrap();
+        assert_eq!(
+            (b.period_min, b.period_max, b.delay_min, b.delay_max),
+            (100, 100, 20, 20),
+            "age 119 = period 99 + a delay of 20: inside the box"
+        );
+        // A cut far past what the delays explain still widens the period.
+        let mut m = samg1();
+        m.on_effect(0, 0, 20);
+        m.on_effect(1, 100, 120);
+        m.on_end(400);
+        assert_eq!(m.timing_box().unwrap().period_max, 300 - 20);
+        // The open box asked at an excursion counts the same way.
+        let mut m = samg1();
+        m.on_effect(0, 0, 20);
+        m.on_effect(1, 100, 120);
+        assert_eq!(m.open_box(219).unwrap().period_max, 100);
+        assert_eq!(m.open_box(250).unwrap().period_max, 130);
     }
 
     #[test]

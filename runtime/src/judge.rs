@@ -5,7 +5,8 @@
 use crate::invariance::Level;
 use crate::premise::Premise;
 use crate::report::{
-    Against, ExcursionCounts, PremiseBreak, SetExit, Summary, Verdict, VerdictInputs,
+    Against, Counters, ExcursionCounts, FirstExit, PlantBounds, PremiseBreak, SetExit, Summary,
+    Verdict, VerdictInputs,
 };
 use crate::rows::{Classification, Component, ExcursionRow};
 use crate::Scenario;
@@ -23,6 +24,9 @@ pub struct Seen {
     pub row: ExcursionRow,
     /// The timing box then, the interval in force included.
     pub timing_box: Option<TimingBox>,
+    /// The safe command was in force since step 0: no command had taken
+    /// effect yet.
+    pub before_first_command: bool,
 }
 
 impl Seen {
@@ -44,6 +48,7 @@ impl Seen {
                 delay_max_steps: b.map_or(0, |b| b.delay_max),
             },
             timing_box: mon.open_box(step),
+            before_first_command: mon.current().k.is_none(),
         }
     }
 }
@@ -145,30 +150,75 @@ impl<'a> Region<'a> {
     }
 }
 
-/// Classify the excursions `seen`: a model error where the timing was
-/// inside the theorem (when it covers the run) or the verified region.
+/// What an excursion is judged with besides the timing.
+#[derive(Debug, Clone, Copy)]
+struct Blame {
+    /// Whether there is a theorem to hold the timing against (`tau*`
+    /// known). Where its `tau*` is not sufficient, timing inside its
+    /// premise that still leaves a set is the law's claim failing, not the
+    /// timing: the excursion is judged as one inside a premise.
+    tau_star_known: bool,
+    /// Whether any guarantee is known for the law.
+    guarantee_known: bool,
+    /// Whether the plant side keeps its bounds where tauguard sees it.
+    plant: PlantBounds,
+}
+
+/// Classify the excursions `seen`. Outside every premise of a law that has
+/// a guarantee: the timing's (assumption broken). Inside one, or for a law
+/// with no known guarantee: the controller's on tauguard's own simulated
+/// plant, a model error on a plant side whose bounds tauguard cannot see.
+/// Inside the theorem's premise (every hold below `tau*`, no delay) counts
+/// even where `tau*` is not sufficient: the timing then did what the law's
+/// claim asks, and the claim is what failed.
+///
+/// An excursion while the safe command held from step 0 (before the first
+/// command took effect) is never inside the theorem, whose `u_0` acts from
+/// `t = 0`: the first command's delay is then the premise that broke,
+/// unless the region verified the first command's own timing box (which
+/// covers the safe command's interval from this `x0`).
 fn classify(
     seen: &[Seen],
-    tau_star_known: bool,
+    blame: Blame,
     region: &Region<'_>,
+    first_box: Option<TimingBox>,
 ) -> (Vec<ExcursionRow>, ExcursionCounts) {
     let mut counts = ExcursionCounts::default();
     let mut excursions = Vec::with_capacity(seen.len());
+    let inside_class = match blame.plant {
+        PlantBounds::Kept => Classification::Controller,
+        PlantBounds::Unseen => Classification::ModelError,
+    };
     for s in seen {
         let mut row = s.row;
-        let inside_theorem = tau_star_known && row.theorem_break.is_none();
-        row.classification = if inside_theorem || region.verified(&s.timing_box) {
-            Classification::ModelError
+        let inside = if s.before_first_command {
+            region.verified(&first_box)
+        } else {
+            (blame.tau_star_known && row.theorem_break.is_none()) || region.verified(&s.timing_box)
+        };
+        row.classification = if inside || !blame.guarantee_known {
+            inside_class
         } else {
             Classification::AssumptionBroken
         };
         match row.classification {
             Classification::AssumptionBroken => counts.assumption_broken += 1,
             Classification::ModelError => counts.model_error += 1,
+            Classification::Controller => counts.controller += 1,
         }
         excursions.push(row);
     }
     (excursions, counts)
+}
+
+/// What the plant side showed besides the timing: whether its bounds are
+/// tauguard's to see, and what it did with the commands.
+#[derive(Debug, Clone, Copy)]
+pub struct Evidence {
+    /// The plant side.
+    pub plant: PlantBounds,
+    /// The commands (non-finite ones, echoes of steps never published).
+    pub commands: Counters,
 }
 
 /// Judge a finished run: `mon` closed its last interval, `box_history` is
@@ -180,32 +230,45 @@ pub fn judge(
     box_history: &[(u64, TimingBox)],
     seen: &[Seen],
     summary: &Summary,
+    evidence: Evidence,
 ) -> Judgement {
     let verifier = premise.region.as_deref();
     let h = scn.plant.h;
     let final_box = mon.timing_box();
     let region = Region::new(verifier, box_history, final_box);
-    // The theorem covers a run only where its tau* is sufficient.
-    let tau_star_known = scn.tau_star().is_some() && premise.theorem_sufficient;
-    let (excursions, counts) = classify(seen, tau_star_known, &region);
-    // The first exit: the outermost set left, at its first exit step.
-    let first = excursions
-        .iter()
-        .min_by_key(|e| (e.level as u8, e.step))
-        .copied();
+    let guarantee_known = premise.guarantee_known(scn);
+    let blame = Blame {
+        tau_star_known: scn.tau_star().is_some(),
+        guarantee_known,
+        plant: evidence.plant,
+    };
+    let first_box = box_history.first().map(|e| e.1);
+    let (excursions, counts) = classify(seen, blame, &region, first_box);
+    // The first exit: the outermost set left, at its first exit step
+    // (`excursions` is `seen` classified, in the same order).
+    let first =
+        (0..excursions.len()).min_by_key(|&i| (excursions[i].level as u8, excursions[i].step));
     let verdict = Verdict::judge(VerdictInputs {
         summary,
-        first_exit: first.map(|e| SetExit {
-            level: e.level,
-            step: e.step,
-            t: e.t,
+        first_exit: first.map(|i| {
+            let e = &excursions[i];
+            FirstExit {
+                exit: SetExit {
+                    level: e.level,
+                    step: e.step,
+                    t: e.t,
+                },
+                class: e.classification,
+                before_first_command: seen[i].before_first_command,
+            }
         }),
-        first_exit_assumption_broken: first
-            .is_some_and(|e| e.classification == Classification::AssumptionBroken),
         theorem: mon.theorem_break().map(|b| PremiseBreak::theorem(b, h)),
         verified_region: region.left(h),
         region_known: verifier.is_some(),
         theorem_sufficient: premise.theorem_sufficient,
+        guarantee_known,
+        plant: evidence.plant,
+        commands: evidence.commands,
         timing_box: final_box,
         h,
     });

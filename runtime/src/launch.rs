@@ -658,13 +658,17 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, S
 /// The report of a run whose plant died before it wrote its own: the
 /// summary of what `samples.csv` holds.
 pub fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
-    use crate::report::{RunMode, SampleStats, Verdict, VerdictInputs};
+    use crate::report::{RunMode, SampleStats, Verdict};
     let samples = crate::rows::read_samples(&dir.join("samples.csv")).unwrap_or_default();
     let mut stats = SampleStats::new(scn);
     let mut watch = crate::invariance::InvarianceWatch::new(scn.eps, scn.divisions());
+    let mut step = 0u64;
     for r in &samples {
         stats.add(r);
         watch.on_sample(r.k, r.t, r.x);
+        // The samples are the only plant steps seen: a set they left shows.
+        watch.observe(step, r.x);
+        step = step.saturating_add(r.steps);
     }
     let mode = match mode {
         Mode::Lockstep => RunMode::Lockstep,
@@ -675,17 +679,8 @@ pub fn partial_report(scn: &Scenario, dir: &Path, mode: Mode) -> RunReport {
     // back from JSON: the folder must stay reportable).
     let final_x = samples.last().map_or(scn.plant.x0, |r| r.x);
     let summary = stats.summarize(scn, mode, &watch, Default::default(), final_x, steps, 0.0);
-    let verdict = Verdict::judge(VerdictInputs {
-        summary: &summary,
-        first_exit: None,
-        first_exit_assumption_broken: false,
-        theorem: None,
-        verified_region: None,
-        region_known: false,
-        theorem_sufficient: true,
-        timing_box: None,
-        h: scn.plant.h,
-    });
+    // Never a HELD for a run whose report could not be read.
+    let verdict = Verdict::not_judged(&summary, "the plant's report could not be read");
     let mut r = RunReport {
         schema: crate::rows::RECORDS_SCHEMA,
         verdict_line: String::new(),

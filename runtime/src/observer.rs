@@ -300,12 +300,14 @@ impl<'s> Observer<'s> {
         }
     }
 
-    /// Judge the run as the wire showed it; `wall_seconds` is the run's.
+    /// Judge the run as the wire showed it; `wall_seconds` is the run's,
+    /// `plant` whether its plant side is tauguard's own simulated plant.
     pub fn finish(
         self,
         mode: RunMode,
         wall_seconds: f64,
         premise: &Premise,
+        plant: crate::report::PlantBounds,
     ) -> (LoopResult<MemoryRecords>, FeedCounts) {
         let end_step = self.current.map_or(0, |c| c.end_step);
         let final_x = self.current.map_or(f64::NAN, |c| c.sigma_end);
@@ -318,6 +320,11 @@ impl<'s> Observer<'s> {
             end_step,
             wall_seconds,
         );
+        let counters = Counters {
+            non_finite_commands: self.feed.non_finite_commands,
+            foreign_commands: self.feed.foreign_commands,
+            ..Counters::default()
+        };
         let j = crate::judge::judge(
             self.scn,
             premise,
@@ -325,13 +332,12 @@ impl<'s> Observer<'s> {
             &self.box_history,
             &self.seen,
             &summary,
+            crate::judge::Evidence {
+                plant,
+                commands: counters,
+            },
         );
         let timing = self.hist.tables(self.mon.counts(), 0);
-        let counters = Counters {
-            non_finite_commands: self.feed.non_finite_commands,
-            foreign_commands: self.feed.foreign_commands,
-            ..Counters::default()
-        };
         (
             LoopResult {
                 rec: self.rec,
@@ -472,7 +478,16 @@ pub fn spawn(
             let ended = obs.ended();
             let premise = Premise::of(&scn);
             let stream = obs.take_stream();
-            let (result, feed) = obs.finish(mode, start.elapsed().as_secs_f64(), &premise);
+            // Rows are streamed exactly for a plant side other than
+            // tauguard's own plant process (whose simulated plant keeps
+            // its declared bounds by construction).
+            let plant = if kept_rows {
+                crate::report::PlantBounds::Unseen
+            } else {
+                crate::report::PlantBounds::Kept
+            };
+            let (result, feed) =
+                obs.finish(mode, start.elapsed().as_secs_f64(), &premise, plant);
             let streamed = stream.map(|(dir, files)| StreamedRows {
                 error: files
                     .finish(&dir, &result.excursions)
@@ -561,7 +576,12 @@ mod tests {
             o.report(r);
         }
         assert!(o.ended(), "{}: the last report ends the run", scn.name);
-        let (obs, counts) = o.finish(RunMode::Sim, 0.0, &premise);
+        let (obs, counts) = o.finish(
+            RunMode::Sim,
+            0.0,
+            &premise,
+            crate::report::PlantBounds::Kept,
+        );
         let what = &scn.name;
         assert_eq!(counts.reports as usize, feed.len(), "{what}");
         assert_eq!((counts.gaps, counts.foreign), (0, 1), "{what}");
@@ -586,7 +606,9 @@ mod tests {
         let (o, p) = (obs.excursion_counts, plant.excursion_counts);
         if feed.iter().any(|r| r.exits.iter().any(|&e| e > 1)) {
             assert!(
-                o.assumption_broken <= p.assumption_broken && o.model_error <= p.model_error,
+                o.assumption_broken <= p.assumption_broken
+                    && o.model_error <= p.model_error
+                    && o.controller <= p.controller,
                 "{what}: excursion classes {o:?} vs {p:?}"
             );
         } else {
@@ -609,7 +631,12 @@ mod tests {
         for r in &feed {
             bare.report(r);
         }
-        let (b, bare_counts) = bare.finish(RunMode::Sim, 0.0, &premise);
+        let (b, bare_counts) = bare.finish(
+            RunMode::Sim,
+            0.0,
+            &premise,
+            crate::report::PlantBounds::Kept,
+        );
         assert_eq!(bare_counts, counts_of_own(&feed, &counts), "{what}");
         assert_eq!(
             without_wall(&b.summary),

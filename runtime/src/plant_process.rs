@@ -156,6 +156,7 @@ fn drive_realtime<D: Device>(
         costs: RealtimeCosts::default(),
         seq: 0,
         run_tag: crate::transport::msg::run_tag(&args.run_id),
+        published_step: 0,
     };
     let end = rt.run(lp);
     let h_ns = (args.scenario.plant.h * 1e9).round() as u64;

@@ -20,6 +20,11 @@ pub struct Premise {
     /// Whether the theorem's `tau*` keeps Div 4 for the scenario's bounds
     /// (false in the regime where the statement drops the proof's Case 2).
     pub theorem_sufficient: bool,
+    /// Whether some timing keeps every set of the law for every admissible
+    /// plant ([`some_timing_verified`]): without it, and without a `tau*`
+    /// the theorem makes sufficient, no guarantee is known for the law, and
+    /// the timing cannot be blamed for a set it left.
+    pub region_nonempty: bool,
 }
 
 impl Premise {
@@ -28,16 +33,43 @@ impl Premise {
         Premise {
             region: verifier(scn),
             theorem_sufficient: theorem_sufficient(scn) != Some(false),
+            region_nonempty: some_timing_verified(scn),
         }
     }
 
-    /// No verified region, the theorem taken as stated (tests, benches).
+    /// No verified region, the theorem taken as stated (tests, benches, a
+    /// user's law: its declared `tau*`, if any, is its guarantee).
     pub fn theorem_only() -> Premise {
         Premise {
             region: None,
             theorem_sufficient: true,
+            region_nonempty: false,
         }
     }
+
+    /// Whether a guarantee is known for `scn`'s law: a `tau*` the theorem
+    /// makes sufficient (or a declared one), or a timing that keeps every
+    /// set for every admissible plant.
+    pub fn guarantee_known(&self, scn: &Scenario) -> bool {
+        (scn.tau_star().is_some() && self.theorem_sufficient) || self.region_nonempty
+    }
+}
+
+/// Whether some timing keeps every set (Div 4, Div 3 u Div 4, the barrier)
+/// of `scn`'s law for every admissible plant of its bounds: each exact
+/// zero-delay limit (every `x_0` of Assumption 4, closed form, cheap) is
+/// above zero. A saturated linear law whose `|u|` at a set's bound is below
+/// `dbar` keeps it under no timing at all (samg1's bounds with `k = 300`:
+/// `|u| = 3 < 4.4` at `|x| = eps`), so a set it leaves is the law's doing.
+pub fn some_timing_verified(scn: &Scenario) -> bool {
+    let Some(c1) = scn.c1 else {
+        return false;
+    };
+    let b = scn.bounds;
+    let Ok(p) = Problem::new(scn.law, scn.eps, c1, b.g1, b.g2, b.dbar, scn.safe_command) else {
+        return false;
+    };
+    tauguard_verify::period_limits(&p).is_ok_and(|limits| limits.iter().all(|l| l.lower > 0.0))
 }
 
 /// The verification problem of `scn`: its law and declared bounds, its
@@ -147,40 +179,128 @@ fn pct(sorted: &[u64], q: f64) -> u64 {
     sorted[rank - 1]
 }
 
-/// Measure a run's timing from its `timing.csv` rows.
-pub fn measure(rows: &[crate::rows::TimingRow]) -> Measured {
+/// `timing.csv` rows that do not agree with one another: the file was cut
+/// or edited, and what it measured cannot be judged.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("timing.csv, the row of sample {k}: {what}: the records were cut or edited")]
+pub struct Inconsistent {
+    /// The sample index of the row.
+    pub k: u64,
+    /// What disagrees.
+    pub what: String,
+}
+
+/// Measure a run's timing from its `timing.csv` rows: each command's
+/// delay, hold and period recomputed from the steps (`effect - sample`,
+/// the next command's effect and sample), never read from the columns
+/// that state them, and the rows checked against one another: the
+/// sample indices rise, each hold ends where the next command took effect
+/// (a missing row breaks that chain), the stated delay, hold, period and
+/// age are the recomputed ones, and the last command is the one the run
+/// ended with.
+pub fn measure(rows: &[crate::rows::TimingRow]) -> Result<Measured, Inconsistent> {
     use crate::rows::Status;
+    use tauguard_core::monitor::{Applied, Interval};
     let cmds: Vec<&crate::rows::TimingRow> = rows
         .iter()
         .filter(|r| matches!(r.status, Status::Applied | Status::Final))
         .collect();
-    let mut periods: Vec<u64> = cmds
+    let bad = |k: u64, what: String| Err(Inconsistent { k, what });
+    let mut intervals = Vec::with_capacity(cmds.len());
+    for (i, r) in cmds.iter().enumerate() {
+        let next = cmds.get(i + 1);
+        let Some(delay) = r.effect_step.checked_sub(r.state_step) else {
+            return bad(
+                r.k,
+                format!(
+                    "effect_step {} is before state_step {}",
+                    r.effect_step, r.state_step
+                ),
+            );
+        };
+        if r.actuation_steps != delay {
+            return bad(
+                r.k,
+                format!(
+                    "the delay columns say {} steps, effect_step - state_step = {delay}",
+                    r.actuation_steps
+                ),
+            );
+        }
+        match (r.status, next) {
+            (Status::Final, Some(n)) => {
+                return bad(r.k, format!("a final row followed by sample {}'s", n.k))
+            }
+            (Status::Applied, None) => {
+                return bad(r.k, "the last command's row is not `final`".into())
+            }
+            (_, Some(n)) if n.k <= r.k => {
+                return bad(n.k, format!("sample {} follows sample {}", n.k, r.k))
+            }
+            _ => {}
+        }
+        let end = next.map_or(r.effect_step.saturating_add(r.hold_steps), |n| {
+            n.effect_step
+        });
+        let iv = Interval {
+            cmd: Applied {
+                k: Some(r.k),
+                sample_step: r.state_step,
+                effect_step: r.effect_step,
+            },
+            end_step: end,
+            next_sample_step: next.map(|n| n.state_step),
+        };
+        if end < r.effect_step || iv.hold() != r.hold_steps {
+            return bad(
+                r.k,
+                format!(
+                    "hold_steps {} but the next command took effect {} steps later",
+                    r.hold_steps,
+                    end as i128 - r.effect_step as i128
+                ),
+            );
+        }
+        // Schema 1 wrote neither period nor age.
+        let schema2 = r.period_steps != 0 || r.age_steps != 0;
+        if schema2 && (iv.period() != r.period_steps || iv.age() != r.age_steps) {
+            return bad(
+                r.k,
+                format!(
+                    "period_steps {} and age_steps {}, the steps say {} and {}",
+                    r.period_steps,
+                    r.age_steps,
+                    iv.period(),
+                    iv.age()
+                ),
+            );
+        }
+        intervals.push(iv);
+    }
+    let mut timing_box: Option<TimingBox> = None;
+    for iv in &intervals {
+        match &mut timing_box {
+            None => timing_box = Some(TimingBox::first(iv)),
+            Some(b) => {
+                b.add(iv);
+            }
+        }
+    }
+    let mut periods: Vec<u64> = intervals
         .iter()
-        .filter(|r| r.status == Status::Applied)
-        .map(|r| r.period_steps)
+        .filter(|i| !i.cut())
+        .map(Interval::period)
         .collect();
-    let mut delays: Vec<u64> = cmds.iter().map(|r| r.delay_steps()).collect();
+    let mut delays: Vec<u64> = intervals.iter().map(Interval::delay).collect();
     periods.sort_unstable();
     delays.sort_unstable();
-    let cut_period = cmds
-        .iter()
-        .filter(|r| r.status == Status::Final)
-        .map(|r| r.period_steps)
-        .max()
-        .unwrap_or(0);
-    let timing_box = (!delays.is_empty()).then(|| TimingBox {
-        period_min: periods.first().copied().unwrap_or(u64::MAX),
-        period_max: periods.last().copied().unwrap_or(0).max(cut_period),
-        delay_min: delays[0],
-        delay_max: delays[delays.len() - 1],
-    });
-    Measured {
-        commands: cmds.len() as u64,
+    Ok(Measured {
+        commands: intervals.len() as u64,
         timing_box,
         period_p50_p99: (pct(&periods, 0.5), pct(&periods, 0.99)),
         delay_p50_p99: (pct(&delays, 0.5), pct(&delays, 0.99)),
-        hold_max: cmds.iter().map(|r| r.hold_steps).max().unwrap_or(0),
-    }
+        hold_max: intervals.iter().map(Interval::hold).max().unwrap_or(0),
+    })
 }
 
 /// What a scenario's guarantee says of a measured timing.
@@ -188,16 +308,21 @@ pub fn measure(rows: &[crate::rows::TimingRow]) -> Measured {
 pub struct Judged {
     /// The theorem's bound, when `c1` is known.
     pub tau_star: Option<f64>,
-    /// Every hold below `tau*` and no delay.
+    /// Every hold below `tau*` and no delay (whether or not `tau*` is
+    /// sufficient: see `theorem_sufficient`).
     pub inside_theorem: bool,
+    /// Whether `tau*` keeps the sets for the scenario's law and bounds:
+    /// the theorem counts only where it does.
+    pub theorem_sufficient: bool,
     /// The box inside the verified region (`None`: no region known).
     pub inside_verified: Option<bool>,
 }
 
 impl Judged {
-    /// Whether the machine held the scenario's timing (inside a premise).
+    /// Whether the machine held the scenario's timing (inside a premise
+    /// that counts: the theorem where `tau*` is sufficient, or the region).
     pub fn held(&self) -> bool {
-        self.inside_theorem || self.inside_verified == Some(true)
+        (self.inside_theorem && self.theorem_sufficient) || self.inside_verified == Some(true)
     }
 }
 
@@ -213,6 +338,7 @@ pub fn judge(scn: &Scenario, m: &Measured) -> Judged {
     Judged {
         tau_star,
         inside_theorem,
+        theorem_sufficient: theorem_sufficient(scn) != Some(false),
         inside_verified,
     }
 }

@@ -7,9 +7,83 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{Law, LawConfig};
 use crate::invariance::{InvarianceWatch, Level};
-use crate::rows::{Component, SampleRecord};
+use crate::rows::{Classification, Component, SampleRecord};
 use crate::scenario::{LawKind, Scenario};
 use tauguard_core::monitor::{HoldCounts, TheoremBreak, TimingBox};
+
+/// Statistics that may leave the floats (a command of 1e300 squares to
+/// inf, a state that diverged is inf or NaN), in a form that reads back:
+/// JSON has no inf or NaN, and serde_json writes them as `null`, which a
+/// float cannot read; the report of such a run was unreadable and its
+/// launcher judged what it could not read. A finite value is a number as
+/// before; `inf`, `-inf` and `NaN` are those strings; `null` (an older
+/// file's) reads as NaN.
+pub mod nonfinite {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Text {
+        Number(f64),
+        Word(String),
+        Null(()),
+    }
+
+    fn from_text<E: serde::de::Error>(t: Text) -> Result<f64, E> {
+        match t {
+            Text::Number(x) => Ok(x),
+            Text::Null(()) => Ok(f64::NAN),
+            Text::Word(w) => match w.as_str() {
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                "NaN" => Ok(f64::NAN),
+                _ => Err(E::custom(format!(
+                    "{w:?} is not a number, inf, -inf or NaN"
+                ))),
+            },
+        }
+    }
+
+    /// Write `x`: a number, or its name when it is not finite.
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else if x.is_nan() {
+            s.serialize_str("NaN")
+        } else if *x > 0.0 {
+            s.serialize_str("inf")
+        } else {
+            s.serialize_str("-inf")
+        }
+    }
+
+    /// Read what [`serialize`] wrote.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        from_text(Text::deserialize(d)?)
+    }
+
+    /// The same for an optional value (`null` is none).
+    pub mod option {
+        use super::{from_text, Text};
+        use serde::{Deserialize, Deserializer, Serializer};
+
+        /// Write `x`: none as `null`, else as [`super::serialize`].
+        pub fn serialize<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+            match x {
+                None => s.serialize_none(),
+                Some(v) => super::serialize(v, s),
+            }
+        }
+
+        /// Read what [`serialize`] wrote.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+            match Option::<Text>::deserialize(d)? {
+                None | Some(Text::Null(())) => Ok(None),
+                Some(t) => from_text(t).map(Some),
+            }
+        }
+    }
+}
 
 /// How a run was executed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -94,14 +168,19 @@ pub struct Summary {
     /// `dbar/(1+dbar) eps`.
     pub final_set_bound: Option<f64>,
     /// Largest `|x|` over every plant step.
+    #[serde(with = "nonfinite")]
     pub max_abs_x: f64,
     /// Largest `|u_k|`.
+    #[serde(with = "nonfinite")]
     pub max_abs_u: f64,
     /// Time average of `|u(t)|` (the held signal).
+    #[serde(with = "nonfinite")]
     pub mean_abs_u: f64,
     /// Root mean square of `u(t)` (the held signal).
+    #[serde(with = "nonfinite")]
     pub rms_u: f64,
     /// Largest law gain `k(x_k)` (BFA: `1/(eps - |x_k|)`) over samples.
+    #[serde(with = "nonfinite::option", default)]
     pub max_gain: Option<f64>,
     /// First sample inside Div 3 u Div 4.
     pub first_entry_div34: Option<SampleEvent>,
@@ -122,6 +201,7 @@ pub struct Summary {
     /// Plant steps with a NaN or infinite state.
     pub non_finite_steps: u64,
     /// Final state.
+    #[serde(with = "nonfinite")]
     pub final_x: f64,
     /// Commands applied (rows of `samples.csv`).
     pub samples: u64,
@@ -271,25 +351,38 @@ pub fn law_kind(law: &LawConfig) -> LawKind {
     }
 }
 
-/// The five verdicts a run can get (see README, "What a run tells you").
+/// The verdicts a run can get (see README, "What a run tells you").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VerdictKind {
     /// Every set was kept, and the timing was inside the theorem (every
-    /// hold below `tau*`, no input delay).
+    /// hold below `tau*`, no input delay, `tau*` sufficient for the law).
     Held,
     /// The sets were kept; the timing was outside the theorem but inside
     /// the region verified for every admissible plant.
     HeldVerified,
-    /// The sets were kept, but the timing was outside both: no guarantee
-    /// covered the run.
+    /// The sets were kept, but the timing was outside both, or no
+    /// guarantee is known for the law: no guarantee covered the run.
     HeldNoGuarantee,
     /// A set was left after the timing had left the theorem and the
-    /// verified region: fix the timing.
+    /// verified region (or while the safe command held before a delayed
+    /// first command): fix the timing.
     ViolatedAssumptionBroken,
-    /// A set was left although the timing was inside the theorem or the
-    /// verified region: the plant breaks the scenario's bounds.
+    /// A set was left by tauguard's own simulated plant, whose `g` and
+    /// `delta` stay inside the declared bounds by construction, with the
+    /// timing inside a premise or a law with no known guarantee; or the
+    /// controller sent commands the plant could not apply (not finite, an
+    /// echo of a step never published): the controller's failure.
+    ViolatedController,
+    /// A set was left by a plant side whose bounds tauguard cannot see (a
+    /// driver, another program, hardware) with the timing inside a premise
+    /// or a law with no known guarantee: the plant breaks the scenario's
+    /// bounds, or (where the line says so) the cause is undecided.
     ViolatedModelError,
+    /// The run's own report could not be read (the plant died, or wrote
+    /// what does not read back): what its records hold is told, nothing
+    /// is judged.
+    NotJudged,
 }
 
 impl VerdictKind {
@@ -300,7 +393,9 @@ impl VerdictKind {
             VerdictKind::HeldVerified => "HELD (verified)",
             VerdictKind::HeldNoGuarantee => "HELD (no guarantee)",
             VerdictKind::ViolatedAssumptionBroken => "VIOLATED (assumption broken)",
+            VerdictKind::ViolatedController => "VIOLATED (controller)",
             VerdictKind::ViolatedModelError => "VIOLATED (model error)",
+            VerdictKind::NotJudged => "NOT JUDGED",
         }
     }
 
@@ -310,13 +405,30 @@ impl VerdictKind {
     }
 
     /// Every verdict, for the README's list and its test.
-    pub const ALL: [VerdictKind; 5] = [
+    pub const ALL: [VerdictKind; 7] = [
         VerdictKind::Held,
         VerdictKind::HeldVerified,
         VerdictKind::HeldNoGuarantee,
         VerdictKind::ViolatedAssumptionBroken,
+        VerdictKind::ViolatedController,
         VerdictKind::ViolatedModelError,
+        VerdictKind::NotJudged,
     ];
+}
+
+/// Whether tauguard can see the plant side keep its declared bounds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantBounds {
+    /// tauguard's own simulated plant: its `g` and `delta` stay inside the
+    /// scenario's declared bounds by construction (validation holds the
+    /// model's inside them), so a set left where a guarantee covered the
+    /// timing is not the plant's doing.
+    Kept,
+    /// A plant side whose bounds tauguard cannot see: a `[driver]`,
+    /// `--plant-command`, a Python plant, a user's model, hardware.
+    #[default]
+    Unseen,
 }
 
 /// The first time the state left a set it had entered.
@@ -390,7 +502,7 @@ impl PremiseBreak {
 /// The verdict of a run, the same vocabulary in every mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verdict {
-    /// Which of the five.
+    /// Which of the seven.
     pub kind: VerdictKind,
     /// The first exit from a set (for the VIOLATED kinds).
     pub first_exit: Option<SetExit>,
@@ -403,8 +515,28 @@ pub struct Verdict {
     pub region_known: bool,
     /// The run's timing box, steps (periods and delays of every command).
     pub timing_box: Option<TimingBox>,
+    /// Whether the plant side's bounds were tauguard's to see.
+    #[serde(default)]
+    pub plant: PlantBounds,
+    /// Whether a guarantee is known for the law (a sufficient `tau*`, or a
+    /// timing verified to keep every set).
+    #[serde(default)]
+    pub guarantee_known: bool,
     /// The one line a user reads.
     pub line: String,
+}
+
+/// How the first exit from a set is classified (the excursions' own
+/// classification, [`Classification`]), and where it happened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstExit {
+    /// The exit.
+    pub exit: SetExit,
+    /// Its classification.
+    pub class: Classification,
+    /// It came while the safe command held before the first command took
+    /// effect (`[0, e_0)`).
+    pub before_first_command: bool,
 }
 
 /// What the verdict is made of.
@@ -412,10 +544,8 @@ pub struct Verdict {
 pub struct VerdictInputs<'a> {
     /// The loop summary.
     pub summary: &'a Summary,
-    /// The first exit from a set, if any.
-    pub first_exit: Option<SetExit>,
-    /// Whether the first exit came after the timing left both premises.
-    pub first_exit_assumption_broken: bool,
+    /// The first exit from a set, if any, classified.
+    pub first_exit: Option<FirstExit>,
     /// The first theorem break.
     pub theorem: Option<PremiseBreak>,
     /// The first verified-region break (when a region is known).
@@ -424,6 +554,14 @@ pub struct VerdictInputs<'a> {
     pub region_known: bool,
     /// Whether the theorem's `tau*` keeps Div 4 for the scenario's bounds.
     pub theorem_sufficient: bool,
+    /// Whether a guarantee is known for the law
+    /// ([`crate::premise::Premise::guarantee_known`]).
+    pub guarantee_known: bool,
+    /// Whether the plant side's bounds are tauguard's to see.
+    pub plant: PlantBounds,
+    /// What the plant did with the commands (the non-finite ones and the
+    /// echoes of steps never published are the controller's faults).
+    pub commands: Counters,
     /// The run's timing box.
     pub timing_box: Option<TimingBox>,
     /// Plant step `h`.
@@ -439,7 +577,7 @@ fn theorem_text(v: &VerdictInputs<'_>) -> String {
             ts * 1e6
         ),
         (None, Some(ts)) => format!(
-            "every hold below tau* = {:.2} us with no input delay, but tau* does not keep Div 4 for these bounds (the theorem's statement drops its proof's Case 2: docs/THEORY.md)",
+            "every hold below tau* = {:.2} us with no input delay, but tau* does not keep Div 4 for this law and these bounds (the theorem counts only where it does: docs/THEORY.md)",
             ts * 1e6
         ),
         (Some(b), Some(ts)) => format!(
@@ -465,10 +603,52 @@ fn region_text(v: &VerdictInputs<'_>) -> String {
     if !v.region_known {
         "no verified region for this scenario".to_string()
     } else if let Some(b) = &v.verified_region {
-        format!("outside the verified region from {}", b.describe())
+        format!("timing outside the verified region from {}", b.describe())
     } else {
-        format!("inside the verified region{box_text}")
+        format!("timing inside the verified region{box_text}")
     }
+}
+
+/// The premise the timing was inside at the first exit, as a clause.
+fn inside_text(v: &VerdictInputs<'_>) -> String {
+    let inside_theorem =
+        v.theorem.is_none() && v.summary.tau_star.is_some() && v.theorem_sufficient;
+    if inside_theorem {
+        theorem_text(v)
+    } else {
+        let b = v.timing_box.map_or(String::new(), |b| {
+            let us = |steps: u64| steps as f64 * v.h * 1e6;
+            format!(
+                " (period up to {:.2} us, delay up to {:.2} us)",
+                us(b.period_max),
+                us(b.delay_max)
+            )
+        });
+        format!("timing inside the verified region until then{b}")
+    }
+}
+
+/// The law, as the line names it.
+fn law_text(s: &Summary) -> String {
+    format!("law {}", s.law.name())
+}
+
+/// The controller's faults the plant counted, as a clause (empty: none).
+fn faults_text(c: &Counters) -> Option<String> {
+    let mut parts = Vec::new();
+    if c.non_finite_commands > 0 {
+        parts.push(format!(
+            "{} commands that were not finite (never applied: the safe command held instead)",
+            c.non_finite_commands
+        ));
+    }
+    if c.unpublished_echoes > 0 {
+        parts.push(format!(
+            "{} commands echoing a plant step the plant never published (refused)",
+            c.unpublished_echoes
+        ));
+    }
+    (!parts.is_empty()).then(|| format!("the controller sent {}", parts.join(" and ")))
 }
 
 /// The verdict's account of the first set left.
@@ -510,56 +690,151 @@ fn level_text(l: Level) -> &'static str {
     }
 }
 
+/// How to tell the law from the plant side when both remain possible.
+const DECIDE: &str = "to decide, run the same controller against tauguard's simulated plant with these bounds (`tauguard sim`, or `tauguard run` without the [driver] or --plant-command): a set left there is the controller's, a set kept there points at this plant side";
+
 impl Verdict {
     /// Judge a run.
+    ///
+    /// | sets | evidence | verdict |
+    /// |---|---|---|
+    /// | kept | timing inside the theorem (`tau*` sufficient) | `HELD` |
+    /// | kept | inside the verified region | `HELD (verified)` |
+    /// | kept | outside both, or no guarantee known for the law | `HELD (no guarantee)` |
+    /// | left | the controller sent non-finite commands or unpublished echoes | `VIOLATED (controller)` |
+    /// | left | the timing had left every premise of a law with a guarantee (or a delayed first command) | `VIOLATED (assumption broken)` |
+    /// | left | inside a premise, or no guarantee known; tauguard's simulated plant | `VIOLATED (controller)` |
+    /// | left | inside a premise, or no guarantee known; a plant side whose bounds are unseen | `VIOLATED (model error)` |
     pub fn judge(v: VerdictInputs<'_>) -> Verdict {
         let s = v.summary;
         let inside_theorem = v.theorem.is_none() && s.tau_star.is_some() && v.theorem_sufficient;
         let inside_region = v.region_known && v.verified_region.is_none();
-        let kind = match (s.sets_kept(), v.first_exit_assumption_broken) {
+        // The timing did what the theorem asks, but its tau* is not
+        // sufficient for this law and these bounds, and no verified region
+        // covers the timing: the law's claim is what failed.
+        let claim_failed =
+            v.theorem.is_none() && s.tau_star.is_some() && !v.theorem_sufficient && !inside_region;
+        let faults = faults_text(&v.commands);
+        let kind = match (s.sets_kept(), v.first_exit) {
+            (true, _) if !v.guarantee_known => VerdictKind::HeldNoGuarantee,
             (true, _) if inside_theorem => VerdictKind::Held,
             (true, _) if inside_region => VerdictKind::HeldVerified,
             (true, _) => VerdictKind::HeldNoGuarantee,
-            (false, true) => VerdictKind::ViolatedAssumptionBroken,
-            (false, false) => VerdictKind::ViolatedModelError,
+            (false, _) if faults.is_some() => VerdictKind::ViolatedController,
+            (false, Some(e)) => match e.class {
+                Classification::AssumptionBroken => VerdictKind::ViolatedAssumptionBroken,
+                Classification::Controller => VerdictKind::ViolatedController,
+                Classification::ModelError => VerdictKind::ViolatedModelError,
+            },
+            // A set left with no excursion classified (a report that lost
+            // them): the party as the evidence of the plant side points.
+            (false, None) => match v.plant {
+                PlantBounds::Kept => VerdictKind::ViolatedController,
+                PlantBounds::Unseen => VerdictKind::ViolatedModelError,
+            },
         };
         let (theorem_text, region_text) = (theorem_text(&v), region_text(&v));
-        let exit_text = v.first_exit.map(exit_text);
+        let exit = v
+            .first_exit
+            .map(|e| exit_text(e.exit))
+            .unwrap_or_else(|| "the state left a set it had entered".to_string());
         let kept = kept_text(s);
-        let line = match kind {
-            VerdictKind::Held => format!("{}: {kept}; {theorem_text}", kind.label()),
-            VerdictKind::HeldVerified => format!(
-                "{}: {kept}; {theorem_text}, but {region_text}",
-                kind.label()
+        let law = law_text(s);
+        let no_guarantee = format!(
+            "no guarantee known for this law ({law}: tau* does not cover it and no timing keeps every set for every admissible plant)"
+        );
+        let label = kind.label();
+        let mut line = match kind {
+            VerdictKind::Held => format!("{label}: {kept}; {theorem_text}"),
+            VerdictKind::HeldVerified => {
+                format!("{label}: {kept}; {theorem_text}, but {region_text}")
+            }
+            VerdictKind::HeldNoGuarantee if !v.guarantee_known => format!(
+                "{label}: {kept}, but {no_guarantee}: judged on its sets alone; {theorem_text}; {region_text}"
             ),
             VerdictKind::HeldNoGuarantee => format!(
-                "{}: {kept}, but no guarantee covered the run: {theorem_text}; {region_text}: cut the delay and jitter (rt knobs, cores, actuation) or tau",
-                kind.label()
+                "{label}: {kept}, but no guarantee covered the run: {theorem_text}; {region_text}: cut the delay and jitter (rt knobs, cores, actuation) or tau"
             ),
+            VerdictKind::ViolatedAssumptionBroken
+                if v.first_exit.is_some_and(|e| e.before_first_command) =>
+            {
+                format!(
+                    "{label}: {exit}, while the safe command held before the first command took effect: the input delay's doing (the theorem's u_0 acts from t = 0); {theorem_text}; {region_text}: cut the delay, or start from a state the safe command keeps inside for that long (tauguard verify)"
+                )
+            }
             VerdictKind::ViolatedAssumptionBroken => format!(
-                "{}: {}; before it, {theorem_text}; {region_text}: fix the timing (tau, delay, rt setup), not the controller",
-                kind.label(),
-                exit_text.unwrap_or_default()
+                "{label}: {exit}; before it, {theorem_text}; {region_text}: fix the timing (tau, delay, rt setup), not the controller"
+            ),
+            VerdictKind::ViolatedController => match &faults {
+                Some(f) => format!("{label}: {exit}; {f}: fix the controller ({law})"),
+                None if !v.guarantee_known => format!(
+                    "{label}: {exit}; {no_guarantee}: the plant stayed inside its declared bounds (tauguard's simulated plant), so the law did not keep the set under this timing ({theorem_text}; {region_text})"
+                ),
+                None if claim_failed => format!(
+                    "{label}: {exit}; the plant stayed inside its declared bounds (tauguard's simulated plant), and {theorem_text}: the {law}'s claim tau < tau* does not keep the set here (choose tau below the exact limit: tauguard check, tauguard verify)"
+                ),
+                None => format!(
+                    "{label}: {exit}; the plant stayed inside its declared bounds (tauguard's simulated plant), and the {}: the commands did not keep a set the {law}'s guarantee covers (a controller that does not compute the declared law)",
+                    inside_text(&v)
+                ),
+            },
+            VerdictKind::ViolatedModelError if claim_failed => format!(
+                "{label}: {exit}; cause undecided: {theorem_text}, and this plant side's bounds (dbar, g1, g2) are not tauguard's to see, so either the {law}'s claim tau < tau* fails for these bounds or the plant breaks them; {DECIDE}"
+            ),
+            VerdictKind::ViolatedModelError if !v.guarantee_known => format!(
+                "{label}: {exit}; cause undecided: {no_guarantee}, and this plant side's bounds (dbar, g1, g2) are not tauguard's to see, so either the law does not keep the set or the plant breaks the bounds; {DECIDE}"
             ),
             VerdictKind::ViolatedModelError => format!(
-                "{}: {} although {}: the plant breaks the scenario's bounds (dbar, g1, g2)",
-                kind.label(),
-                exit_text.unwrap_or_default(),
-                if inside_theorem {
-                    theorem_text
-                } else {
-                    format!("the {region_text}")
-                }
+                "{label}: {exit} although the {}: the {law}'s guarantee covers every plant inside the scenario's bounds, so this plant side (whose bounds tauguard cannot see) breaks them (dbar, g1, g2), unless the controller does not compute the declared law; {DECIDE}",
+                inside_text(&v)
             ),
+            VerdictKind::NotJudged => format!("{label}: {kept}"),
         };
+        if kind != VerdictKind::ViolatedController {
+            if let Some(f) = faults {
+                line = format!("{line}; note: {f}");
+            }
+        }
         Verdict {
             kind,
-            first_exit: v.first_exit,
+            first_exit: v.first_exit.map(|e| e.exit),
             theorem: v.theorem,
             verified_region: v.verified_region,
             region_known: v.region_known,
             timing_box: v.timing_box,
+            plant: v.plant,
+            guarantee_known: v.guarantee_known,
             line,
+        }
+    }
+
+    /// The verdict of a run whose own report could not be read: never a
+    /// HELD; the line tells `why` and what the recorded samples show.
+    pub fn not_judged(s: &Summary, why: &str) -> Verdict {
+        let shown = if s.sets_kept() {
+            format!(
+                "the recorded samples stayed inside every set they had entered (max |x_k| = {:e}), but no plant step between them was watched",
+                s.max_abs_x
+            )
+        } else {
+            let at = s.left_barrier.map_or(String::new(), |e| {
+                format!(" (it LEFT THE BARRIER |x| < eps by t = {:.6} s)", e.t)
+            });
+            format!(
+                "the recorded samples show the state left a set it had entered{at}, max |x_k| = {:e}",
+                s.max_abs_x
+            )
+        };
+        Verdict {
+            kind: VerdictKind::NotJudged,
+            first_exit: None,
+            theorem: None,
+            verified_region: None,
+            region_known: false,
+            timing_box: None,
+            plant: PlantBounds::Unseen,
+            guarantee_known: false,
+            line: format!("{}: {why}: {shown}", VerdictKind::NotJudged.label()),
         }
     }
 }
@@ -590,6 +865,11 @@ pub struct Counters {
     /// refused, never applied.
     #[serde(default)]
     pub foreign_commands: u64,
+    /// Commands echoing a plant step later than any the plant had
+    /// published (realtime): refused, never applied; their delay would
+    /// have been computed from a sample that never was.
+    #[serde(default)]
+    pub unpublished_echoes: u64,
 }
 
 /// The watchdog's record (realtime).
@@ -614,8 +894,12 @@ pub struct Watchdog {
 pub struct ExcursionCounts {
     /// After the timing had left the premises.
     pub assumption_broken: u64,
-    /// With the timing inside a premise.
+    /// With the timing inside a premise (or a law without a known
+    /// guarantee), on a plant side whose bounds tauguard cannot see.
     pub model_error: u64,
+    /// The same on tauguard's own simulated plant: the controller's.
+    #[serde(default)]
+    pub controller: u64,
 }
 
 /// Catch-up accounting.
@@ -736,6 +1020,7 @@ pub struct Recorded {
     /// Its time.
     pub last_t: Option<f64>,
     /// Largest `|x_k|` at the samples.
+    #[serde(with = "nonfinite")]
     pub max_abs_x_at_samples: f64,
 }
 

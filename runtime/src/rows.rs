@@ -290,10 +290,15 @@ pub enum Classification {
     /// The timing had left the theorem's premise (and the verified region)
     /// before it: the premise of the guarantee did not hold.
     AssumptionBroken,
-    /// The timing was inside the theorem or the verified region and the
-    /// state still left: the plant does not obey the bounds the scenario
-    /// declares.
+    /// The timing was inside the theorem or the verified region (or the
+    /// law has no known guarantee) and the state still left, on a plant
+    /// side whose bounds tauguard cannot see: the plant does not obey the
+    /// bounds the scenario declares, or (no guarantee) the cause is
+    /// undecided.
     ModelError,
+    /// The same on tauguard's own simulated plant, which keeps its bounds
+    /// by construction: the controller's law did not keep the set.
+    Controller,
 }
 
 impl Classification {
@@ -302,6 +307,7 @@ impl Classification {
         match self {
             Classification::AssumptionBroken => "assumption_broken",
             Classification::ModelError => "model_error",
+            Classification::Controller => "controller",
         }
     }
 }
@@ -545,6 +551,16 @@ pub fn read_timing(path: &Path) -> io::Result<Vec<TimingRow>> {
         };
         let status = Status::parse(&f[1])
             .ok_or_else(|| invalid(path, no, &format!("unknown status {:?}", f[1])))?;
+        // The delay is written twice (actuation_steps, delay_steps): one
+        // edited without the other is caught here, both by the reader's
+        // `effect_step - state_step`.
+        if !schema1 && num(7)? != num(10)? {
+            return Err(invalid(
+                path,
+                no,
+                &format!("actuation_steps {} but delay_steps {}", f[7], f[10]),
+            ));
+        }
         out.push(TimingRow {
             k: num(0)?,
             status,

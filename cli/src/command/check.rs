@@ -3,7 +3,7 @@
 //! this machine makes of it; with `--from`, hold a finished run's measured
 //! timing against the scenario's guarantee.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use tauguard::premise::{self, Measured};
 use tauguard::{rows, Scenario};
 
@@ -158,10 +158,96 @@ fn print_verified(scn: &Scenario) {
     }
 }
 
+/// The run in `dir` must be one of `scn`: another scenario's steps and
+/// bounds are not this one's (refused, exit 2); the same scenario with
+/// other values (`--set`) is judged, with a warning.
+fn same_scenario(scn: &Scenario, dir: &std::path::Path) -> Result<()> {
+    let path = dir.join("scenario.toml");
+    let run = match Scenario::load(&path) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!(
+                "WARNING: {}: {e}: the run's scenario is unknown; judged as {}",
+                path.display(),
+                scn.name
+            );
+            return Ok(());
+        }
+    };
+    if run.name != scn.name || run.plant.h != scn.plant.h {
+        return Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!(
+                "{} is a run of scenario {} (h = {}), not of {} (h = {}): its steps are not this scenario's; judge it with `tauguard check {} --from {}`",
+                dir.display(),
+                run.name,
+                run.plant.h,
+                scn.name,
+                scn.plant.h,
+                path.display(),
+                dir.display()
+            ),
+        ));
+    }
+    if run.to_toml() != scn.to_toml() {
+        eprintln!(
+            "WARNING: {} was run with other values than the scenario given here ({}): its timing is judged against the one given",
+            dir.display(),
+            scn.name
+        );
+    }
+    Ok(())
+}
+
+/// What the run's own report says, held against the rows: the same
+/// number of commands and plant steps (a row deleted from both ends of
+/// `timing.csv` leaves its chain whole, not its count).
+fn same_count(dir: &std::path::Path, m: &Measured, end: Option<u64>) -> Result<Option<String>> {
+    let Ok((r, _)) = crate::command::load_report(dir) else {
+        return Ok(None);
+    };
+    let s = &r.summary;
+    let edited = |what: String| {
+        Err(crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!(
+                "{}: {what}: the records were cut or edited",
+                dir.join("timing.csv").display()
+            ),
+        ))
+    };
+    if m.commands != s.samples {
+        return edited(format!(
+            "{} commands took effect, the run's report counts {}",
+            m.commands, s.samples
+        ));
+    }
+    if let Some(end) = end.filter(|&e| e != s.plant_steps) {
+        return edited(format!(
+            "the last command was in force until step {end}, the run's report ends at {}",
+            s.plant_steps
+        ));
+    }
+    Ok(Some(r.verdict_line().to_string()))
+}
+
 fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
+    same_scenario(scn, dir)?;
     let path = dir.join("timing.csv");
-    let timing = rows::read_timing(&path).with_context(|| format!("reading {}", path.display()))?;
-    let m = premise::measure(&timing);
+    let timing = rows::read_timing(&path).map_err(|e| {
+        crate::command::coded(
+            tauguard::exit::BAD_INPUT,
+            format!("reading {}: {e}", path.display()),
+        )
+    })?;
+    let m = premise::measure(&timing).map_err(|e| {
+        crate::command::coded(tauguard::exit::BAD_INPUT, format!("{}: {e}", dir.display()))
+    })?;
+    let end = timing
+        .iter()
+        .rfind(|r| r.status == rows::Status::Final)
+        .map(|r| r.effect_step + r.hold_steps);
+    let run_verdict = same_count(dir, &m, end)?;
     let j = premise::judge(scn, &m);
     let h = scn.plant.h;
     let us = |steps: u64| steps as f64 * h * 1e6;
@@ -200,7 +286,9 @@ fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
         Some(ts) => println!(
             "theorem       needs every hold < tau* = {:.2} us and zero delay: {}",
             ts * 1e6,
-            if j.inside_theorem {
+            if j.inside_theorem && !j.theorem_sufficient {
+                "inside its premise, but tau* does not keep Div 4 for this law and these bounds: the theorem does not count here (see the WARNING)".to_string()
+            } else if j.inside_theorem {
                 "HELD".to_string()
             } else if b.delay_max > 0 {
                 format!("NOT HELD (delays up to {:.2} us)", us(b.delay_max))
@@ -221,6 +309,9 @@ fn from_run(scn: &Scenario, dir: &std::path::Path) -> Result<u8> {
         ),
     }
     print_can_hold(&m);
+    if let Some(line) = run_verdict {
+        println!("run verdict   {line}");
+    }
     if j.held() {
         println!("this machine  HELD the scenario's timing");
         Ok(tauguard::exit::OK)

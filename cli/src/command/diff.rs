@@ -67,12 +67,40 @@ fn quantities(r: &RunReport) -> Vec<(&'static str, f64, bool)> {
     ]
 }
 
+/// What makes A and B not the same experiment: another scenario, another
+/// mode, or the same scenario with other values (`--set`, `--duration`).
+fn mismatch(a: &RunReport, b: &RunReport) -> Vec<String> {
+    let (sa, sb) = (&a.summary, &b.summary);
+    let mut w = Vec::new();
+    if sa.scenario != sb.scenario {
+        w.push(format!(
+            "A is a run of scenario {}, B of {}: the two are not the same experiment, and B/A compares unlike quantities",
+            sa.scenario, sb.scenario
+        ));
+    } else if let (Some(pa), Some(pb)) = (&a.provenance, &b.provenance) {
+        if pa.scenario != pb.scenario {
+            w.push(format!(
+                "A and B are runs of {} with other values (--set, --duration): see their provenance.scenario",
+                sa.scenario
+            ));
+        }
+    }
+    if sa.mode != sb.mode {
+        w.push(format!("A ran in {}, B in {}", sa.mode, sb.mode));
+    }
+    w
+}
+
 /// Compare, print, gate.
 pub fn run(a: DiffArgs) -> Result<u8> {
     let (ra, na) = super::load_report(&a.run_a)?;
     let (rb, nb) = super::load_report(&a.run_b)?;
     for n in [na, nb].into_iter().flatten() {
         eprintln!("NOTE: {n}");
+    }
+    let warnings = mismatch(&ra, &rb);
+    for w in &warnings {
+        eprintln!("WARNING: {w}");
     }
     let th = a.threshold;
     let rows: Vec<Row> = quantities(&ra)
@@ -94,7 +122,7 @@ pub fn run(a: DiffArgs) -> Result<u8> {
             "run_a": a.run_a, "run_b": a.run_b, "threshold": th,
             "verdict_a": ra.verdict.kind.label(), "verdict_b": rb.verdict.kind.label(),
             "passes_a": ra.passes(), "passes_b": rb.passes(),
-            "rows": rows, "regressed": regressed,
+            "rows": rows, "regressed": regressed, "warnings": warnings,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {

@@ -230,6 +230,12 @@ impl Actuator for SimDevice {
 }
 
 impl Device for SimDevice {
+    /// The paper's plant: `g` and `delta` of the scenario's model, which
+    /// validation holds inside the declared bounds.
+    fn keeps_declared_bounds(&self) -> bool {
+        true
+    }
+
     fn prepare(&mut self, from: Tick, steps: u64, x_k: f64) {
         debug_assert_eq!(from, self.plant.steps(), "prepare at the current step");
         if self.euler() {

@@ -134,11 +134,24 @@ pub trait Device: Sensor + Actuator {
         }
         Ok(reached)
     }
+
+    /// Whether this device's `g` and `delta` stay inside the scenario's
+    /// declared bounds by construction, as tauguard's own simulated plant's
+    /// do: the verdict then blames a set left where a guarantee covered the
+    /// timing on the controller, not on the plant. Default: false (a
+    /// driver's, a user model's or hardware's bounds are not tauguard's to
+    /// see; such a set left is a model error).
+    fn keeps_declared_bounds(&self) -> bool {
+        false
+    }
 }
 
 impl<T: Device + ?Sized> Device for &mut T {
     fn prepare(&mut self, from: Tick, steps: u64, x_k: f64) {
         (**self).prepare(from, steps, x_k)
+    }
+    fn keeps_declared_bounds(&self) -> bool {
+        (**self).keeps_declared_bounds()
     }
     fn advance(
         &mut self,

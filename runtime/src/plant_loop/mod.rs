@@ -589,6 +589,11 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             n,
             wall_seconds,
         );
+        let plant = if self.dev.keeps_declared_bounds() {
+            crate::report::PlantBounds::Kept
+        } else {
+            crate::report::PlantBounds::Unseen
+        };
         let j = crate::judge::judge(
             self.scn,
             premise,
@@ -596,6 +601,10 @@ impl<'s, D: Device, R: Records> PlantLoop<'s, D, R> {
             &self.box_history,
             &self.seen,
             &summary,
+            crate::judge::Evidence {
+                plant,
+                commands: self.counters,
+            },
         );
         let timing = self
             .hist

@@ -103,6 +103,10 @@ pub struct Realtime<'a, K: Clock> {
     pub seq: u64,
     /// The run's tag: commands carrying another are refused.
     pub run_tag: u64,
+    /// The latest step whose state was published: a command echoing a
+    /// later one is refused (its delay would be counted from a sample that
+    /// never was, and would saturate to 0).
+    pub published_step: Tick,
 }
 
 impl<K: Clock> Realtime<'_, K> {
@@ -137,6 +141,7 @@ impl<K: Clock> Realtime<'_, K> {
         m.mono_ns = now;
         m.t0_ns = self.costs.t0_ns;
         self.costs.published += 1;
+        self.published_step = self.published_step.max(step);
         self.link.send(m).map_err(|e| End::Failed(e.into()))
     }
 
@@ -211,6 +216,10 @@ impl<K: Clock> Realtime<'_, K> {
             }
             if c.run_tag != self.run_tag {
                 lp.counters.foreign_commands += 1;
+                continue;
+            }
+            if c.state_step > self.published_step {
+                lp.counters.unpublished_echoes += 1;
                 continue;
             }
             if last_k.is_some_and(|l| c.k <= l) {

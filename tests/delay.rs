@@ -267,6 +267,32 @@ fn deadline_actuation_in_realtime_is_exact_for_every_command_on_time() {
     assert!(pairs >= 1, "no two consecutive commands on time");
 }
 
+/// `timing.csv` of commands sampled at `states`, taking effect at
+/// `effects`, the last one cut by the end at `end`: every column as the
+/// plant writes it (`check --from` recomputes them and refuses a file
+/// whose columns disagree with its steps).
+fn timing_csv(states: &[u64], effects: &[u64], end: u64) -> String {
+    let mut t = String::from(
+        "k,status,state_step,effect_step,hold_steps,hold_ns,hold_wall_ns,actuation_steps,transport_ns,period_steps,delay_steps,age_steps\n",
+    );
+    for (k, (&s, &e)) in states.iter().zip(effects).enumerate() {
+        let last = k + 1 == states.len();
+        let (status, next_e, next_s) = if last {
+            ("final", end, end)
+        } else {
+            ("applied", effects[k + 1], states[k + 1])
+        };
+        let (hold, d) = (next_e - e, e - s);
+        t.push_str(&format!(
+            "{k},{status},{s},{e},{hold},{},0,{d},0,{},{d},{}\n",
+            hold * 1000,
+            next_s - s,
+            next_e - s
+        ));
+    }
+    t
+}
+
 #[test]
 fn check_from_a_run_reads_its_maxima() {
     let dir = fresh_dir("check-from");
@@ -274,27 +300,15 @@ fn check_from_a_run_reads_its_maxima() {
     std::fs::create_dir_all(&run).unwrap();
     // A hand-made run of samg1: four commands, periods 138, 140, 139 steps,
     // delays 2, 0, 5, 3 steps; the last one cut by the end at step 560.
-    let mut t = String::from(
-        "k,status,state_step,effect_step,hold_steps,hold_ns,hold_wall_ns,actuation_steps,transport_ns,period_steps,delay_steps,age_steps\n",
-    );
-    let rows = [
-        (0, "applied", 0, 2, 138, 2, 138),
-        (1, "applied", 138, 138, 144, 0, 140),
-        (2, "applied", 278, 283, 137, 5, 139),
-        (3, "final", 417, 420, 140, 3, 143),
-    ];
-    for (k, st, s, e, hold, d, p) in rows {
-        t.push_str(&format!(
-            "{k},{st},{s},{e},{hold},{},0,{d},0,{p},{d},{}\n",
-            hold * 1000,
-            hold + d
-        ));
-    }
-    std::fs::write(run.join("timing.csv"), t).unwrap();
-    let out = run_tauguard(
-        &["check", "samg1", "--from", run.to_str().unwrap()],
-        Duration::from_secs(30),
-    );
+    let states = [0, 138, 278, 417];
+    let check = |effects: &[u64]| {
+        std::fs::write(run.join("timing.csv"), timing_csv(&states, effects, 560)).unwrap();
+        run_tauguard(
+            &["check", "samg1", "--from", run.to_str().unwrap()],
+            Duration::from_secs(60),
+        )
+    };
+    let out = check(&[2, 138, 283, 420]);
     // Delays up to 5 steps: outside the theorem (which allows none), but
     // inside the verified region of samg1 from its x0: at the Div 4 corner
     // sqrt(143 us) + sqrt(5 us) = 0.011958 + 0.002236 = 0.014194 <=
@@ -302,63 +316,34 @@ fn check_from_a_run_reads_its_maxima() {
     assert_code(&out, 0);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("4 commands took effect"), "{text}");
-    // the cut interval's 143 steps (end - sample) bounds the period from below
+    // The cut interval's age (560 - 417 = 143) is explained by a period of
+    // 140 and the box's longest delay, 5: it does not lengthen the period.
     assert!(
-        text.contains("period        max 143 steps (143.00 us), min 138 steps"),
+        text.contains("period        max 140 steps (140.00 us), min 138 steps"),
         "{text}"
     );
     assert!(
         text.contains("delay         max 5 steps (5.00 us), min 0 steps"),
         "{text}"
     );
-    assert!(text.contains("hold          max 144 steps"), "{text}");
+    assert!(text.contains("hold          max 145 steps"), "{text}");
     assert!(text.contains("NOT HELD (delays up to 5.00 us)"), "{text}");
     assert!(text.contains("is INSIDE the region"), "{text}");
     assert!(text.contains("this machine  HELD"), "{text}");
     // A delay of 40 steps: sqrt(143 us) + sqrt(40 us) = 0.018282 > 0.015120.
-    let edit = |f: &dyn Fn(usize, &mut Vec<String>)| {
-        let t = std::fs::read_to_string(run.join("timing.csv"))
-            .unwrap()
-            .lines()
-            .enumerate()
-            .map(|(i, l)| {
-                let mut v: Vec<String> = l.split(',').map(str::to_string).collect();
-                if i > 0 {
-                    f(i, &mut v);
-                }
-                v.join(",")
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
-            + "\n";
-        std::fs::write(run.join("timing.csv"), t).unwrap();
-        run_tauguard(
-            &["check", "samg1", "--from", run.to_str().unwrap()],
-            Duration::from_secs(60),
-        )
-    };
-    let out = edit(&|i, v| {
-        if i == 3 {
-            v[7] = "40".into();
-            v[10] = "40".into();
-        }
-    });
+    let out = check(&[2, 138, 318, 420]);
     assert_code(&out, 1);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("delay         max 40 steps"), "{text}");
     assert!(text.contains("is OUTSIDE the region"), "{text}");
     assert!(text.contains("did NOT hold"), "{text}");
-    // No delay at all: holds up to 144 steps break tau* = 138.41 us, but the
+    // No delay at all: holds up to 143 steps break tau* = 138.41 us, but the
     // zero-delay limit of Div 4 for every plant is eps/(g2 (1+dbar)^2) =
     // 228.6 us > 143 us: verified.
-    let out = edit(&|_, v| {
-        v[3] = v[2].clone();
-        v[7] = "0".into();
-        v[10] = "0".into();
-    });
+    let out = check(&states);
     assert_code(&out, 0);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("NOT HELD (holds up to 144.00 us)"), "{text}");
+    assert!(text.contains("NOT HELD (holds up to 143.00 us)"), "{text}");
     assert!(text.contains("is INSIDE the region"), "{text}");
 }
 

@@ -118,15 +118,17 @@ fn a_strong_enough_linear_law_holds_in_lockstep() {
 fn a_weak_law_against_a_driver_leaves_the_cause_undecided_and_says_why() {
     let _g = process_lock();
     let dir = fresh_dir("verdict-weak-driver");
-    // |u| = k |x| = 0.5 V at |x| = eps, below dbar = 0.8: no timing keeps
-    // Div 4 for every admissible plant; the motor's load pushes it out.
+    // |u| = k |x| = 0.005 V at |x| = eps, far below dbar = 0.8: no timing
+    // keeps Div 4 for every admissible plant; the motor's load (up to
+    // |delta| = R/Kt 0.04 = 0.8) pushes the speed error out of it.
     let scn = scenario_variant(
         &dir,
         "dc-motor",
         "weak",
         &[
             ("duration = 2.0", "duration = 1.0"),
-            ("law = \"bfa\"", "law = \"linear\"\nk = 1.0"),
+            ("law = \"bfa\"", "law = \"linear\"\nk = 0.01"),
+            ("load_amplitude = 0.02", "load_amplitude = 0.04"),
         ],
     );
     let (o, s, _) = in_folder(
@@ -515,4 +517,47 @@ fn check_from_refuses_edited_cut_or_foreign_records() {
         "{v}"
     );
     assert!(String::from_utf8_lossy(&d.stderr).contains("WARNING"));
+}
+
+/// Issue 25 section 4: `summary.json` of an external controller's run said
+/// `law: bfa` (the scenario's), with BFA's gain, for a law tauguard never
+/// saw run. Without a declaration the law is "external (undeclared)". (The
+/// external controller here is tauguard's own controller process, started
+/// as a program of the user's would be.)
+#[test]
+fn an_external_controllers_law_is_not_the_scenarios() {
+    let _g = process_lock();
+    let dir = fresh_dir("verdict-external-law");
+    let ctl = format!("{} controller", tauguard().display());
+    let (o, s, out) = in_folder(
+        &dir,
+        "ext",
+        &[
+            "run",
+            "samg1",
+            "--mode",
+            "lockstep",
+            "--duration",
+            "0.05",
+            "--controller-command",
+            &ctl,
+        ],
+    );
+    assert_code(&o, 0);
+    assert_eq!(s["law"], "external (undeclared)", "{}", line(&s));
+    assert!(s["max_gain"].is_null(), "{}", s["max_gain"]);
+    assert!(!line(&s).contains("law bfa"), "{}", line(&s));
+    assert_eq!(s["verdict"]["kind"], "held", "{}", line(&s));
+    // The processes read the controller the run started from the scenario.
+    let scn = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
+    assert!(scn.contains("command = "), "{scn}");
+    // The built-in controller's run names its law.
+    let (o, s, _) = in_folder(
+        &dir,
+        "own",
+        &["run", "samg1", "--mode", "lockstep", "--duration", "0.05"],
+    );
+    assert_code(&o, 0);
+    assert_eq!(s["law"], "bfa");
+    assert!(s["max_gain"].as_f64().is_some());
 }

@@ -32,7 +32,7 @@ pub fn summary(r: &RunReport) {
         "scenario      {} ({}, law {})",
         s.scenario,
         s.mode,
-        law_name(s.law)
+        s.law.name()
     );
     println!(
         "tau           {:.6e} s   tau* {}   tau/tau* {}",
@@ -258,8 +258,10 @@ pub fn timing_tables(r: &RunReport) {
         );
     }
     println!(
-        "excursions    {} assumption broken, {} model error",
-        r.excursion_classes.assumption_broken, r.excursion_classes.model_error
+        "excursions    {} assumption broken, {} controller, {} model error",
+        r.excursion_classes.assumption_broken,
+        r.excursion_classes.controller,
+        r.excursion_classes.model_error
     );
     let certs = [
         (

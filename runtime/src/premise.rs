@@ -342,3 +342,83 @@ pub fn judge(scn: &Scenario, m: &Measured) -> Judged {
         inside_verified,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rows::{Status, TimingRow};
+
+    /// The rows a plant writes for commands sampled at `states`, taking
+    /// effect at `effects`, the last cut by the end at `end`.
+    fn rows(states: &[u64], effects: &[u64], end: u64) -> Vec<TimingRow> {
+        use tauguard_core::monitor::{Applied, Interval};
+        (0..states.len())
+            .map(|i| {
+                let last = i + 1 == states.len();
+                let iv = Interval {
+                    cmd: Applied {
+                        k: Some(i as u64),
+                        sample_step: states[i],
+                        effect_step: effects[i],
+                    },
+                    end_step: if last { end } else { effects[i + 1] },
+                    next_sample_step: (!last).then(|| states[i + 1]),
+                };
+                TimingRow::of(&iv, 1e-6, 0, 0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn measured_timing_is_recomputed_from_the_steps_and_edits_are_refused() {
+        let good = rows(&[0, 100, 200, 300], &[20, 120, 220, 320], 399);
+        let m = measure(&good).unwrap();
+        let b = m.timing_box.unwrap();
+        // The cut last interval (age 99) is explained by the delays.
+        assert_eq!((b.period_min, b.period_max, b.delay_max), (100, 100, 20));
+        assert_eq!((m.commands, m.hold_max), (4, 100));
+        // Both delay columns zeroed.
+        let mut r = good.clone();
+        r.iter_mut().for_each(|r| r.actuation_steps = 0);
+        let e = measure(&r).unwrap_err();
+        assert!(e.what.contains("effect_step - state_step = 20"), "{e}");
+        // A row deleted from the middle, or from the end.
+        for drop in [1, 3] {
+            let mut r = good.clone();
+            r.remove(drop);
+            assert!(measure(&r).is_err(), "row {drop} deleted");
+        }
+        // Indices out of order.
+        let mut r = good.clone();
+        r[2].k = 0;
+        assert!(measure(&r).is_err());
+        // Superseded and watchdog rows are not commands in force.
+        let mut r = good.clone();
+        r.insert(
+            2,
+            TimingRow {
+                status: Status::Watchdog,
+                ..good[2]
+            },
+        );
+        assert_eq!(measure(&r).unwrap(), m);
+    }
+
+    #[test]
+    fn a_weak_linear_law_keeps_no_set_under_any_timing() {
+        let scn = |k: &str| {
+            let text = crate::scenario::BUILTIN
+                .iter()
+                .find(|(n, _)| *n == "samg1")
+                .unwrap()
+                .1
+                .replace("law = \"bfa\"", &format!("law = \"linear\"\nk = {k}"));
+            Scenario::parse(&text, "samg1").unwrap()
+        };
+        // |u| = 300 eps = 3 < dbar = 4.4 at the barrier: no guarantee.
+        assert!(!some_timing_verified(&scn("300.0")));
+        assert!(!Premise::of(&scn("300.0")).guarantee_known(&scn("300.0")));
+        // Saturated at c1 = 5 > dbar at every bound: some timing keeps all.
+        assert!(some_timing_verified(&scn("2000.0")));
+    }
+}

@@ -153,8 +153,11 @@ pub struct Summary {
     pub scenario: String,
     /// How the loop was run.
     pub mode: RunMode,
-    /// Control law.
-    pub law: LawKind,
+    /// The control law the controller ran: a built-in law's name, or
+    /// `external (undeclared)` for a controller process of the user's
+    /// (`--controller-command`, `[controller] command`), which tauguard
+    /// cannot see computing the scenario's law.
+    pub law: RunLaw,
     /// Barrier half-width.
     pub eps: f64,
     /// Sampling period.
@@ -300,7 +303,11 @@ impl SampleStats {
         Summary {
             scenario: scn.name.clone(),
             mode,
-            law: law_kind(&self.law.0),
+            law: if scn.controller_command.is_some() {
+                RunLaw::External
+            } else {
+                RunLaw::Builtin(law_kind(&self.law.0))
+            },
             eps: scn.eps,
             tau: scn.tau,
             tau_star,
@@ -311,7 +318,9 @@ impl SampleStats {
             max_abs_u: self.max_abs_u,
             mean_abs_u: self.sum_abs_u / steps,
             rms_u: (self.sum_u2 / steps).sqrt(),
-            max_gain: self.max_gain,
+            // The built-in law's gain at the samples says nothing of what
+            // an external controller computed.
+            max_gain: self.max_gain.filter(|_| scn.controller_command.is_none()),
             first_entry_div34: level(Level::Div34).and_then(at),
             left_div34_after_entry: level(Level::Div34).is_some_and(|l| l.excursions > 0),
             first_entry_final_set: level(Level::FinalSet).and_then(at),
@@ -339,6 +348,55 @@ impl SampleStats {
             realtime_factor: plant_steps as f64 * scn.plant.h / wall_seconds.max(1e-9),
             warnings: scn.warnings.clone(),
         }
+    }
+}
+
+/// The law a run's controller ran, as far as tauguard knows it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunLaw {
+    /// One of tauguard's laws, computed by tauguard's controller.
+    Builtin(LawKind),
+    /// A controller process of the user's: the law it computes is its own
+    /// (it declared none), whatever `controller.law` says.
+    External,
+}
+
+impl RunLaw {
+    /// Its name in `summary.json` and the verdict line.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunLaw::Builtin(k) => k.name(),
+            RunLaw::External => "external (undeclared)",
+        }
+    }
+}
+
+impl std::fmt::Display for RunLaw {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for RunLaw {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for RunLaw {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        [LawKind::Bfa, LawKind::Bfsat, LawKind::Linear]
+            .into_iter()
+            .find(|k| k.name() == name)
+            .map(RunLaw::Builtin)
+            .or((name == RunLaw::External.name()).then_some(RunLaw::External))
+            .ok_or_else(|| {
+                serde::de::Error::custom(format!(
+                    "law {name:?}: not bfa, bfsat, linear or {:?}",
+                    RunLaw::External.name()
+                ))
+            })
     }
 }
 
@@ -1309,5 +1367,176 @@ impl RunReport {
     /// Whether `--check` passes the run: complete, and HELD or HELD (verified).
     pub fn passes(&self) -> bool {
         self.complete && self.verdict.kind.passes()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// samg1 cut to 0.01 s, run in process: a real summary to judge.
+    fn summary() -> Summary {
+        let text = crate::scenario::BUILTIN
+            .iter()
+            .find(|(n, _)| *n == "samg1")
+            .unwrap()
+            .1
+            .replace("duration = 5.0", "duration = 0.01");
+        let scn = Scenario::parse(&text, "samg1").unwrap();
+        crate::engine::run_in_process(&scn, |_| {})
+            .result
+            .summary
+            .clone()
+    }
+
+    fn inputs(s: &Summary) -> VerdictInputs<'_> {
+        VerdictInputs {
+            summary: s,
+            first_exit: None,
+            theorem: None,
+            verified_region: None,
+            region_known: true,
+            theorem_sufficient: true,
+            guarantee_known: true,
+            plant: PlantBounds::Kept,
+            commands: Counters::default(),
+            timing_box: None,
+            h: 1e-6,
+        }
+    }
+
+    fn left(s: &mut Summary) -> FirstExit {
+        let exit = SetExit {
+            level: Level::Barrier,
+            step: 1569,
+            t: 1.569e-3,
+        };
+        s.left_barrier = Some(StepEvent {
+            step: exit.step,
+            t: exit.t,
+        });
+        FirstExit {
+            exit,
+            class: Classification::Controller,
+            before_first_command: false,
+        }
+    }
+
+    #[test]
+    fn the_party_blamed_is_the_one_the_evidence_points_to() {
+        let mut s = summary();
+        assert_eq!(Verdict::judge(inputs(&s)).kind, VerdictKind::Held);
+        let e = left(&mut s);
+        let judge = |class, plant, guarantee_known, commands| {
+            Verdict::judge(VerdictInputs {
+                first_exit: Some(FirstExit { class, ..e }),
+                plant,
+                guarantee_known,
+                commands,
+                ..inputs(&s)
+            })
+        };
+        let none = Counters::default();
+        let v = judge(Classification::Controller, PlantBounds::Kept, true, none);
+        assert_eq!(v.kind, VerdictKind::ViolatedController);
+        assert!(v
+            .line
+            .contains("the plant stayed inside its declared bounds"));
+        assert!(v.line.contains("law bfa"), "{}", v.line);
+        let v = judge(Classification::ModelError, PlantBounds::Unseen, true, none);
+        assert_eq!(v.kind, VerdictKind::ViolatedModelError);
+        assert!(v.line.contains("breaks them"), "{}", v.line);
+        assert!(!v.line.contains("although the outside"), "{}", v.line);
+        // No guarantee: never "fix the timing", never the plant without
+        // evidence.
+        let v = judge(Classification::ModelError, PlantBounds::Unseen, false, none);
+        assert_eq!(v.kind, VerdictKind::ViolatedModelError);
+        assert!(v.line.contains("cause undecided"), "{}", v.line);
+        assert!(v.line.contains("no guarantee known for this law"));
+        let v = judge(Classification::Controller, PlantBounds::Kept, false, none);
+        assert!(v.line.contains("no guarantee known for this law"));
+        assert!(!v.line.contains("fix the timing") && !v.line.contains("breaks"));
+        // Commands the plant could not apply are the controller's, whatever
+        // the plant side and the timing.
+        let nan = Counters {
+            non_finite_commands: 362,
+            ..Counters::default()
+        };
+        for class in [Classification::AssumptionBroken, Classification::ModelError] {
+            let v = judge(class, PlantBounds::Unseen, true, nan);
+            assert_eq!(v.kind, VerdictKind::ViolatedController, "{}", v.line);
+            assert!(v.line.contains("362 commands that were not finite"));
+        }
+        let v = judge(
+            Classification::AssumptionBroken,
+            PlantBounds::Kept,
+            true,
+            none,
+        );
+        assert_eq!(v.kind, VerdictKind::ViolatedAssumptionBroken);
+        assert!(v.line.contains("fix the timing"));
+    }
+
+    #[test]
+    fn a_law_without_a_known_guarantee_that_kept_its_sets_is_held_with_no_guarantee() {
+        let s = summary();
+        let v = Verdict::judge(VerdictInputs {
+            guarantee_known: false,
+            ..inputs(&s)
+        });
+        assert_eq!(v.kind, VerdictKind::HeldNoGuarantee);
+        assert!(v.line.contains("no guarantee known for this law"));
+        assert!(!v.line.contains("cut the delay"), "{}", v.line);
+    }
+
+    #[test]
+    fn a_report_that_could_not_be_read_is_never_held() {
+        let mut s = summary();
+        let v = Verdict::not_judged(&s, "the plant's report could not be read");
+        assert_eq!(v.kind, VerdictKind::NotJudged);
+        assert!(!v.kind.passes());
+        assert!(v.line.starts_with("NOT JUDGED: "), "{}", v.line);
+        left(&mut s);
+        s.max_abs_x = 6.7e299;
+        let v = Verdict::not_judged(&s, "why");
+        assert!(v.line.contains("LEFT THE BARRIER"), "{}", v.line);
+        assert!(!v.line.contains("HELD"), "{}", v.line);
+    }
+
+    #[test]
+    fn non_finite_statistics_read_back() {
+        #[derive(Serialize, Deserialize)]
+        struct T {
+            #[serde(with = "nonfinite")]
+            x: f64,
+            #[serde(with = "nonfinite::option", default)]
+            o: Option<f64>,
+        }
+        for x in [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1.5,
+            0.1 + 0.2,
+            -0.0,
+            6.7e299,
+        ] {
+            let text = serde_json::to_string(&T { x, o: Some(x) }).unwrap();
+            let back: T = serde_json::from_str(&text).unwrap();
+            assert_eq!(back.x.to_bits(), x.to_bits(), "{text}");
+            assert_eq!(back.o.map(f64::to_bits), Some(x.to_bits()), "{text}");
+        }
+        let text = serde_json::to_string(&T {
+            x: f64::NAN,
+            o: None,
+        })
+        .unwrap();
+        assert_eq!(text, r#"{"x":"NaN","o":null}"#);
+        let back: T = serde_json::from_str(&text).unwrap();
+        assert!(back.x.is_nan() && back.o.is_none());
+        // What serde_json wrote before for inf reads as NaN, not an error.
+        let back: T = serde_json::from_str(r#"{"x":null,"o":3}"#).unwrap();
+        assert!(back.x.is_nan());
+        assert_eq!(back.o, Some(3.0));
+        assert!(serde_json::from_str::<T>(r#"{"x":"lots"}"#).is_err());
     }
 }

@@ -119,9 +119,35 @@ fn controller_side(a: &RunArgs, scn: &tauguard::Scenario) -> Result<ProcessComma
     }
 }
 
+/// The scenario with `--controller-command` as its `[controller] command`,
+/// so that the processes and the run's report know the controller is not
+/// tauguard's (its law is the user's, not `controller.law`).
+fn with_controller_command(
+    scn: tauguard::Scenario,
+    cmd: Option<&str>,
+) -> Result<tauguard::Scenario> {
+    let words: Vec<String> = cmd.map_or_else(Vec::new, |c| {
+        c.split_whitespace().map(str::to_string).collect()
+    });
+    // None, or empty (refused by `external_controller`, naming the flag).
+    let Some((program, args)) = words.split_first() else {
+        return Ok(scn);
+    };
+    let mut f = scn.file.clone();
+    f.controller.command = Some(program.clone());
+    f.controller.args = args.to_vec();
+    f.validate().map_err(|errors| {
+        let e: Vec<String> = errors.iter().map(ToString::to_string).collect();
+        coded(
+            exit::BAD_INPUT,
+            format!("--controller-command {}: {}", words.join(" "), e.join("; ")),
+        )
+    })
+}
+
 /// Launch, gather, plot, print.
 pub fn run(a: RunArgs) -> Result<u8> {
-    let scn = super::load_with(&a.scn)?;
+    let scn = with_controller_command(super::load_with(&a.scn)?, a.controller_command.as_deref())?;
     print::warnings(&scn);
     if a.mode == tauguard::Mode::Realtime {
         print::realtime_warnings(&scn);

@@ -56,6 +56,10 @@ impl Device for StepByStep {
     fn prepare(&mut self, _from: Tick, _steps: u64, x_k: f64) {
         self.held = sign(x_k);
     }
+    /// The paper's plant, as the simulated one: inside the declared bounds.
+    fn keeps_declared_bounds(&self) -> bool {
+        true
+    }
 }
 
 fn scenario(name: &str) -> Scenario {

@@ -332,13 +332,12 @@ fn an_echo_of_a_step_never_published_is_refused_and_counted() {
     );
     let t = Csv::read(&out.join("timing.csv"));
     for r in &t.rows {
-        let (s, e): (u64, u64) = (t.get(r, "state_step"), t.get(r, "effect_step"));
+        let s: u64 = t.get(r, "state_step");
         assert!(s < 1_000_000_000, "an unpublished echo took effect: {r:?}");
         assert!(
             !future.contains(&t.get::<u64>(r, "k")) || r[t.col("status")] == "watchdog",
             "{r:?}"
         );
-        let _ = e;
     }
     let l = line(&p);
     assert!(!l.contains("although the outside"), "{l}");

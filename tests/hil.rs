@@ -39,4 +39,5 @@ mod run_folder;
 mod shm_security;
 mod ux;
 mod vector;
+mod verdict;
 mod verify;

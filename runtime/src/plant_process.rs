@@ -158,6 +158,7 @@ fn drive_realtime<D: Device>(
         costs: RealtimeCosts::default(),
         seq: 0,
         run_tag: crate::transport::msg::run_tag(&args.run_id),
+        published_step: 0,
     };
     let end = rt.run(lp);
     let h_ns = args.scenario.h_ns();

@@ -12,8 +12,8 @@ const T: Duration = Duration::from_secs(240);
 
 /// Every command of `tauguard` that takes `--json`, as `cli/src/cli.rs`
 /// declares them: a test below fails when one is added without its cases.
-const JSON_COMMANDS: [&str; 8] = [
-    "check", "tune", "run", "sim", "sweep", "report", "diff", "verify",
+const JSON_COMMANDS: [&str; 10] = [
+    "check", "tune", "run", "sim", "sweep", "report", "diff", "verify", "qualify", "plan",
 ];
 
 /// Stdout as exactly one JSON document (serde_json refuses anything after
@@ -223,6 +223,16 @@ fn a_bad_scenario_field_is_one_error_document_naming_field_value_and_rule() {
         ],
         vec!["sweep", "samg1", "--set", "controller.tau=-1", "--json"],
         vec!["verify", bad, "--json"],
+        // qualify's success is one document too (tests/qualify.rs).
+        vec![
+            "qualify",
+            "samg1-rt",
+            "--set",
+            "controller.tau=-1",
+            "--out",
+            out,
+            "--json",
+        ],
     ] {
         let what = args.join(" ");
         let v = error_document(&run_tauguard(&args, T), 2, &what);
@@ -269,6 +279,11 @@ fn a_bad_flag_value_is_one_error_document_naming_flag_value_and_rule() {
             "-1",
         ),
         (vec!["report", run, "--json", "--plot=yes"], "--plot", "yes"),
+        (
+            vec!["plan", "samg1-rt", "--seconds", "abc", "--json"],
+            "--seconds",
+            "abc",
+        ),
         // The commands' own checks.
         (
             vec![

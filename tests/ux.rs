@@ -689,11 +689,14 @@ fn sigint_on_sim_writes_its_partial_run_folder() {
     let _g = process_lock();
     let dir = fresh_dir("ux-sim-int");
     let run = dir.join("run");
+    // An hour: the engine simulates 600 s of samg1 in about a second here,
+    // so a shorter run could end before the signal (and a day is sized
+    // whole at its start: 30 GB).
     let mut child = spawn_tauguard(&[
         "sim",
         "samg1",
         "--duration",
-        "600",
+        "3600",
         "--no-plot",
         "--out",
         run.to_str().unwrap(),

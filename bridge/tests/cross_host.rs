@@ -60,6 +60,31 @@ fn lockstep_samg1_across_hosts_is_bit_identical_to_sim() {
     let b = std::fs::read(run.dir.join("p/samples.csv")).expect("bridged samples.csv");
     assert!(a.len() > 700 * 20, "sim wrote {} bytes only", a.len());
     assert!(a == b, "samples.csv across hosts differs from tauguard sim");
+    // The plant host's folder reads back as the complete run it was, with
+    // the plant's own provenance (no launcher gathered it).
+    let plant = json(&run.dir.join("p/plant.json"));
+    assert!(plant["provenance"].is_object(), "{}", plant["provenance"]);
+    let report = std::process::Command::new(tauguard())
+        .arg("report")
+        .arg(run.dir.join("p"))
+        .arg("--json")
+        .output()
+        .expect("tauguard report");
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&report.stdout).expect("one JSON document");
+    assert_eq!(r["complete"], true, "{}", r["verdict_line"]);
+    assert!(
+        !r["verdict_line"]
+            .as_str()
+            .unwrap()
+            .starts_with("INCOMPLETE"),
+        "{}",
+        r["verdict_line"]
+    );
 
     for side in ["plant", "controller"] {
         let r = json(&run.dir.join(format!("bridge-{side}.json")));

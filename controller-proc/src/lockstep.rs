@@ -28,6 +28,22 @@ fn row(log: &mut CsvStream, r: (u64, f64, f64, f64, u64)) {
         .end();
 }
 
+/// The wait for sample `expect` failed: a silent plant is named as what
+/// happened (where it stopped), any other failure as it is.
+fn failed_waiting(e: WaitError, expect: u64) -> Failure {
+    match e {
+        WaitError::Timeout(t) if expect > 0 => Failure::new(
+            exit::PEER_TIMEOUT,
+            format!(
+                "the plant stopped answering after sample {}: no state for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
+                expect - 1,
+                t.as_secs_f64()
+            ),
+        ),
+        e => e.into(),
+    }
+}
+
 /// Run the lockstep controller with the scenario's law.
 pub fn run(args: &ProcessArgs) -> Result<(), Failure> {
     run_with(args, Control::of(&args.scenario))
@@ -53,17 +69,7 @@ pub fn run_with<C: Controller>(args: &ProcessArgs, mut law: Control<C>) -> Resul
             Err(WaitError::Stopped) => {
                 break End::interrupted(&sh.stop, false, expect.checked_sub(1), 0)
             }
-            Err(WaitError::Timeout(t)) if expect > 0 => {
-                break End::Failed(Failure::new(
-                    exit::PEER_TIMEOUT,
-                    format!(
-                        "the plant stopped answering after sample {}: no state for {:.1} s (--peer-timeout) while its process is alive (hung or stopped)",
-                        expect - 1,
-                        t.as_secs_f64()
-                    ),
-                ))
-            }
-            Err(e) => break End::Failed(e.into()),
+            Err(e) => break End::Failed(failed_waiting(e, expect)),
         };
         if st.flags & msg::STATE_FINAL != 0 {
             if st.flags & msg::STATE_STOP != 0 {

@@ -1,4 +1,4 @@
-//! Deadline actuation in realtime (the README's main job, samg1-rt): the
+//! Deadline actuation in realtime (samg1-rt, the paper's rate on a rig): the
 //! start is warmed up, and the controller keeps answering each tick's own
 //! sample after a late wake-up instead of falling one period behind.
 

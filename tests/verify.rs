@@ -15,7 +15,7 @@ fn verify(args: &[&str], code: i32) -> String {
 }
 
 #[test]
-fn the_readme_main_jobs_timing_is_verified_and_the_paper_limit_reported() {
+fn the_paper_rate_rigs_timing_is_verified_and_the_paper_limit_reported() {
     let _g = process_lock();
     let dir = fresh_dir("verify-cli");
     let text = verify(

@@ -60,7 +60,8 @@ fn lockstep_samg1_across_hosts_is_bit_identical_to_sim() {
     );
     let a = std::fs::read(sim.join("samples.csv")).expect("sim samples.csv");
     let b = std::fs::read(run.dir.join("p/samples.csv")).expect("bridged samples.csv");
-    assert!(a.len() > 700 * 20, "sim wrote {} bytes only", a.len());
+    // 218 samples of at least 20 bytes a row.
+    assert!(a.len() > 200 * 20, "sim wrote {} bytes only", a.len());
     assert!(a == b, "samples.csv across hosts differs from tauguard sim");
     // The plant host's folder reads back as the complete run it was, with
     // the plant's own provenance (no launcher gathered it).

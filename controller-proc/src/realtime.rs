@@ -549,7 +549,18 @@ impl<'a, C: Controller> Ticker<'a, C> {
                 }
             }
             if self.silent_for(now) > self.silence_ns {
-                self.end = End::Failed(plant_stopped(self.latest.step, self.silence_ns));
+                self.end = End::Failed(if self.latest.step >= self.args.scenario.total_steps {
+                    // At its last step, and nothing more: not slow, mute.
+                    Failure::new(
+                        tauguard::exit::PEER_LOST,
+                        format!(
+                            "the plant never sent its end-of-run message (its last state is step {}, the run's end)",
+                            self.latest.step
+                        ),
+                    )
+                } else {
+                    plant_stopped(self.latest.step, self.silence_ns)
+                });
                 return;
             }
             if now >= next_beat {

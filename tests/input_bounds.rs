@@ -394,7 +394,7 @@ impl FullDisk {
                 "-t",
                 "tmpfs",
                 "-o",
-                "size=4k",
+                "size=12k",
                 "tmpfs",
                 at.to_str().unwrap(),
             ])
@@ -402,8 +402,10 @@ impl FullDisk {
             .expect("run mount");
         assert!(st.success(), "mount -t tmpfs failed (root, but no mount?)");
         let disk = FullDisk(at.to_path_buf());
-        // Fill it: whatever comes next finds no space.
-        let _ = std::fs::write(at.join("filler"), vec![0u8; 64 * 1024]);
+        // Three pages, two of them filled: the one left holds a folder's
+        // marker (the folder rule writes it first, tests/run_folder.rs),
+        // and the command's first file finds no space.
+        std::fs::write(at.join("filler"), vec![0u8; 8 * 1024]).unwrap();
         disk
     }
 }
@@ -450,7 +452,7 @@ fn map_and_verify_on_a_full_disk_exit_7_naming_the_file_and_leave_no_tmp() {
             "--duration",
             "0.01",
             "--out",
-            disk.0.to_str().unwrap(),
+            disk.0.join("map").to_str().unwrap(),
         ],
         Duration::from_secs(120),
     );
@@ -461,6 +463,8 @@ fn map_and_verify_on_a_full_disk_exit_7_naming_the_file_and_leave_no_tmp() {
         "{t}"
     );
     assert!(tmp_files(&disk.0).is_empty(), "{:?}", tmp_files(&disk.0));
+    // The map's marker takes the last page: free it for verify's.
+    std::fs::remove_dir_all(disk.0.join("map")).unwrap();
     let out = run_tauguard(
         &[
             "verify",
@@ -468,7 +472,7 @@ fn map_and_verify_on_a_full_disk_exit_7_naming_the_file_and_leave_no_tmp() {
             "--grid",
             "2",
             "--plot",
-            disk.0.to_str().unwrap(),
+            disk.0.join("plot").to_str().unwrap(),
         ],
         Duration::from_secs(120),
     );

@@ -48,6 +48,41 @@ fn run_script(cmd: &str) -> (i32, String) {
     (st.code().unwrap_or(-1), text)
 }
 
+/// Why: the live view showed `max|x| 4.9e0` against eps = 0.01 with no
+/// alarm; a set left must be seen as it happens, and the last frame must
+/// stay on the terminal with the verdict after it.
+#[test]
+fn the_live_view_raises_an_alarm_when_a_set_is_left_and_ends_with_the_verdict() {
+    let _g = process_lock();
+    let dir = fresh_dir("ux-alarm");
+    let out = dir.join("a");
+    // A law too weak for samg1's disturbance (tests/verdict.rs).
+    let (code, text) = on_a_terminal(&[
+        "run",
+        "samg1",
+        "--duration",
+        "1",
+        "--set",
+        "controller.law=linear",
+        "--set",
+        "controller.k=300",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-plot",
+    ]);
+    assert_eq!(code, 0, "{text}");
+    let last = text
+        .split('\r')
+        .rfind(|f| f.contains("max|x|"))
+        .unwrap_or_else(|| panic!("no live view:\n{text}"));
+    assert!(last.contains("!! LEFT"), "no alarm in {last:?}");
+    let after = &text[text.rfind("max|x|").unwrap()..];
+    assert!(
+        after.contains("VIOLATED"),
+        "no verdict after the last frame:\n{after}"
+    );
+}
+
 #[test]
 fn run_shows_a_live_view_on_a_terminal_and_not_with_quiet() {
     let _g = process_lock();
@@ -74,18 +109,22 @@ fn run_shows_a_live_view_on_a_terminal_and_not_with_quiet() {
         "samg1 lockstep",
         " s  t ",
         "holds>=tau* 0",
-        "late 0",
+        // Arrival actuation: "delayed" (any input delay), the summary's
+        // word; "late" is for deadline actuation (after the deadline).
+        "delayed 0",
         "watchdog 0",
         "max|x| ",
     ] {
         assert!(last.contains(want), "{want:?} not in {last:?}");
     }
     // The largest |x| so far: from x0 = 0.005 up to (at most) the run's own.
+    // No alarm: every set kept, no watchdog.
+    assert!(!last.contains("!!"), "{last:?}");
     let shown: f64 = last
         .split("max|x| ")
         .nth(1)
+        .and_then(|r| r.split_whitespace().next())
         .unwrap()
-        .trim()
         .parse()
         .unwrap();
     let max = json(&out.join("summary.json"))["max_abs_x"]

@@ -53,30 +53,7 @@ fn users_folder(at: &Path) -> PathBuf {
 
 /// `tauguard ARGS` with `env` set, under a watchdog.
 fn run_with_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut cmd = Command::new(tauguard());
-    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let mut child = cmd.spawn().expect("spawn tauguard");
-    let mut so = child.stdout.take().unwrap();
-    let mut se = child.stderr.take().unwrap();
-    let t1 = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = std::io::Read::read_to_end(&mut so, &mut v);
-        v
-    });
-    let t2 = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = std::io::Read::read_to_end(&mut se, &mut v);
-        v
-    });
-    let status = wait_with_watchdog(&mut child, T, &format!("tauguard {args:?}"));
-    Output {
-        status,
-        stdout: t1.join().unwrap(),
-        stderr: t2.join().unwrap(),
-    }
+    run_tauguard_env(args, env, T)
 }
 
 /// A short realtime run of samg1-rt into `out` (a source for replay).

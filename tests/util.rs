@@ -83,8 +83,14 @@ pub fn wait_with_watchdog(child: &mut Child, limit: Duration, what: &str) -> Exi
 
 /// Run `tauguard ARGS` to completion under a watchdog, capturing output.
 pub fn run_tauguard(args: &[&str], limit: Duration) -> Output {
+    run_tauguard_env(args, &[], limit)
+}
+
+/// [`run_tauguard`] with `env` set for the process.
+pub fn run_tauguard_env(args: &[&str], env: &[(&str, &str)], limit: Duration) -> Output {
     let mut child = Command::new(tauguard())
         .args(args)
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -215,20 +215,22 @@ pub struct Tail {
     pub max: u64,
 }
 
+/// The smallest value with at least `q` of the sorted `v` at or below it
+/// (0 for none).
+fn nearest_rank(v: &[u64], q: f64) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
 impl Tail {
     fn of(mut v: Vec<u64>) -> Tail {
         v.sort_unstable();
-        let q = |q: f64| {
-            if v.is_empty() {
-                return 0;
-            }
-            let r = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
-            v[r - 1]
-        };
         Tail {
-            p50: q(0.5),
-            p99: q(0.99),
-            p999: q(0.999),
+            p50: nearest_rank(&v, 0.5),
+            p99: nearest_rank(&v, 0.99),
+            p999: nearest_rank(&v, 0.999),
             max: v.last().copied().unwrap_or(0),
         }
     }
@@ -517,16 +519,9 @@ pub fn candidates(
     ds: &[Delivery],
     verified: &dyn Fn(&TimingBox) -> bool,
 ) -> Vec<Contract> {
-    let arrivals = Tail::of(ds.iter().map(|d| d.arrival_steps).collect());
     let mut a: Vec<u64> = ds.iter().map(|d| d.arrival_steps).collect();
     a.sort_unstable();
-    let q = |q: f64| {
-        if a.is_empty() {
-            return 0;
-        }
-        a[((q * a.len() as f64).ceil() as usize).clamp(1, a.len()) - 1]
-    };
-    let quantiles = [q(0.5), q(0.9), arrivals.p99, arrivals.p999];
+    let quantiles = [0.5, 0.9, 0.99, 0.999].map(|q| nearest_rank(&a, q));
     let mut out = Vec::new();
     for f in [0.25, 0.5, 0.75, 1.0, 1.25, 1.5] {
         let t = ((c.period_steps as f64 * f).round() as u64).max(2);
